@@ -1,0 +1,1 @@
+"""Sensors: bag replay and recording nodes, and the simulated aggregate world."""

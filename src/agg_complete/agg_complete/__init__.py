@@ -1,0 +1,1 @@
+"""3D shape completion, shape percentage, 3D morphology and stockpile reports."""

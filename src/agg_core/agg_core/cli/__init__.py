@@ -1,0 +1,1 @@
+"""The `agg` command: play, record, echo, topic, bag, launch."""

@@ -1,0 +1,47 @@
+"""Start the nodes of a graph file as processes; stop them all on SIGINT/SIGTERM.
+
+Each node's output is prefixed with its name. The launcher exits non-zero (7) when a node
+dies and its restart policy does not bring it back, and 0 when the graph ends normally
+(every node finished, or a node with on_exit: shutdown finished). See
+agg_core/launch/graph.py for the file format.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from agg_core.errors import ExitCode
+
+HELP = "start the nodes of a graph file"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("graph", help="graph YAML file")
+    parser.add_argument("--grace", type=float, default=10.0, metavar="S",
+                        help="seconds between SIGINT and SIGTERM at shutdown (default 10)")
+    parser.add_argument("--check", action="store_true", help="validate the graph file and exit")
+
+
+def run(args: argparse.Namespace) -> int:
+    from agg_core.launch import Supervisor, load_graph
+
+    graph = load_graph(args.graph)
+    if args.check:
+        for spec in graph.nodes:
+            print(f"{spec.name}: {' '.join(spec.command)}")
+        return ExitCode.OK
+    supervisor = Supervisor(graph, grace_s=args.grace)
+    interrupted = {"signal": None}
+
+    def on_signal(signum, _frame):
+        interrupted["signal"] = signum
+        supervisor.request_stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    code = supervisor.run()
+    if supervisor.failures:
+        print(f"agg launch: error: node died: {', '.join(supervisor.failures)}", file=sys.stderr)
+    return code

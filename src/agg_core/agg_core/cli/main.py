@@ -1,0 +1,46 @@
+"""`agg VERB ...`: one module per verb, each with add_arguments(parser) and run(args) -> int.
+
+User errors (AggError) print one line `agg VERB: error: ...` and exit with the error's
+code (agg_core.errors.ExitCode); only unexpected errors print a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from agg_core.errors import AggError, ExitCode
+
+VERBS = ("play", "record", "echo", "topic", "bag", "launch")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from agg_core.cli import bag, echo, launch, play, record, topic
+
+    parser = argparse.ArgumentParser(prog="agg", description="Aggregate imaging graph: bags, topics, launch.")
+    verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
+    for module in (play, record, echo, topic, bag, launch):
+        name = module.__name__.rsplit(".", 1)[1]
+        sub = verbs.add_parser(name, help=module.HELP, description=module.__doc__,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(sub)
+        sub.set_defaults(run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except AggError as error:
+        print(f"agg {args.verb}: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        return ExitCode.INTERRUPTED
+    except BrokenPipeError:
+        return ExitCode.OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,42 @@
+"""Start-up and shutdown of rclpy processes (nodes and `agg` verbs), done once here."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from agg_core.environment import apply_transport_defaults
+
+__all__ = ["init_ros", "run_node"]
+
+
+def init_ros(args: Sequence[str] | None = None, *, own_signals: bool = False) -> None:
+    """rclpy.init with the shipped transport profile.
+
+    own_signals: the caller installs its own SIGINT/SIGTERM handlers (CLI verbs that must
+    finish writing on a signal); rclpy then installs none.
+    """
+    apply_transport_defaults()
+    options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=options)
+
+
+def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Jazzy's pattern: init, spin in try, destroy and try_shutdown in finally."""
+    init_ros(sys.argv if args is None else args)
+    node = None
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

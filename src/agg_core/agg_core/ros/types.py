@@ -1,0 +1,88 @@
+"""Message classes by type name, including types known only from a bag's schemas."""
+
+from __future__ import annotations
+
+import importlib
+from functools import lru_cache
+
+from agg_core.bag.msgdefs import normalise_type_name, split_message_definition
+from agg_core.errors import TypeDefinitionError
+from agg_core.interfaces import InterfaceCache
+
+__all__ = ["message_class", "try_message_class"]
+
+_cache_activated = False
+
+
+def _import(full_name: str) -> type | None:
+    package, kind, name = full_name.split("/")
+    try:
+        module = importlib.import_module(f"{package}.{kind}")
+    except ImportError:
+        return None
+    return getattr(module, name, None)
+
+
+@lru_cache(maxsize=None)
+def _installed(full_name: str) -> type | None:
+    return _import(full_name)
+
+
+def _package_installed(package: str) -> bool:
+    try:
+        importlib.import_module(package)
+    except ImportError:
+        return False
+    return True
+
+
+def try_message_class(type_name: str) -> type | None:
+    """The class of an installed (or previously generated) type, or None."""
+    global _cache_activated
+    full = normalise_type_name(type_name)
+    found = _installed(full)
+    if found is not None:
+        return found
+    if not _cache_activated:
+        _cache_activated = True
+        InterfaceCache().activate_all()
+        importlib.invalidate_caches()
+        _installed.cache_clear()
+        return _installed(full)
+    return None
+
+
+def message_class(type_name: str, definition: str = "") -> type:
+    """Class for `type_name` ('pkg/msg/Type').
+
+    Installed types are imported. Otherwise, when `definition` (a concatenated ros2msg
+    schema, as stored in MCAP) is given, the missing packages are generated with rosidl
+    into the interface cache and imported from there.
+
+    Raises:
+        TypeDefinitionError: not installed and no definition to build it from.
+    """
+    full = normalise_type_name(type_name)
+    found = try_message_class(full)
+    if found is not None:
+        return found
+    if not definition.strip():
+        raise TypeDefinitionError(f"type {full} has no definition: it is not installed and no schema "
+                                  "for it was given")
+    definitions = split_message_definition(full, definition)
+    missing = {}
+    for name, text in definitions.items():
+        if try_message_class(name) is not None:
+            continue
+        package = name.split("/")[0]
+        if _package_installed(package):
+            raise TypeDefinitionError(f"type {name} is not in the installed package {package}; "
+                                      "rebuild that package with the type or uninstall it")
+        missing[name] = text
+    prefix = InterfaceCache().build(missing)
+    importlib.invalidate_caches()
+    _installed.cache_clear()
+    found = _import(full)
+    if found is None:
+        raise TypeDefinitionError(f"type {full} was generated under {prefix} but does not import")
+    return found

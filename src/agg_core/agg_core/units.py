@@ -1,0 +1,24 @@
+"""Unit conversions. Messages and APIs are SI; inches and pounds appear only in reports."""
+
+from __future__ import annotations
+
+__all__ = ["INCH_M", "POUND_KG", "inches_to_metres", "kg_to_pounds", "metres_to_inches", "pounds_to_kg"]
+
+INCH_M = 0.0254
+POUND_KG = 0.45359237
+
+
+def metres_to_inches(value_m: float) -> float:
+    return value_m / INCH_M
+
+
+def inches_to_metres(value_in: float) -> float:
+    return value_in * INCH_M
+
+
+def kg_to_pounds(value_kg: float) -> float:
+    return value_kg / POUND_KG
+
+
+def pounds_to_kg(value_lb: float) -> float:
+    return value_lb * POUND_KG

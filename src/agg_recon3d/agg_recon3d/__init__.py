@@ -1,0 +1,1 @@
+"""Three-view volumetric reconstruction and multi-view SfM of stockpiles and particles."""

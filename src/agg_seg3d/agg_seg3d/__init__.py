@@ -1,0 +1,1 @@
+"""3D instance segmentation of stockpile point clouds."""

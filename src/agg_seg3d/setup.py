@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "agg_seg3d"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="agg maintainers",
+    maintainer_email="agg@example.invalid",
+    description="3D instance segmentation of stockpile clouds.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)

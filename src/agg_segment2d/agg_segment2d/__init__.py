@@ -1,0 +1,1 @@
+"""Image segmentation of single rocks and stockpile photos, 2D morphology, gradation."""
