@@ -10,12 +10,14 @@ readable message has been yielded, so nothing intact is lost.
 from __future__ import annotations
 
 import heapq
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import yaml
+import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Schema
@@ -50,7 +52,9 @@ class BagMessage:
 
 
 # Errors the mcap library and the OS raise on damaged files. CRC mismatches are ValueError.
-_READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError, AssertionError)
+# Decompressors raise their own errors (zstd.ZstdError, lz4's RuntimeError).
+_READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError, AssertionError, struct.error,
+                RuntimeError, zstandard.ZstdError)
 
 
 @dataclass
@@ -189,21 +193,23 @@ class BagReader:
         return sum(t.message_count for t in self.topics.values())
 
     def time_bounds_ns(self) -> tuple[int, int]:
-        """(first, last) log time in ns; from the metadata or the files' statistics."""
-        if self.metadata and "starting_time" in self.metadata:
-            start = int(self.metadata["starting_time"].get("nanoseconds_since_epoch", 0))
-            duration = int(self.metadata.get("duration", {}).get("nanoseconds", 0))
-            return start, start + duration
+        """(first, last) log time in ns: from the files' statistics, which describe the data
+        as written (some writers' metadata.yaml disagree with it), else from metadata.yaml,
+        else by reading the messages."""
         starts, ends = [], []
         for state in self._states:
             stats = state.summary.statistics if state.summary is not None else None
             if stats and stats.message_count:
                 starts.append(stats.message_start_time)
                 ends.append(stats.message_end_time)
-        if not starts:
-            times = [m.log_time_ns for m in self.messages()]
-            return (min(times), max(times)) if times else (0, 0)
-        return min(starts), max(ends)
+        if starts and len(starts) == len(self._states):
+            return min(starts), max(ends)
+        if self.metadata and "starting_time" in self.metadata and not self.damaged_files:
+            start = int(self.metadata["starting_time"].get("nanoseconds_since_epoch", 0))
+            duration = int(self.metadata.get("duration", {}).get("nanoseconds", 0))
+            return start, start + duration
+        times = [m.log_time_ns for m in self.messages()]
+        return (min(times), max(times)) if times else (0, 0)
 
     # -- messages ------------------------------------------------------------------------------
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
@@ -240,8 +246,8 @@ class BagReader:
                 reader = SeekingReader(stream)
                 try:
                     for _schema, channel, message in reader.iter_messages(
-                            topics=list(wanted) if wanted is not None else None, start_time=start_ns,
-                            end_time=None if end_ns is None else end_ns + 1, log_time_order=True):
+                            topics=list(wanted) if wanted is not None else None, starting_at=start_ns,
+                            ending_at=end_ns, log_time_order=True):
                         yield BagMessage(channel.topic, message.log_time, message.publish_time, message.data)
                 except _READ_ERRORS as error:
                     damage.append(f"{state.path}: corrupted ({_describe(error)})")

@@ -65,22 +65,10 @@ def run(args: argparse.Namespace) -> int:
                     raise TopicNotFoundError(f"topic(s) {', '.join(recorder.missing_topics())} did not appear "
                                              f"within {args.topic_timeout:g} s")
             recorder.stop_discovery()
-            _drain(cli, recorder)
+            recorder.drain(cli.executor)
         finally:
             writer.close()
         stats = recorder.stats
         print(f"[agg record] wrote {stats.messages} messages ({stats.bytes / 1e6:.1f} MB) on "
               f"{len(stats.per_topic)} topics to {args.output}", file=sys.stderr)
         return code
-
-
-def _drain(cli, recorder, quiet_s: float = 0.2) -> None:
-    """Write what DDS has already received before closing: spin until nothing arrives for
-    quiet_s (at most 5 s)."""
-    deadline = time.monotonic() + 5.0
-    last_work = time.monotonic()
-    while time.monotonic() - last_work < quiet_s and time.monotonic() < deadline:
-        before = recorder.stats.messages
-        cli.executor.spin_once(timeout_sec=0.02)
-        if recorder.stats.messages != before:
-            last_work = time.monotonic()

@@ -42,5 +42,16 @@
       </rtps>
     </participant>
 
+    <!-- Reliable writers announce what they hold every 50 ms instead of every 3 s, so that
+         acknowledgements (flow control and the player's final linger) arrive promptly. -->
+    <data_writer profile_name="agg_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>50000000</nanosec>
+        </heartbeatPeriod>
+      </times>
+    </data_writer>
+
   </profiles>
 </dds>

@@ -10,6 +10,7 @@ reuses the build (about 20-40 s the first time per package).
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import hashlib
 import json
@@ -87,14 +88,15 @@ class InterfaceCache:
         site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
         if str(site) not in sys.path:
             sys.path.insert(0, str(site))
-        lib = str(prefix / "lib")
-        # rosidl_typesupport_c finds the per-package type support libraries on
-        # LD_LIBRARY_PATH at first use, so extending it in-process is enough.
-        for variable in ("LD_LIBRARY_PATH", "AMENT_PREFIX_PATH"):
-            value = lib if variable == "LD_LIBRARY_PATH" else str(prefix)
-            parts = os.environ.get(variable, "").split(os.pathsep)
-            if value not in parts:
-                os.environ[variable] = os.pathsep.join([value] + [p for p in parts if p])
+        # The type support dispatch dlopen()s the per-package libraries by bare name, which
+        # the loader resolves from LD_LIBRARY_PATH as it was at process start. A library
+        # already loaded with that soname is reused, so load them all now (their RPATH,
+        # set at build time, finds their own dependencies).
+        for library in sorted((prefix / "lib").glob("lib*.so")):
+            ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+        parts = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+        if str(prefix) not in parts:
+            os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join([str(prefix)] + [p for p in parts if p])
         add_interface_prefix(prefix)
 
     def activate_all(self) -> None:

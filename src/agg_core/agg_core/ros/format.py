@@ -65,8 +65,9 @@ def _lines(value: Any, field_type: str, indent: int, max_array: int, max_string:
         for name, sub_type in value.get_fields_and_field_types().items():
             sub = getattr(value, name)
             if _is_message(sub):
-                out.append(f"{pad}{name}:")
-                out.extend(_lines(sub, sub_type, indent + 1, max_array, max_string))
+                nested = _lines(sub, sub_type, indent + 1, max_array, max_string)
+                out.append(f"{pad}{name}:" if nested else f"{pad}{name}: {{}}")
+                out.extend(nested)
             elif isinstance(sub, (list, tuple, _array.array, np.ndarray)):
                 out.extend(_sequence(name, sub, sub_type, indent, max_array, max_string))
             else:
@@ -86,6 +87,9 @@ def _sequence(name: str, values: Any, field_type: str, indent: int, max_array: i
     for item in values:
         if _is_message(item):
             sub = _lines(item, "", indent + 1, max_array, max_string)
+            if not sub:  # a message with constants only
+                out.append(f"{pad}- {{}}")
+                continue
             first = sub[0].lstrip()
             out.append(f"{pad}- {first}")
             out.extend(sub[1:])  # already indented to the column after "- "

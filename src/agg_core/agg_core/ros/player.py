@@ -25,6 +25,10 @@ from agg_core.ros.types import message_class
 __all__ = ["BagPlayer", "PlayOptions", "PlayStats"]
 
 
+_HISTORY_BUDGET_BYTES = 64 * 1024 * 1024
+_MAX_DEPTH = 1000
+
+
 @dataclass(frozen=True)
 class PlayOptions:
     rate: float = 1.0                      # playback speed factor (2.0 = twice as fast)
@@ -90,14 +94,24 @@ class BagPlayer:
                 failures.append(f"{name}: {error}")
                 continue
             qos = playback_qos(info.offered_qos_profiles)
-            publisher = node.create_publisher(msg_type, options.remap.get(name, name), qos)
             reliable = qos.reliability == ReliabilityPolicy.RELIABLE
-            self.outputs[name] = _Output(publisher, reliable, window=max(qos.depth // 2, 1))
             if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
-                # late joiners get the history from the publisher; keep all of it
-                self.outputs[name].window = max(qos.depth, 1)
+                window = max(qos.depth, 1)  # the depth is what late joiners get: keep it as recorded
+            else:
+                # A deeper keep-last history lets the player run ahead of reliable
+                # subscribers' acknowledgements without overwriting unacknowledged samples;
+                # it is bounded by a memory budget per topic.
+                qos.depth = max(qos.depth, min(_MAX_DEPTH, _HISTORY_BUDGET_BYTES // max(self._first_size(name), 1)))
+                window = max(qos.depth // 2, 1)
+            publisher = node.create_publisher(msg_type, options.remap.get(name, name), qos)
+            self.outputs[name] = _Output(publisher, reliable, window=window)
         if failures:
             raise TypeDefinitionError("cannot play " + "; ".join(failures))
+
+    def _first_size(self, topic: str) -> int:
+        for message in self.reader.messages(topics=[topic]):
+            return len(message.data)
+        return 1
 
     def request_stop(self) -> None:
         self.stop_requested = True
@@ -117,9 +131,12 @@ class BagPlayer:
         if stats.unmatched_topics:
             self.log(f"no subscriber after {self.options.wait_for_subscribers_s:g} s on "
                      f"{', '.join(stats.unmatched_topics)}; playing anyway")
-        begin_ns, end_ns = self.reader.time_bounds_ns()
-        first_ns = begin_ns + int(self.options.start_offset_s * 1e9)
-        last_ns = None if self.options.duration_s is None else first_ns + int(self.options.duration_s * 1e9)
+        first_ns = last_ns = None
+        if self.options.start_offset_s > 0 or self.options.duration_s is not None:
+            begin_ns, _ = self.reader.time_bounds_ns()
+            first_ns = begin_ns + int(self.options.start_offset_s * 1e9)
+            if self.options.duration_s is not None:
+                last_ns = first_ns + int(self.options.duration_s * 1e9)
         start_wall = time.monotonic()
         try:
             while not self.stop_requested:
@@ -131,7 +148,7 @@ class BagPlayer:
             stats.wall_s = time.monotonic() - start_wall
         return stats
 
-    def _play_once(self, first_ns: int, last_ns: int | None, stats: PlayStats) -> None:
+    def _play_once(self, first_ns: int | None, last_ns: int | None, stats: PlayStats) -> None:
         rate = self.options.rate
         origin_wall = None
         origin_bag = None

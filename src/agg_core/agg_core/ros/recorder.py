@@ -112,3 +112,13 @@ class BagRecorder:
 
     def stop_discovery(self) -> None:
         self._timer.cancel()
+
+    def drain(self, executor, quiet_s: float = 0.2, max_s: float = 5.0) -> None:
+        """Write what DDS has already received: spin until nothing arrives for quiet_s."""
+        deadline = time.monotonic() + max_s
+        last_work = time.monotonic()
+        while time.monotonic() - last_work < quiet_s and time.monotonic() < deadline:
+            before = self.stats.messages
+            executor.spin_once(timeout_sec=0.02)
+            if self.stats.messages != before:
+                last_work = time.monotonic()

@@ -11,7 +11,7 @@ from agg_core.interfaces import InterfaceCache
 
 __all__ = ["message_class", "try_message_class"]
 
-_cache_activated = False
+_activated_prefixes: set = set()
 
 
 def _import(full_name: str) -> type | None:
@@ -36,20 +36,27 @@ def _package_installed(package: str) -> bool:
     return True
 
 
-def try_message_class(type_name: str) -> type | None:
-    """The class of an installed (or previously generated) type, or None."""
-    global _cache_activated
-    full = normalise_type_name(type_name)
-    found = _installed(full)
-    if found is not None:
-        return found
-    if not _cache_activated:
-        _cache_activated = True
-        InterfaceCache().activate_all()
+def _activate_new_cache_prefixes() -> bool:
+    """Activate generated interface prefixes that appeared since the last look (another
+    process, e.g. `agg play`, may have built them); True if there were any."""
+    cache = InterfaceCache()
+    fresh = [p for p in cache.prefixes() if p not in _activated_prefixes]
+    for prefix in fresh:
+        cache.activate(prefix)
+        _activated_prefixes.add(prefix)
+    if fresh:
         importlib.invalidate_caches()
         _installed.cache_clear()
-        return _installed(full)
-    return None
+    return bool(fresh)
+
+
+def try_message_class(type_name: str) -> type | None:
+    """The class of an installed (or already generated) type, or None."""
+    full = normalise_type_name(type_name)
+    found = _installed(full)
+    if found is None and _activate_new_cache_prefixes():
+        found = _installed(full)
+    return found
 
 
 def message_class(type_name: str, definition: str = "") -> type:

@@ -1,0 +1,76 @@
+"""bag_player: plays a bag into the graph as a node of a launch file (the `agg play` core)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from dataclasses import dataclass
+
+from rclpy.node import Node
+
+from agg_core.bag import BagReader
+from agg_core.errors import AggError, ExitCode
+from agg_core.ros.node import init_ros
+from agg_core.ros.params import declare_dataclass_parameters
+from agg_core.ros.player import BagPlayer, PlayOptions
+
+
+@dataclass(frozen=True)
+class BagPlayerParameters:
+    bag: str = ""
+    rate: float = 1.0
+    loop: bool = False
+    topics: tuple[str, ...] = ()
+    start_s: float = 0.0
+    duration_s: float = -1.0               # negative: the whole bag
+    wait_for_subscribers_s: float = 10.0
+    linger_s: float = 30.0
+
+
+_DESCRIPTIONS = {
+    "bag": "bag folder or .mcap file to play",
+    "rate": "playback speed factor",
+    "loop": "play again from the start until shut down",
+    "topics": "bag topics to play (empty: all)",
+    "start_s": "skip this many seconds of the bag's beginning",
+    "duration_s": "play only this many seconds (negative: all)",
+    "wait_for_subscribers_s": "max wait for every topic to have a subscriber",
+    "linger_s": "max wait for reliable subscribers to acknowledge everything",
+}
+
+
+class BagPlayerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("bag_player")
+        self.parameters = declare_dataclass_parameters(self, BagPlayerParameters, _DESCRIPTIONS)
+
+    def build_player(self) -> BagPlayer:
+        p = self.parameters
+        if not p.bag:
+            raise AggError("parameter 'bag' is empty: give the bag to play")
+        options = PlayOptions(rate=p.rate, loop=p.loop, topics=p.topics or None, start_offset_s=p.start_s,
+                              duration_s=None if p.duration_s < 0 else p.duration_s,
+                              wait_for_subscribers_s=p.wait_for_subscribers_s, linger_s=p.linger_s)
+        return BagPlayer(self, BagReader(p.bag), options)
+
+
+def main(args=None) -> int:
+    import rclpy
+
+    init_ros(sys.argv if args is None else args, own_signals=True)
+    node = BagPlayerNode()
+    code = ExitCode.OK
+    try:
+        player = node.build_player()
+        signal.signal(signal.SIGINT, lambda *_: player.request_stop())
+        signal.signal(signal.SIGTERM, lambda *_: player.request_stop())
+        stats = player.play()
+        node.get_logger().info(f"published {stats.messages} messages on {len(stats.per_topic)} topics "
+                               f"in {stats.wall_s:.2f} s")
+    except AggError as error:
+        node.get_logger().error(str(error))
+        code = error.exit_code
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code

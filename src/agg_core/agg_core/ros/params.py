@@ -1,0 +1,43 @@
+"""Node parameters from a frozen dataclass: declared once with descriptions, read back typed."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TypeVar
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+
+__all__ = ["declare_dataclass_parameters"]
+
+T = TypeVar("T")
+
+_ARRAY_TYPES = {str: ParameterType.PARAMETER_STRING_ARRAY, float: ParameterType.PARAMETER_DOUBLE_ARRAY,
+                int: ParameterType.PARAMETER_INTEGER_ARRAY, bool: ParameterType.PARAMETER_BOOL_ARRAY}
+
+
+def declare_dataclass_parameters(node: Node, cls: type[T], descriptions: dict[str, str]) -> T:
+    """Declare one parameter per field of `cls` (defaults from the dataclass) and return an
+    instance holding the values the node was started with. Tuple fields are arrays; their
+    element type comes from the annotation `tuple[X, ...]`."""
+    values = {}
+    for field in dataclasses.fields(cls):
+        default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
+        descriptor = ParameterDescriptor(description=descriptions.get(field.name, ""))
+        if isinstance(default, tuple):
+            element = _tuple_element_type(field.type)
+            descriptor.type = _ARRAY_TYPES[element]
+            node.declare_parameter(field.name, list(default), descriptor)
+            values[field.name] = tuple(node.get_parameter(field.name).value or ())
+        else:
+            node.declare_parameter(field.name, default, descriptor)
+            values[field.name] = node.get_parameter(field.name).value
+    return cls(**values)
+
+
+def _tuple_element_type(annotation) -> type:
+    text = str(annotation)
+    for name, kind in (("str", str), ("float", float), ("int", int), ("bool", bool)):
+        if f"[{name}," in text.replace(" ", "") or f"[{name}]" in text.replace(" ", ""):
+            return kind
+    return str

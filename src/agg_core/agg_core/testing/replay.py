@@ -1,0 +1,228 @@
+"""The replay-test harness behind the pytest fixtures in tests/conftest.py.
+
+A test hands the harness the nodes to start (a graph, as `agg launch` takes it), a bag to
+play and the topics to record; the harness starts everything as real processes on an
+isolated ROS domain, synchronises on events (a recorder subscribed, a player finished),
+and returns the decoded messages. Assertions stay in the tests.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agg_core.bag import BagReader
+from agg_core.environment import apply_transport_defaults
+
+__all__ = ["AggProcess", "RecordedBag", "ReplayHarness", "isolated_ros_environment", "read_bag_messages"]
+
+# Domains 1-100 by process and counter: parallel test processes and consecutive tests do
+# not see each other's graphs.
+_domain_counter = itertools.count()
+
+
+def isolated_ros_environment(base: dict[str, str] | None = None, domain_id: int | None = None) -> dict[str, str]:
+    env = dict(os.environ if base is None else base)
+    if domain_id is None:
+        domain_id = 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_STATIC_PEERS", None)
+    apply_transport_defaults(env)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class AggProcess:
+    """A child process (an `agg` verb or a launch) whose output lines are collected."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], cwd: Path, name: str):
+        self.name = name
+        self.argv = argv
+        self.lines: list[str] = []
+        self._condition = threading.Condition()
+        self.process = subprocess.Popen(argv, env=env, cwd=cwd, stdin=subprocess.DEVNULL,
+                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        start_new_session=True)
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
+
+    def _pump(self) -> None:
+        assert self.process.stdout is not None
+        for raw in iter(self.process.stdout.readline, b""):
+            with self._condition:
+                self.lines.append(raw.decode(errors="replace").rstrip("\n"))
+                self._condition.notify_all()
+        with self._condition:
+            self._condition.notify_all()
+
+    @property
+    def output(self) -> str:
+        with self._condition:
+            return "\n".join(self.lines)
+
+    def wait_for_line(self, text: str, timeout_s: float = 30.0) -> str:
+        """Block until an output line contains `text`; AssertionError on timeout or exit."""
+        deadline = time.monotonic() + timeout_s
+        with self._condition:
+            while True:
+                for line in self.lines:
+                    if text in line:
+                        return line
+                if self.process.poll() is not None and not self._reader.is_alive():
+                    raise AssertionError(f"{self.name} exited ({self.process.returncode}) before printing "
+                                         f"{text!r}:\n{self.output_unlocked()}")
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise AssertionError(f"{self.name} did not print {text!r} within {timeout_s} s:\n"
+                                         f"{self.output_unlocked()}")
+                self._condition.wait(min(remaining, 0.1))
+
+    def output_unlocked(self) -> str:
+        return "\n".join(self.lines[-60:])
+
+    def wait(self, timeout_s: float = 60.0) -> int:
+        try:
+            code = self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError(f"{self.name} did not exit within {timeout_s} s:\n{self.output}") from None
+        self._reader.join(timeout=5.0)
+        return code
+
+    def interrupt(self, timeout_s: float = 60.0) -> int:
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGINT)
+        return self.wait(timeout_s)
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.process.wait(timeout=10)
+
+
+@dataclass
+class RecordedBag:
+    """Decoded messages of a recorded bag: topic -> [(log_time_ns, message), ...] in order."""
+
+    path: Path
+    messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
+
+    def of(self, topic: str) -> list[Any]:
+        return [message for _, message in self.messages.get(topic, [])]
+
+    def count(self, topic: str) -> int:
+        return len(self.messages.get(topic, []))
+
+
+def read_bag_messages(path: Path, topics: Iterable[str] | None = None) -> RecordedBag:
+    """Decode every message of a bag with rclpy's deserializer (types resolved like the
+    player does, generated from the bag's schemas when not installed)."""
+    from rclpy.serialization import deserialize_message
+
+    from agg_core.ros.types import message_class
+
+    reader = BagReader(path)
+    classes = {name: message_class(info.type, info.message_definition) for name, info in reader.topics.items()}
+    recorded = RecordedBag(Path(path))
+    for message in reader.messages(topics=topics):
+        decoded = deserialize_message(message.data, classes[message.topic])
+        recorded.messages.setdefault(message.topic, []).append((message.log_time_ns, decoded))
+    return recorded
+
+
+class ReplayHarness:
+    """Runs nodes, a recorder and a player as processes on one isolated ROS domain."""
+
+    def __init__(self, workdir: Path, env: dict[str, str] | None = None):
+        self.workdir = Path(workdir)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self.env = env if env is not None else isolated_ros_environment()
+        self._processes: list[AggProcess] = []
+        self._counter = itertools.count()
+
+    # -- processes -----------------------------------------------------------------------------
+    def agg(self, *args: str, name: str | None = None) -> AggProcess:
+        argv = [sys.executable, "-m", "agg_core.cli.main", *map(str, args)]
+        process = AggProcess(argv, self.env, self.workdir, name or f"agg {args[0]}")
+        self._processes.append(process)
+        return process
+
+    def run_agg(self, *args: str, timeout_s: float = 120.0) -> tuple[int, str]:
+        process = self.agg(*args)
+        code = process.wait(timeout_s)
+        return code, process.output
+
+    def launch(self, graph: dict[str, Any] | Path, *extra: str) -> AggProcess:
+        """`agg launch` of a graph given as a dict (written to a file) or a file."""
+        if isinstance(graph, dict):
+            path = self.workdir / f"graph_{next(self._counter)}.yaml"
+            path.write_text(yaml.safe_dump(graph, sort_keys=False))
+            graph = path
+        return self.agg("launch", str(graph), *extra, name=f"launch {Path(graph).name}")
+
+    def start_recorder(self, topics: Iterable[str], output: Path | None = None, *, ready_timeout_s: float = 60.0,
+                       wait_for_topics: bool = True) -> tuple[AggProcess, Path]:
+        """`agg record` of `topics`; returns once it subscribed to each (publishers must exist)."""
+        topics = list(topics)
+        output = output or self.workdir / f"recorded_{next(self._counter)}"
+        recorder = self.agg("record", "-o", str(output), *topics, name="recorder")
+        if wait_for_topics:
+            for topic in topics:
+                recorder.wait_for_line(f"recording {topic} ", ready_timeout_s)
+        return recorder, output
+
+    def stop_recorder(self, recorder: AggProcess, output: Path) -> RecordedBag:
+        code = recorder.interrupt()
+        if code != 0:
+            raise AssertionError(f"recorder exited with {code}:\n{recorder.output}")
+        return read_bag_messages(output)
+
+    def play(self, bag: Path, *args: str, timeout_s: float = 300.0) -> tuple[int, str]:
+        return self.run_agg("play", str(bag), *args, timeout_s=timeout_s)
+
+    def replay(self, bag: Path, record_topics: Iterable[str], *, graph: dict[str, Any] | Path | None = None,
+               play_args: Iterable[str] = (), ready_line: str | None = None,
+               timeout_s: float = 300.0) -> RecordedBag:
+        """Start `graph`, record `record_topics`, play `bag`, stop all; the decoded recording.
+
+        The recorder subscribes as soon as the topics' publishers exist (the nodes of the
+        graph, or the player for the bag's own topics): with wait_for_topics the harness
+        waits for the node publishers before playing, so no early result is missed.
+        """
+        launch = self.launch(graph) if graph is not None else None
+        try:
+            if launch is not None and ready_line:
+                launch.wait_for_line(ready_line, timeout_s=60.0)
+            # the player publishes relative bag topics ('AAA') in the root namespace
+            bag_topics = {t if t.startswith("/") else "/" + t for t in BagReader(bag).topics}
+            node_topics = [t for t in record_topics if t not in bag_topics]
+            recorder, output = self.start_recorder(record_topics, wait_for_topics=False)
+            for topic in node_topics:
+                recorder.wait_for_line(f"recording {topic} ", 60.0)
+            code, text = self.play(bag, *play_args, timeout_s=timeout_s)
+            if code != 0:
+                raise AssertionError(f"agg play exited with {code}:\n{text}")
+            return self.stop_recorder(recorder, output)
+        finally:
+            if launch is not None:
+                launch.interrupt()
+
+    def close(self) -> None:
+        for process in self._processes:
+            if process.process.poll() is None:
+                process.kill()
