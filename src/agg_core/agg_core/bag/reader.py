@@ -186,6 +186,7 @@ class BagReader:
     # -- properties ----------------------------------------------------------------------------
     @property
     def damaged_files(self) -> dict[Path, str]:
+        """Files whose summary could not be read, with the reason (their messages may still be)."""
         return {s.path: s.damage for s in self._states if s.damage and s.damage != "no summary section"}
 
     @property
@@ -208,7 +209,11 @@ class BagReader:
             start = int(self.metadata["starting_time"].get("nanoseconds_since_epoch", 0))
             duration = int(self.metadata.get("duration", {}).get("nanoseconds", 0))
             return start, start + duration
-        times = [m.log_time_ns for m in self.messages()]
+        times = []
+        try:
+            times.extend(m.log_time_ns for m in self.messages())
+        except BagError:
+            pass  # bounds of the readable part; the damage is reported when playing
         return (min(times), max(times)) if times else (0, 0)
 
     # -- messages ------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ import array as _array
 from typing import Any
 
 import numpy as np
+import yaml
 
 __all__ = ["format_message", "select_field"]
 
@@ -41,13 +42,9 @@ def _scalar(value: Any, max_string: int) -> str:
 
 
 def _quote(text: str) -> str:
-    plain = text and not any(c in text for c in ":#{}[],&*?|-<>=!%@`'\"\n") and text.strip() == text
-    if plain and text.lower() not in ("true", "false", "null", "yes", "no", "~"):
-        try:
-            float(text)
-        except ValueError:
-            return text
-    return "'" + text.replace("'", "''") + "'"
+    # YAML's own quoting rules, as ros2 topic echo (which dumps with PyYAML) applies them
+    dumped = yaml.safe_dump(text, default_flow_style=True, width=float("inf"), allow_unicode=True)
+    return dumped.removesuffix("\n").removesuffix("\n...").rstrip("\n")
 
 
 def _element_type(field_type: str) -> str:

@@ -7,6 +7,7 @@ from typing import TypeVar
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 __all__ = ["declare_dataclass_parameters"]
 
@@ -14,6 +15,10 @@ T = TypeVar("T")
 
 _ARRAY_TYPES = {str: ParameterType.PARAMETER_STRING_ARRAY, float: ParameterType.PARAMETER_DOUBLE_ARRAY,
                 int: ParameterType.PARAMETER_INTEGER_ARRAY, bool: ParameterType.PARAMETER_BOOL_ARRAY}
+
+
+_ARRAY_PARAMETER_TYPES = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
+                          int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
 
 
 def declare_dataclass_parameters(node: Node, cls: type[T], descriptions: dict[str, str]) -> T:
@@ -27,8 +32,11 @@ def declare_dataclass_parameters(node: Node, cls: type[T], descriptions: dict[st
         if isinstance(default, tuple):
             element = _tuple_element_type(field.type)
             descriptor.type = _ARRAY_TYPES[element]
-            node.declare_parameter(field.name, list(default), descriptor)
-            values[field.name] = tuple(node.get_parameter(field.name).value or ())
+            # an empty list would be typed BYTE_ARRAY by rclpy: declare the type instead
+            initial = list(default) if default else _ARRAY_PARAMETER_TYPES[element]
+            node.declare_parameter(field.name, initial, descriptor)
+            parameter = node.get_parameter_or(field.name, Parameter(field.name, value=list(default)))
+            values[field.name] = tuple(parameter.value or ())
         else:
             node.declare_parameter(field.name, default, descriptor)
             values[field.name] = node.get_parameter(field.name).value

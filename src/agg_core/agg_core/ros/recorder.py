@@ -113,8 +113,9 @@ class BagRecorder:
     def stop_discovery(self) -> None:
         self._timer.cancel()
 
-    def drain(self, executor, quiet_s: float = 0.2, max_s: float = 5.0) -> None:
-        """Write what DDS has already received: spin until nothing arrives for quiet_s."""
+    def drain(self, executor, quiet_s: float = 0.1, max_s: float = 0.5) -> None:
+        """Write what DDS has already received: spin until nothing arrives for quiet_s, at
+        most max_s (publishers that keep sending do not hold the recorder open)."""
         deadline = time.monotonic() + max_s
         last_work = time.monotonic()
         while time.monotonic() - last_work < quiet_s and time.monotonic() < deadline:

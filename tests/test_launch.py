@@ -1,0 +1,136 @@
+"""`agg launch`: processes with parameters and remappings, prefixed logs, clean shutdown."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+import psutil
+import pytest
+
+from agg_core.errors import ExitCode
+from agg_core.testing import read_bag_messages
+from agg_core.testing.bags import write_image_bag
+
+
+def _descendants(pid: int) -> list[int]:
+    try:
+        return [p.pid for p in psutil.Process(pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(pids: list[int]) -> list[int]:
+    alive = []
+    for pid in pids:
+        try:
+            process = psutil.Process(pid)
+            if process.status() != psutil.STATUS_ZOMBIE:
+                alive.append(pid)
+        except psutil.NoSuchProcess:
+            pass
+    return alive
+
+
+def test_graph_of_player_and_recorder_nodes(harness, tmp_path):
+    """The bag_player and bag_recorder nodes in a graph, with namespace and remapping."""
+    bag = write_image_bag(tmp_path / "images", count=20, width=64, height=48, rate_hz=100.0)
+    out = tmp_path / "recorded"
+    graph = {"name": "rig", "nodes": [
+        {"name": "recorder", "package": "agg_capture", "executable": "bag_recorder",
+         "parameters": {"output": str(out), "topics": ["/rig/camera/image"]}},
+        {"name": "player", "package": "agg_capture", "executable": "bag_player", "namespace": "/rig",
+         "parameters": {"bag": str(bag), "rate": 2.0},
+         "remappings": {"/camera/image_raw": "camera/image"}, "on_exit": "shutdown"},
+    ]}
+    launch = harness.launch(graph)
+    code = launch.wait(120)
+    assert code == 0, launch.output
+    assert "[player]" in launch.output and "[recorder]" in launch.output
+    assert "[launch] player finished (exit code 0)" in launch.output
+    recorded = read_bag_messages(out)
+    assert recorded.count("/rig/camera/image") == 20
+
+
+def test_sigint_stops_every_node_and_leaves_no_orphan(harness):
+    graph = {"nodes": [
+        {"name": f"sleeper{i}", "command": [sys.executable, "-c",
+                                             "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                                             "print('up', flush=True); time.sleep(600)"]}
+        for i in range(2)
+    ] + [{"name": "echo", "command": ["agg", "echo", "/never", "--timeout", "600"]}]}
+    launch = harness.launch(graph, "--grace", "1")
+    for i in range(2):
+        launch.wait_for_line(f"[sleeper{i}] up")
+    launch.wait_for_line("[launch] started echo")
+    time.sleep(1.0)
+    children = _descendants(launch.process.pid)
+    assert len(children) >= 3
+    launch.process.send_signal(signal.SIGINT)
+    assert launch.wait(30) == 0, launch.output
+    assert _alive(children) == []
+    assert "still running; sending SIGTERM" in launch.output  # the sleepers ignored SIGINT
+
+
+def test_launcher_killed_hard_takes_its_nodes_along(harness):
+    graph = {"nodes": [{"name": "sleeper", "command": [sys.executable, "-c",
+                                                        "import time; print('up', flush=True); time.sleep(600)"]}]}
+    launch = harness.launch(graph)
+    launch.wait_for_line("[sleeper] up")
+    children = _descendants(launch.process.pid)
+    launch.process.kill()
+    launch.wait(10)
+    deadline = time.monotonic() + 10
+    while _alive(children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _alive(children) == []
+
+
+def test_node_that_dies_stops_the_graph_with_an_error(harness):
+    graph = {"nodes": [
+        {"name": "crasher", "command": [sys.executable, "-c", "import sys; print('bye', flush=True); sys.exit(3)"]},
+        {"name": "sleeper", "command": [sys.executable, "-c", "import time; time.sleep(600)"]},
+    ]}
+    launch = harness.launch(graph, "--grace", "2")
+    assert launch.wait(60) == ExitCode.NODE_DIED
+    assert "[launch] crasher died (exit code 3)" in launch.output
+    assert "node died: crasher (exit code 3)" in launch.output
+
+
+def test_restart_policy_brings_a_node_back(harness, tmp_path):
+    marker = tmp_path / "runs"
+    script = (f"import pathlib, sys; p = pathlib.Path({str(marker)!r}); n = len(p.read_text()) if p.exists() else 0; "
+              "p.write_text('x' * (n + 1)); print(f'run {n + 1}', flush=True); sys.exit(1 if n < 2 else 0)")
+    graph = {"nodes": [{"name": "flaky", "command": [sys.executable, "-c", script], "restart": "on-failure",
+                        "max_restarts": 5, "restart_delay_s": 0.1, "on_exit": "shutdown"}]}
+    launch = harness.launch(graph)
+    assert launch.wait(60) == 0, launch.output
+    assert launch.output.count("[launch] restarting flaky") == 2
+    assert "[flaky] run 3" in launch.output
+
+
+def test_restarts_exhausted_is_a_failure(harness):
+    graph = {"nodes": [{"name": "broken", "command": [sys.executable, "-c", "raise SystemExit(2)"],
+                        "restart": "always", "max_restarts": 1, "restart_delay_s": 0.1}]}
+    launch = harness.launch(graph)
+    assert launch.wait(60) == ExitCode.NODE_DIED
+
+
+@pytest.mark.parametrize("content,reason", [
+    ("nodes: [", "not valid YAML at line"),
+    ("nodes: []", "'nodes' must be a non-empty list"),
+    ("nodes:\n  - name: a\n    package: agg_capture\n    executable: nope\n", "has no executable 'nope'"),
+    ("nodes:\n  - name: a\n    package: no_such_pkg\n    executable: x\n", "package 'no_such_pkg' is not installed"),
+    ("nodes:\n  - name: a\n    command: [x]\n    restart: sometimes\n", "'restart' must be one of"),
+    ("nodes:\n  - name: a\n    command: [x]\n  - name: a\n    command: [y]\n", "duplicate node name"),
+    ("nodes:\n  - name: a\n    command: [x]\n    colour: red\n", "unknown key(s) colour"),
+])
+def test_malformed_graph_files(harness, tmp_path, content, reason):
+    path = tmp_path / "graph.yaml"
+    path.write_text(content)
+    code, output = harness.run_agg("launch", str(path))
+    assert code == ExitCode.BAD_GRAPH_FILE
+    assert reason in output
+    assert "Traceback" not in output
+    assert len(output.strip().splitlines()) == 1
