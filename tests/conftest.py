@@ -6,7 +6,6 @@ import os
 from pathlib import Path
 
 import pytest
-
 from agg_core.testing import ReplayHarness, isolated_ros_environment
 
 REPO = Path(__file__).resolve().parents[1]

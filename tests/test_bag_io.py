@@ -6,12 +6,11 @@ import os
 import shutil
 
 import pytest
-from rclpy.serialization import deserialize_message, serialize_message
-from std_msgs.msg import String
-
 from agg_core.bag import BagReader, BagWriter, dump_qos_profiles, message_definition, parse_qos_profiles
 from agg_core.bag.msgdefs import split_message_definition
 from agg_core.errors import BagError, TopicNotFoundError
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import String
 
 QOS = [{"history": "keep_last", "depth": 7, "reliability": "best_effort", "durability": "transient_local",
         "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 2_500_000_000,

@@ -5,14 +5,13 @@ from __future__ import annotations
 import os
 
 import pytest
-from rclpy.serialization import serialize_message
-from std_msgs.msg import String
-
 from agg_core.bag import BagReader, BagWriter, message_definition
 from agg_core.errors import ExitCode
 from agg_core.ros.convert import stamp_to_ns
 from agg_core.testing import read_bag_messages
 from agg_core.testing.bags import write_image_bag
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
 RELIABLE = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
              "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,

@@ -4,11 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
-
 from agg_core.errors import ConversionError
 from agg_core.ros.convert import (
     CameraIntrinsics,
@@ -23,6 +18,10 @@ from agg_core.ros.convert import (
     structured_to_pointcloud2,
     xyz_to_pointcloud2,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
 
 @pytest.mark.parametrize("encoding,dtype,channels", [

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from rclpy.serialization import serialize_message
-
 from agg_core.bag import BagWriter, message_definition
 from agg_core.ros.convert import make_header, numpy_to_image
 from agg_core.ros.format import format_message
+from rclpy.serialization import serialize_message
 
 QOS = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
         "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,

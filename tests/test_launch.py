@@ -8,7 +8,6 @@ import time
 
 import psutil
 import pytest
-
 from agg_core.errors import ExitCode
 from agg_core.testing import read_bag_messages
 from agg_core.testing.bags import write_image_bag

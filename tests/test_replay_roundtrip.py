@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from agg_core.ros.convert import image_to_numpy, pointcloud2_to_xyz, stamp_to_ns
 from agg_core.testing import read_bag_messages
 from agg_core.testing.bags import write_cloud_bag, write_image_bag

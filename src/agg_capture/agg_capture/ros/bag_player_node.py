@@ -6,13 +6,12 @@ import signal
 import sys
 from dataclasses import dataclass
 
-from rclpy.node import Node
-
 from agg_core.bag import BagReader
 from agg_core.errors import AggError, ExitCode
 from agg_core.ros.node import init_ros
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.player import BagPlayer, PlayOptions
+from rclpy.node import Node
 
 
 @dataclass(frozen=True)

@@ -6,14 +6,13 @@ import signal
 import sys
 from dataclasses import dataclass
 
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-
 from agg_core.bag import BagWriter
 from agg_core.errors import AggError, ExitCode
 from agg_core.ros.node import init_ros
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.recorder import BagRecorder, RecordOptions
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import time
 
 import rclpy
@@ -17,11 +18,26 @@ __all__ = ["CliNode", "wait_for_topic_type"]
 class CliNode:
     """A short-lived node for one verb; a context manager that shuts rclpy down."""
 
-    def __init__(self, name: str, *, own_signals: bool = False):
+    def __init__(self, name: str, *, own_signals: bool = False, on_stop=None):
+        """own_signals: SIGINT/SIGTERM set `stop_requested` (and call on_stop) instead of
+        raising, so a verb can finish writing before it exits."""
         init_ros(own_signals=own_signals)
         self.node = Node(name, start_parameter_services=False)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
+        self.stop_requested = False
+        self._on_stop = on_stop
+        if own_signals:
+            signal.signal(signal.SIGINT, self._request_stop)
+            signal.signal(signal.SIGTERM, self._request_stop)
+
+    def _request_stop(self, _signum, _frame) -> None:
+        self.stop_requested = True
+        if self._on_stop is not None:
+            self._on_stop()
+
+    def on_stop(self, callback) -> None:
+        self._on_stop = callback
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

@@ -26,7 +26,7 @@ def _size(num_bytes: int) -> str:
 
 
 def _time(ns: int) -> str:
-    moment = datetime.datetime.fromtimestamp(ns / 1e9, tz=datetime.timezone.utc)
+    moment = datetime.datetime.fromtimestamp(ns / 1e9, tz=datetime.UTC)
     return f"{moment.strftime('%b %d %Y %H:%M:%S.%f')[:-3]} UTC ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
 
 

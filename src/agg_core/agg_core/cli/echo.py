@@ -7,7 +7,6 @@ and types generated from a bag's schemas by `agg play`. Long arrays are summaris
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 from agg_core.errors import ExitCode
@@ -39,14 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from agg_core.ros.types import try_message_class
 
     limit = 1 if args.once else args.count
-    stop = {"requested": False}
-
-    def request_stop(signum, _frame):
-        stop["requested"] = True
-
     with CliNode("agg_echo", own_signals=True) as cli:
-        signal.signal(signal.SIGINT, request_stop)
-        signal.signal(signal.SIGTERM, request_stop)
         topic = cli.node.resolve_topic_name(args.topic)
         type_name = wait_for_topic_type(cli, topic, args.timeout)
         msg_type = try_message_class(type_name)
@@ -70,6 +62,6 @@ def run(args: argparse.Namespace) -> int:
             printed["n"] += 1
 
         cli.node.create_subscription(msg_type, topic, on_message, qos)
-        while not stop["requested"] and (limit is None or printed["n"] < limit):
+        while not cli.stop_requested and (limit is None or printed["n"] < limit):
             cli.executor.spin_once(timeout_sec=0.05)
     return ExitCode.OK

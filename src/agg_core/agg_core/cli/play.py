@@ -9,7 +9,6 @@ installed are generated from the schemas embedded in the bag.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 from agg_core.bag import BagReader
@@ -54,12 +53,7 @@ def run(args: argparse.Namespace) -> int:
     reader = BagReader(args.bag)
     with CliNode("agg_player", own_signals=True) as cli:
         player = BagPlayer(cli.node, reader, options, log=lambda text: print(f"[agg play] {text}", file=sys.stderr))
-
-        def stop(signum, _frame):
-            player.request_stop()
-
-        signal.signal(signal.SIGINT, stop)
-        signal.signal(signal.SIGTERM, stop)
+        cli.on_stop(player.request_stop)
         # A damaged bag raises BagError after every readable message was played and
         # acknowledged (play() lingers in its finally).
         stats = player.play()

@@ -9,7 +9,6 @@ complete chunk (agg bag info and agg play read such files).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 
@@ -41,20 +40,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give topics to record or --all (not both)")
     options = RecordOptions(topics=tuple(args.topics), all_topics=args.all, exclude=args.exclude,
                             include_system_topics=args.include_system_topics)
-    stop = {"requested": False}
-
-    def request_stop(signum, _frame):
-        stop["requested"] = True
-
     with CliNode("agg_recorder", own_signals=True) as cli:
-        signal.signal(signal.SIGINT, request_stop)
-        signal.signal(signal.SIGTERM, request_stop)
         writer = BagWriter(args.output, compression=args.compression)
         recorder = BagRecorder(cli.node, writer, options, log=lambda text: print(f"[agg record] {text}", file=sys.stderr))
         started = time.monotonic()
         code = ExitCode.OK
         try:
-            while not stop["requested"]:
+            while not cli.stop_requested:
                 cli.executor.spin_once(timeout_sec=0.05)
                 elapsed = time.monotonic() - started
                 if args.duration is not None and elapsed >= args.duration:
@@ -70,5 +62,6 @@ def run(args: argparse.Namespace) -> int:
             writer.close()
         stats = recorder.stats
         print(f"[agg record] wrote {stats.messages} messages ({stats.bytes / 1e6:.1f} MB) on "
-              f"{len(stats.per_topic)} topics to {args.output}", file=sys.stderr)
+              f"{len(stats.per_topic)} topics to {args.output} (first to last write {stats.write_span_s:.2f} s)",
+              file=sys.stderr)
         return code

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
-import sys
 import time
 
 from agg_core.errors import ExitCode, TypeDefinitionError
@@ -21,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     info = sub.add_parser("info", help="type, publishers and subscriptions of a topic")
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true", help="each endpoint with its QoS")
-    info.add_argument("--spin-time", type=float, default=1.5, metavar="S")
+    info.add_argument("--spin-time", type=float, default=5.0, metavar="S", help="max discovery time (default 5 s)")
     hz = sub.add_parser("hz", help="rate of a topic")
     hz.add_argument("topic")
     hz.add_argument("--window", type=int, default=100, metavar="N", help="messages in the rate window")
@@ -52,10 +50,15 @@ def _info(cli, args) -> int:
     from agg_core.errors import TopicNotFoundError
 
     topic = cli.node.resolve_topic_name(args.topic)
-    cli.spin_for(args.spin_time)
-    types = dict(cli.node.get_topic_names_and_types()).get(topic)
+    deadline = time.monotonic() + args.spin_time
+    while True:  # discovery takes a moment; answer as soon as the topic is seen
+        types = dict(cli.node.get_topic_names_and_types()).get(topic)
+        if types or time.monotonic() >= deadline:
+            break
+        cli.spin_for(0.1)
     if not types:
-        raise TopicNotFoundError(f"topic {topic} is not on the graph")
+        raise TopicNotFoundError(f"topic {topic} is not on the graph (waited {args.spin_time:g} s)")
+    cli.spin_for(0.3)  # let the remaining endpoints of the topic arrive
     publishers = cli.node.get_publishers_info_by_topic(topic)
     subscriptions = cli.node.get_subscriptions_info_by_topic(topic)
     print(f"Type: {', '.join(types)}")
@@ -81,9 +84,6 @@ def _hz(cli, args) -> int:
     if msg_type is None:
         raise TypeDefinitionError(f"type {type_name} of {topic} has no definition here")
     arrivals: list[float] = []
-    stop = {"requested": False}
-    signal.signal(signal.SIGINT, lambda *_: stop.update(requested=True))
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(requested=True))
 
     def on_message(_data) -> None:
         arrivals.append(time.monotonic())
@@ -93,7 +93,7 @@ def _hz(cli, args) -> int:
     cli.node.create_subscription(msg_type, topic, on_message, qos_profile_sensor_data, raw=True)
     reports = 0
     next_report = time.monotonic() + 1.0
-    while not stop["requested"] and (args.count is None or reports < args.count):
+    while not cli.stop_requested and (args.count is None or reports < args.count):
         cli.executor.spin_once(timeout_sec=0.05)
         if time.monotonic() < next_report:
             continue

@@ -41,6 +41,14 @@ class RecordStats:
     bytes: int = 0
     per_topic: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, str] = field(default_factory=dict)   # topic -> reason
+    first_write_s: float | None = None   # time.monotonic() of the first and last write
+    last_write_s: float | None = None
+
+    @property
+    def write_span_s(self) -> float:
+        if self.first_write_s is None or self.last_write_s is None:
+            return 0.0
+        return self.last_write_s - self.first_write_s
 
 
 class BagRecorder:
@@ -102,6 +110,10 @@ class BagRecorder:
         def on_message(data: bytes, info: dict) -> None:
             received = info.get("received_timestamp") or time.time_ns()
             self.writer.write(topic, received, data, info.get("source_timestamp") or received)
+            now = time.monotonic()
+            if self.stats.first_write_s is None:
+                self.stats.first_write_s = now
+            self.stats.last_write_s = now
             self.stats.messages += 1
             self.stats.bytes += len(data)
             self.stats.per_topic[topic] = self.stats.per_topic.get(topic, 0) + 1
@@ -113,13 +125,18 @@ class BagRecorder:
     def stop_discovery(self) -> None:
         self._timer.cancel()
 
-    def drain(self, executor, quiet_s: float = 0.1, max_s: float = 0.5) -> None:
-        """Write what DDS has already received: spin until nothing arrives for quiet_s, at
-        most max_s (publishers that keep sending do not hold the recorder open)."""
+    def drain(self, executor, max_s: float = 60.0) -> None:
+        """Write the backlog DDS has already received (the keep-all history), then return.
+
+        Spins without waiting until two consecutive spins take nothing: a backlog is
+        written out in full, while a publisher that keeps sending slower than the recorder
+        writes does not hold it open. max_s bounds a publisher that outpaces the disk.
+        """
         deadline = time.monotonic() + max_s
-        last_work = time.monotonic()
-        while time.monotonic() - last_work < quiet_s and time.monotonic() < deadline:
+        idle = 0
+        while idle < 2 and time.monotonic() < deadline:
             before = self.stats.messages
-            executor.spin_once(timeout_sec=0.02)
-            if self.stats.messages != before:
-                last_work = time.monotonic()
+            executor.spin_once(timeout_sec=0.002)
+            idle = idle + 1 if self.stats.messages == before else 0
+        if time.monotonic() >= deadline:
+            self.log(f"stopped draining after {max_s:g} s: publishers outpace the recorder")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import importlib
-from functools import lru_cache
+from functools import cache
 
 from agg_core.bag.msgdefs import normalise_type_name, split_message_definition
 from agg_core.errors import TypeDefinitionError
@@ -23,7 +23,7 @@ def _import(full_name: str) -> type | None:
     return getattr(module, name, None)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _installed(full_name: str) -> type | None:
     return _import(full_name)
 

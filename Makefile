@@ -1,0 +1,38 @@
+# The two commands of the README: `make demo` and `make test`. Both set up first.
+.PHONY: setup demo test test-fast bench lint clean demo-bag
+
+VENV := .venv
+PY := $(VENV)/bin/python
+AGG := $(VENV)/bin/agg
+# Tests and the demo run on their own graph: localhost discovery, a domain of their own.
+DEMO_ENV := ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-77}
+
+setup:
+	@bash tools/setup.sh
+
+demo: setup
+	@rm -rf out/demo
+	@echo "== bundled bag"
+	@$(AGG) bag info bags/sensor_smoke
+	@echo "== agg launch graphs/demo.yaml (player -> recorder, camera calibration echo)"
+	@$(DEMO_ENV) $(AGG) launch graphs/demo.yaml
+	@echo "== what the graph recorded"
+	@$(AGG) bag info out/demo/recorded
+
+test: setup
+	@$(PY) -m pytest -q -ra
+
+test-fast: setup
+	@$(PY) -m pytest -q -ra -m "not slow"
+
+bench: setup
+	@$(DEMO_ENV) $(PY) tools/bench_transport.py
+
+lint: setup
+	@$(VENV)/bin/ruff check src tests tools
+
+demo-bag: setup
+	@$(PY) tools/make_demo_bag.py
+
+clean:
+	rm -rf build out

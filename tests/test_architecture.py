@@ -1,0 +1,72 @@
+"""Thin nodes, pure core: the rules the layout depends on, checked on the source."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SRC = REPO / "src"
+ROS_MODULES = ("rclpy", "rosidl_runtime_py")
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def _is_ros(name: str) -> bool:
+    return name in ROS_MODULES or name.endswith("_msgs") or name.endswith("_srvs") or name == "builtin_interfaces"
+
+
+def _python_files(*parts: str):
+    yield from (p for p in SRC.glob("/".join(parts)) if p.is_file())
+
+
+def test_core_and_models_never_import_ros():
+    offenders = []
+    for path in list(_python_files("*", "*", "core", "**", "*.py")) + list(_python_files("*", "*", "models", "**", "*.py")):
+        bad = sorted(n for n in _imports(path) if _is_ros(n))
+        if bad:
+            offenders.append(f"{path.relative_to(REPO)}: {', '.join(bad)}")
+    assert offenders == []
+
+
+def test_agg_core_imports_ros_only_in_its_ros_facing_modules():
+    allowed = {"ros", "cli", "testing"}  # ROS-facing: conversions, nodes, verbs, harness
+    offenders = []
+    for path in _python_files("agg_core", "agg_core", "**", "*.py"):
+        relative = path.relative_to(SRC / "agg_core" / "agg_core")
+        if relative.parts[0] in allowed:
+            continue
+        bad = sorted(n for n in _imports(path) if _is_ros(n))
+        if bad:
+            offenders.append(f"{relative}: {', '.join(bad)}")
+    assert offenders == []
+
+
+def test_packages_do_not_import_each_others_internals():
+    """Only agg_core (and agg_msgs) are shared; a package never imports another package."""
+    packages = ("agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete")
+    offenders = []
+    for package in packages:
+        for path in _python_files(package, package, "**", "*.py"):
+            others = sorted(n for n in _imports(path) if n in packages and n != package)
+            if others:
+                offenders.append(f"{path.relative_to(REPO)}: {', '.join(others)}")
+    assert offenders == []
+
+
+def test_every_package_has_the_ament_python_skeleton():
+    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+        root = SRC / package
+        assert (root / "package.xml").is_file() and "<build_type>ament_python</build_type>" in (root / "package.xml").read_text()
+        assert (root / "resource" / package).is_file()
+        assert (root / "setup.py").is_file()
+        assert (root / package / "__init__.py").is_file()
