@@ -11,7 +11,10 @@ def test_topic_list_info_hz(harness, tmp_path):
     bag = write_image_bag(tmp_path / "images", count=50, width=32, height=24, rate_hz=20.0)
     player = harness.agg("play", str(bag), "--loop", "--wait-for-subscribers", "0", name="player")
     try:
-        code, listing = harness.run_agg("topic", "list", "-t")
+        for _ in range(10):  # discovery of a new process can take a few seconds
+            code, listing = harness.run_agg("topic", "list", "-t")
+            if "/camera/image_raw" in listing:
+                break
         assert code == 0 and "/camera/image_raw [sensor_msgs/msg/Image]" in listing
         code, info = harness.run_agg("topic", "info", "/camera/image_raw", "-v")
         assert code == 0, info

@@ -36,7 +36,8 @@ class PlayOptions:
     topics: tuple[str, ...] | None = None  # bag topics to play (None: all)
     start_offset_s: float = 0.0            # skip this much of the bag's beginning
     duration_s: float | None = None        # play only this much of the bag
-    wait_for_subscribers_s: float = 10.0   # max wait for every topic to have a subscriber
+    wait_for_subscribers_s: float = 10.0   # max wait for every topic to have min_subscribers
+    min_subscribers: int = 1               # matched subscribers each topic waits for
     linger_s: float = 30.0                 # max wait for reliable subscribers to acknowledge
     remap: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
 
@@ -45,6 +46,8 @@ class PlayOptions:
             raise UsageError(f"--rate must be positive, got {self.rate}")
         if self.start_offset_s < 0:
             raise UsageError(f"--start must not be negative, got {self.start_offset_s}")
+        if self.min_subscribers < 0:
+            raise UsageError(f"--subscribers must not be negative, got {self.min_subscribers}")
         if self.duration_s is not None and self.duration_s < 0:
             raise UsageError(f"--duration must not be negative, got {self.duration_s}")
 
@@ -120,7 +123,8 @@ class BagPlayer:
         """Wait until every topic has a matched subscriber; returns those still without."""
         deadline = time.monotonic() + self.options.wait_for_subscribers_s
         while True:
-            unmatched = [n for n, o in self.outputs.items() if o.publisher.get_subscription_count() == 0]
+            unmatched = [n for n, o in self.outputs.items()
+                         if o.publisher.get_subscription_count() < self.options.min_subscribers]
             if not unmatched or time.monotonic() >= deadline or self.stop_requested:
                 return unmatched
             time.sleep(0.01)
@@ -129,7 +133,8 @@ class BagPlayer:
         stats = PlayStats()
         stats.unmatched_topics = self.wait_for_subscribers()
         if stats.unmatched_topics:
-            self.log(f"no subscriber after {self.options.wait_for_subscribers_s:g} s on "
+            self.log(f"fewer than {self.options.min_subscribers} subscriber(s) after "
+                     f"{self.options.wait_for_subscribers_s:g} s on "
                      f"{', '.join(stats.unmatched_topics)}; playing anyway")
         first_ns = last_ns = None
         if self.options.start_offset_s > 0 or self.options.duration_s is not None:

@@ -193,6 +193,9 @@ class ReplayHarness:
         return read_bag_messages(output)
 
     def play(self, bag: Path, *args: str, timeout_s: float = 300.0) -> tuple[int, str]:
+        """`agg play`; it waits (up to 60 s unless args say otherwise) for subscribers."""
+        if "--wait-for-subscribers" not in args:
+            args = (*args, "--wait-for-subscribers", "60")
         return self.run_agg("play", str(bag), *args, timeout_s=timeout_s)
 
     def replay(self, bag: Path, record_topics: Iterable[str], *, graph: dict[str, Any] | Path | None = None,

@@ -1,0 +1,38 @@
+"""`agg play` options and QoS: --start/--duration windows, --remap, recorded QoS offered."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SMOKE = REPO / "bags" / "sensor_smoke"
+
+
+def test_start_and_duration_select_a_window(harness):
+    recorded = harness.replay(SMOKE, ["/rig/camera/image_raw"],
+                              play_args=["--topics", "/rig/camera/image_raw", "--start", "1.0", "--duration", "1.0",
+                                         "--rate", "4"])
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in recorded.of("/rig/camera/image_raw")]
+    first = 1_700_000_000_000_000_000
+    assert stamps == [first + i * 100_000_000 for i in range(10, 21)]  # 1.0 s to 2.0 s inclusive
+
+
+def test_remap_publishes_under_another_name(harness):
+    recorder, output = harness.start_recorder(["/belt/image"], wait_for_topics=False)
+    code, text = harness.play(SMOKE, "--topics", "/rig/camera/image_raw", "--remap",
+                              "/rig/camera/image_raw:=/belt/image", "--rate", "5")
+    assert code == 0, text
+    assert harness.stop_recorder(recorder, output).count("/belt/image") == 30
+
+
+def test_recorded_transient_local_qos_is_offered(harness, shared_bags):
+    """cdr_test recorded its publishers as reliable + transient local: so does the player."""
+    player = harness.agg("play", str(shared_bags / "cdr_test"), "--loop", "--rate", "0.2",
+                         "--wait-for-subscribers", "0", name="player")
+    try:
+        code, info = harness.run_agg("topic", "info", "/array_topic", "-v", "--spin-time", "60")
+        assert code == 0, info + player.output
+        assert re.search(r"Publisher: /agg_player reliability=reliable durability=transient_local", info), info
+    finally:
+        player.interrupt()
