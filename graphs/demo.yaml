@@ -12,7 +12,7 @@ nodes:
       topics: [/rig/camera/image_raw, /rig/camera/camera_info, /rig/lidar/points]
       compression: zstd
   - name: calibration
-    command: [agg, echo, /rig/camera/camera_info, --once, --field, k]
+    command: [agg, echo, /rig/camera/camera_info, --once, --field, k, --timeout, "60"]
   - name: player
     package: agg_capture
     executable: bag_player

@@ -61,8 +61,8 @@ def _bag(tmp_path):
 
 def test_echo_agg_msgs_type_with_count_and_field(harness, tmp_path):
     bag = _bag(tmp_path)
-    echo = harness.agg("echo", "/report", "--count", "2", name="echo")
-    field_echo = harness.agg("echo", "/report", "--field", "summaries", "--once", name="echo field")
+    echo = harness.agg("echo", "/report", "--count", "2", "--timeout", "60", name="echo")
+    field_echo = harness.agg("echo", "/report", "--field", "summaries", "--once", "--timeout", "60", name="echo field")
     # the echos subscribe once the player's publishers appear; the player waits for both
     code, output = harness.play(bag, "--topics", "/report", "--subscribers", "2", "--wait-for-subscribers", "60")
     assert code == 0, output
@@ -71,7 +71,7 @@ def test_echo_agg_msgs_type_with_count_and_field(harness, tmp_path):
     assert len(documents) == 2
     assert "sample_size: 0" in documents[0] and "sample_size: 1" in documents[1]
     assert field_echo.output.startswith("value:\n- name: flat_elongated_ratio")
-    image_echo = harness.agg("echo", "/image", "--once", name="echo image")
+    image_echo = harness.agg("echo", "/image", "--once", "--timeout", "60", name="echo image")
     code, output = harness.play(bag, "--topics", "/image", "--wait-for-subscribers", "60")
     assert code == 0, output
     assert image_echo.wait(30) == 0
