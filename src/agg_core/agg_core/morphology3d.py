@@ -1,0 +1,272 @@
+"""3D morphology of particles (dissertation ch. 6 and 10), one implementation for all.
+
+Indices, all SI:
+    volume V (m^3) and surface area A (m^2) of a closed surface;
+    ESD = (6 V / pi)^(1/3), the diameter of the sphere of equal volume;
+    a <= b <= c, edges of the minimum-volume bounding box (principal dimensions);
+    3D FER = c / a;
+    Wadell sphericity = (36 pi V^2)^(1/3) / A (1 for a sphere, 0.806 cube, 0.671 tetrahedron).
+
+Meshes are measured directly (they must be closed). Point clouds are first given a surface:
+`surface_method="convex_hull"` (exact for convex particles, overestimates concave ones) or
+`"poisson"` (screened Poisson reconstruction, the seed's choice for dense complete clouds,
+falling back to the hull when the result is not watertight); the result states the method
+used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from agg_core.errors import AggError
+
+__all__ = [
+    "Morphology3D",
+    "MorphologyError",
+    "OrientedBox",
+    "mesh_surface_area",
+    "mesh_volume",
+    "minimum_volume_box",
+    "morphology_of_mesh",
+    "morphology_of_points",
+]
+
+
+class MorphologyError(AggError, ValueError):
+    """Input that has no well-defined 3D morphology (open mesh, degenerate, too few points)."""
+
+
+@dataclass(frozen=True)
+class OrientedBox:
+    """center: (3,) m; axes: (3, 3) rows are unit axes, sorted so extents are ascending;
+    extents: (3,) full edge lengths (a, b, c) in m."""
+
+    center: np.ndarray
+    axes: np.ndarray
+    extents: np.ndarray
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(self.extents))
+
+
+@dataclass(frozen=True)
+class Morphology3D:
+    volume_m3: float
+    surface_area_m2: float
+    equivalent_spherical_diameter_m: float
+    shortest_dimension_m: float
+    intermediate_dimension_m: float
+    longest_dimension_m: float
+    flat_elongated_ratio: float
+    sphericity: float
+    surface_method: str = "mesh"
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 4:
+        raise MorphologyError(f"vertices must be (N>=4, 3), got {vertices.shape}")
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) < 4:
+        raise MorphologyError(f"faces must be (M>=4, 3) triangles, got {faces.shape}")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise MorphologyError("faces index vertices that do not exist")
+    if not np.isfinite(vertices).all():
+        raise MorphologyError("vertices contain NaN or Inf")
+    return vertices, faces
+
+
+def mesh_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Enclosed volume (m^3) of a closed, consistently oriented triangle mesh (divergence
+    theorem); the absolute value, so inward-facing orientation is accepted."""
+    vertices, faces = _check_mesh(vertices, faces)
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    return float(abs(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0)
+
+
+def mesh_surface_area(vertices: np.ndarray, faces: np.ndarray) -> float:
+    vertices, faces = _check_mesh(vertices, faces)
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    return float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum() / 2.0)
+
+
+def is_closed(faces: np.ndarray) -> bool:
+    """Every edge shared by exactly two faces (a closed 2-manifold surface)."""
+    faces = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(len(counts)) and bool((counts == 2).all())
+
+
+def _min_area_rectangle(points_2d: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Smallest-area enclosing rectangle of 2D points by rotating calipers over the hull
+    edges: (area, unit direction of one side (2,), extents (2,))."""
+    try:
+        hull = points_2d[ConvexHull(points_2d).vertices]
+    except Exception:  # collinear projection (a flat face of a needle): zero area
+        span = points_2d.max(axis=0) - points_2d.min(axis=0)
+        return 0.0, np.array([1.0, 0.0]), span
+    edges = np.roll(hull, -1, axis=0) - hull
+    lengths = np.linalg.norm(edges, axis=1)
+    directions = edges[lengths > 1e-15] / lengths[lengths > 1e-15, None]       # (E, 2)
+    normals = np.stack([-directions[:, 1], directions[:, 0]], axis=1)           # (E, 2)
+    along = hull @ directions.T                                                  # (P, E)
+    across = hull @ normals.T
+    widths = along.max(axis=0) - along.min(axis=0)
+    heights = across.max(axis=0) - across.min(axis=0)
+    best = int(np.argmin(widths * heights))
+    return float(widths[best] * heights[best]), directions[best], np.array([widths[best], heights[best]])
+
+
+_CANDIDATE_FACETS = 64
+_REFINE_STEPS_DEG = (4.0, 2.0, 1.0, 0.5, 0.25, 0.1)
+
+
+def _box_volume(vertices: np.ndarray, axes: np.ndarray) -> float:
+    return float(np.prod(np.ptp(vertices @ axes.T, axis=0)))
+
+
+def _flush_box_axes(vertices: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Axes of the smallest box with one face perpendicular to `normal`."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(normal, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    _, direction, _ = _min_area_rectangle(np.stack([vertices @ u, vertices @ v], axis=1))
+    axis_1 = direction[0] * u + direction[1] * v
+    return np.stack([axis_1, np.cross(normal, axis_1), normal])
+
+
+def _rotation(axis: int, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = [k for k in range(3) if k != axis]
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def minimum_volume_box(points: np.ndarray) -> OrientedBox:
+    """Minimum-volume oriented bounding box of points (m).
+
+    After O'Rourke, the optimal box has a face flush with a face of the convex hull (or
+    two edges flush). Candidates are the boxes flush with the largest hull facets and the
+    principal axes, each sized by rotating calipers; the best one is then refined by
+    small rotations about its own axes. Exact for boxes and prisms, within a fraction of
+    a percent on rock shapes. Hand-written because Open3D's minimal box is quadratic in
+    the hull size (seconds for a dense sphere) and warns on degenerate rotations.
+
+    points: (N, 3) float, N >= 4, not all coplanar.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 4:
+        raise MorphologyError(f"need (N>=4, 3) points for a bounding box, got {points.shape}")
+    try:
+        hull = ConvexHull(points)
+    except Exception as error:
+        raise MorphologyError(f"points are degenerate (coplanar or collinear): {error}") from None
+    vertices = points[hull.vertices]
+    # facets: hull triangles grouped by normal, weighted by their area
+    corners = points[hull.simplices]
+    areas = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) / 2
+    keys, inverse = np.unique(np.round(hull.equations[:, :3], 5), axis=0, return_inverse=True)
+    facet_area = np.bincount(inverse.reshape(-1), weights=areas)
+    normals = keys[np.argsort(facet_area)[::-1][:_CANDIDATE_FACETS]]
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    centred = vertices - vertices.mean(axis=0)
+    principal = np.linalg.svd(centred, full_matrices=False)[2]
+    candidates = [_flush_box_axes(vertices, n) for n in normals] + [principal]
+    volumes = [_box_volume(vertices, axes) for axes in candidates]
+    axes = candidates[int(np.argmin(volumes))]
+    volume = min(volumes)
+    for step in np.radians(_REFINE_STEPS_DEG):
+        improved = True
+        while improved:
+            improved = False
+            for axis in range(3):
+                for sign in (1.0, -1.0):
+                    trial = _rotation(axis, sign * step) @ axes
+                    trial_volume = _box_volume(vertices, trial)
+                    if trial_volume < volume * (1 - 1e-9):
+                        axes, volume, improved = trial, trial_volume, True
+    projected = vertices @ axes.T
+    low, high = projected.min(axis=0), projected.max(axis=0)
+    extents = high - low
+    center = ((low + high) / 2.0) @ axes
+    order = np.argsort(extents)
+    return OrientedBox(center=center, axes=axes[order], extents=extents[order])
+
+
+def _indices(volume: float, area: float, box: OrientedBox, method: str) -> Morphology3D:
+    if volume <= 0 or area <= 0:
+        raise MorphologyError(f"surface encloses no volume (V={volume:g} m^3, A={area:g} m^2)")
+    a, b, c = (float(x) for x in box.extents)
+    return Morphology3D(
+        volume_m3=volume, surface_area_m2=area,
+        equivalent_spherical_diameter_m=float((6.0 * volume / np.pi) ** (1.0 / 3.0)),
+        shortest_dimension_m=a, intermediate_dimension_m=b, longest_dimension_m=c,
+        flat_elongated_ratio=c / a if a > 0 else float("inf"),
+        sphericity=float((36.0 * np.pi * volume**2) ** (1.0 / 3.0) / area),
+        surface_method=method)
+
+
+def morphology_of_mesh(vertices: np.ndarray, faces: np.ndarray) -> Morphology3D:
+    """Morphology of a closed triangle mesh. vertices: (N, 3) m; faces: (M, 3) int."""
+    vertices, faces = _check_mesh(vertices, faces)
+    if not is_closed(faces):
+        raise MorphologyError("mesh is not closed (some edges are not shared by exactly two faces)")
+    return _indices(mesh_volume(vertices, faces), mesh_surface_area(vertices, faces),
+                    minimum_volume_box(vertices), "mesh")
+
+
+def morphology_of_points(points: np.ndarray, *, surface_method: str = "convex_hull",
+                         poisson_depth: int = 7) -> Morphology3D:
+    """Morphology of a particle's (complete) point cloud. points: (N, 3) m."""
+    points = np.asarray(points, dtype=np.float64)
+    points = points[np.isfinite(points).all(axis=1)] if points.ndim == 2 else points
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 10:
+        raise MorphologyError(f"need at least 10 finite (x, y, z) points, got {points.shape}")
+    box = minimum_volume_box(points)
+    if surface_method == "poisson":
+        mesh = _poisson_mesh(points, poisson_depth)
+        if mesh is not None:
+            vertices, faces = mesh
+            return _indices(mesh_volume(vertices, faces), mesh_surface_area(vertices, faces), box, "poisson")
+        surface_method = "convex_hull"
+        method_used = "convex_hull (poisson not watertight)"
+    elif surface_method == "convex_hull":
+        method_used = "convex_hull"
+    else:
+        raise MorphologyError(f"unknown surface_method {surface_method!r} (convex_hull or poisson)")
+    hull = ConvexHull(points)
+    return _indices(float(hull.volume), float(hull.area), box, method_used)
+
+
+def _poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarray] | None:
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    spacing = float(np.mean(cloud.compute_nearest_neighbor_distance()))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=spacing * 4, max_nn=30))
+    # orient normals outwards from the centroid: particles are star-shaped enough for this
+    centroid = points.mean(axis=0)
+    normals = np.asarray(cloud.normals)
+    flip = np.einsum("ij,ij->i", normals, points - centroid) < 0
+    normals[flip] *= -1
+    cloud.normals = o3d.utility.Vector3dVector(normals)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth)
+    mesh.remove_degenerate_triangles()
+    mesh.remove_duplicated_vertices()
+    faces = np.asarray(mesh.triangles)
+    # closed edge-manifold is what the volume integral needs; Open3D's is_watertight also
+    # demands no self-intersection, which Poisson's near-degenerate triangles often fail
+    if len(faces) < 4 or not is_closed(faces):
+        return None
+    return np.asarray(mesh.vertices), faces

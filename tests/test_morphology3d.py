@@ -1,0 +1,94 @@
+"""3D morphology on analytic shapes: sphericity, dimensions, rotation invariance."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+from scipy.spatial.transform import Rotation
+
+from agg_core.morphology3d import (
+    MorphologyError,
+    minimum_volume_box,
+    morphology_of_mesh,
+    morphology_of_points,
+)
+
+
+def _mesh(mesh: o3d.geometry.TriangleMesh):
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+
+
+def _rotate(vertices, seed):
+    return Rotation.random(random_state=seed).apply(vertices) + np.array([0.3, -1.2, 2.0])
+
+
+def test_sphere():
+    vertices, faces = _mesh(o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=80))
+    result = morphology_of_mesh(vertices, faces)
+    assert result.sphericity == pytest.approx(1.0, abs=0.002)
+    assert result.equivalent_spherical_diameter_m == pytest.approx(0.2, rel=0.003)
+    assert result.volume_m3 == pytest.approx(4 / 3 * np.pi * 0.1**3, rel=0.005)
+    assert result.flat_elongated_ratio == pytest.approx(1.0, abs=0.01)
+
+
+def test_cube_and_tetrahedron_sphericity():
+    cube = morphology_of_mesh(*_mesh(o3d.geometry.TriangleMesh.create_box(0.2, 0.2, 0.2)))
+    assert cube.sphericity == pytest.approx(0.806, abs=0.001)
+    assert cube.volume_m3 == pytest.approx(0.008, rel=1e-9)
+    tetra = morphology_of_mesh(*_mesh(o3d.geometry.TriangleMesh.create_tetrahedron(radius=0.1)))
+    assert tetra.sphericity == pytest.approx(0.671, abs=0.001)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_box_dimensions_exact_under_rotation(seed):
+    vertices, faces = _mesh(o3d.geometry.TriangleMesh.create_box(0.05, 0.12, 0.3))
+    result = morphology_of_mesh(_rotate(vertices, seed), faces)
+    assert result.shortest_dimension_m == pytest.approx(0.05, rel=0.005)
+    assert result.intermediate_dimension_m == pytest.approx(0.12, rel=0.005)
+    assert result.longest_dimension_m == pytest.approx(0.3, rel=0.005)
+    assert result.flat_elongated_ratio == pytest.approx(6.0, rel=0.01)
+
+
+def test_rotated_rock_gives_the_same_answers():
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(400, 3)) * [0.05, 0.08, 0.15]
+    hull = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).compute_convex_hull()[0]
+    vertices, faces = _mesh(hull)
+    base = morphology_of_mesh(vertices, faces)
+    for seed in range(3):
+        turned = morphology_of_mesh(_rotate(vertices, seed), faces)
+        for key in ("volume_m3", "surface_area_m2", "sphericity"):
+            assert getattr(turned, key) == pytest.approx(getattr(base, key), rel=1e-9), key
+        for key in ("shortest_dimension_m", "intermediate_dimension_m", "longest_dimension_m"):
+            assert getattr(turned, key) == pytest.approx(getattr(base, key), rel=0.005), key
+
+
+def test_box_of_points_matches_ellipsoid_axes():
+    rng = np.random.default_rng(1)
+    direction = rng.normal(size=(20000, 3))
+    surface = direction / np.linalg.norm(direction, axis=1, keepdims=True) * [0.02, 0.05, 0.1]
+    box = minimum_volume_box(_rotate(surface, 7))
+    np.testing.assert_allclose(box.extents, [0.04, 0.1, 0.2], rtol=0.01)
+    assert np.allclose(box.axes @ box.axes.T, np.eye(3), atol=1e-9)
+
+
+@pytest.mark.parametrize("method,tolerance", [("convex_hull", 0.01), ("poisson", 0.03)])
+def test_point_cloud_surface_methods(method, tolerance):
+    sphere = o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=60)
+    points = np.asarray(sphere.sample_points_uniformly(8000).points)
+    result = morphology_of_points(points, surface_method=method)
+    assert result.volume_m3 == pytest.approx(4 / 3 * np.pi * 0.1**3, rel=tolerance)
+    assert result.surface_method.startswith(method)
+
+
+def test_bad_inputs_are_named():
+    vertices, faces = _mesh(o3d.geometry.TriangleMesh.create_box())
+    with pytest.raises(MorphologyError, match="not closed"):
+        morphology_of_mesh(vertices, faces[:-1])
+    with pytest.raises(MorphologyError, match="degenerate"):
+        minimum_volume_box(np.c_[np.random.default_rng(0).normal(size=(50, 2)), np.zeros(50)])
+    with pytest.raises(MorphologyError, match="at least 10"):
+        morphology_of_points(np.zeros((3, 3)))
+    with pytest.raises(MorphologyError, match="NaN"):
+        morphology_of_mesh(np.full_like(vertices, np.nan), faces)
