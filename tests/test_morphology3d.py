@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 import pytest
-from scipy.spatial.transform import Rotation
-
 from agg_core.morphology3d import (
     MorphologyError,
     minimum_volume_box,
     morphology_of_mesh,
     morphology_of_points,
 )
+from scipy.spatial.transform import Rotation
 
 
 def _mesh(mesh: o3d.geometry.TriangleMesh):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 import pytest
-
 from agg_capture.core.particles import (
     CATEGORIES,
     LOD_FACES,

@@ -21,11 +21,10 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
-from scipy.spatial import ConvexHull, HalfspaceIntersection
-
 from agg_core.errors import AggError
 from agg_core.morphology3d import Morphology3D, is_closed, morphology_of_mesh
 from agg_core.units import INCH_M
+from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 __all__ = [
     "CATEGORIES",
