@@ -27,6 +27,7 @@ test-fast: setup
 
 bench: setup
 	@$(DEMO_ENV) $(PY) tools/bench_transport.py
+	@$(PY) tools/bench_world.py
 
 lint: setup
 	@$(VENV)/bin/ruff check src tests tools
