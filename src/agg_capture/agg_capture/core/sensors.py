@@ -54,6 +54,8 @@ class SceneGeometry:
     meshes: list[tuple[np.ndarray, np.ndarray, int, np.ndarray]] = field(default_factory=list)
     ground_size_m: float = 20.0
     ground: bool = True
+    ground_albedo: tuple[float, float, float] = GROUND_ALBEDO
+    ground_texture: float = 0.45   # texture contrast of the ground (0: flat colour, e.g. a belt)
 
     def build(self) -> tuple[o3d.t.geometry.RaycastingScene, np.ndarray, np.ndarray]:
         """The raycasting scene, label per geometry id, albedo per geometry id."""
@@ -64,7 +66,7 @@ class SceneGeometry:
             vertices = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], np.float32)
             scene.add_triangles(vertices, np.array([[0, 1, 2], [0, 2, 3]], np.uint32))
             labels.append(0)
-            albedos.append(GROUND_ALBEDO)
+            albedos.append(tuple(self.ground_albedo))
         for vertices, faces, label, albedo in self.meshes:
             scene.add_triangles(np.asarray(vertices, np.float32), np.asarray(faces, np.uint32))
             labels.append(label)
@@ -337,7 +339,7 @@ def render(geometry: SceneGeometry, camera: Camera, style: RenderStyle = RenderS
     tint = tint_rng.uniform(0.8, 1.1, size=(count, 1)) * tint_rng.uniform(0.97, 1.03, size=(count, 3))
     albedo[rock] *= tint[label[rock]] * (1 + 0.2 * texture[:, None])
     ground_texture = _sample_ground(_ground_texture(style.seed), points[ground, :2])
-    albedo[ground] *= (1 + 0.45 * ground_texture[:, None])
+    albedo[ground] *= (1 + geometry.ground_texture * ground_texture[:, None])
     radiance = albedo * (lit + style.ambient)[:, None]
     sky = np.array([0.55, 0.66, 0.85], np.float32)
     radiance[~valid] = sky

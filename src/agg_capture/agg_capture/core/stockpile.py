@@ -19,7 +19,7 @@ from agg_core.errors import AggError
 
 from agg_capture.core.particles import Particle
 
-__all__ = ["PileConfig", "PileInstance", "PileScene", "SceneConfigError", "assemble_pile"]
+__all__ = ["PileConfig", "PileInstance", "PileScene", "SceneConfigError", "assemble_pile", "settle_single"]
 
 
 class SceneConfigError(AggError, ValueError):
@@ -202,15 +202,7 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
     instances = []
     for number, (index, _, _) in enumerate(starts):
         geom = number + 1 + (4 if config.form == "layered" else 0)  # after the ground (and walls)
-        mesh_id = model.geom_dataid[geom]
-        # MuJoCo re-centres a mesh at its centre of mass and aligns it with its inertia
-        # axes: v_geom = R_mesh^T (v - p_mesh). World: R_geom v_geom + p_geom.
-        r_mesh = np.zeros(9)
-        mujoco.mju_quat2Mat(r_mesh, model.mesh_quat[mesh_id])
-        r_mesh = r_mesh.reshape(3, 3)
-        r_geom = data.geom_xmat[geom].reshape(3, 3)
-        rotation = r_geom @ r_mesh.T
-        translation = data.geom_xpos[geom] - rotation @ model.mesh_pos[mesh_id]
+        rotation, translation = _instance_pose(model, data, geom)
         instances.append(PileInstance(number + 1, index, rotation, translation))
     heights = np.array([i.translation[2] for i in instances])
     in_roi = np.array([np.all(np.abs(i.translation[:2]) <= config.roi_m / 2) for i in instances])
@@ -219,3 +211,30 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
              "max_penetration_m": float(max(0.0, -min((c.dist for c in data.contact[: data.ncon]), default=0.0))),
              "pile_height_m": float(heights.max()) if len(heights) else 0.0, "in_roi": int(in_roi.sum())}
     return PileScene(pool=pool, instances=instances, config=config, stats=stats)
+
+
+def settle_single(particle: Particle, rotation: np.ndarray, *, friction: float = 0.8, timestep_s: float = 0.004,
+                  max_sim_s: float = 3.0, rest_speed_m_s: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Drop one rock in the given orientation onto the ground (a belt) until it rests on a
+    stable face; returns its final (rotation (3, 3), translation (3,)) in metres."""
+    config = PileConfig(form="cone", friction=friction, timestep_s=timestep_s)
+    height = float(np.ptp(particle.vertices, axis=0).max()) * 0.6 + 0.005
+    model = mujoco.MjModel.from_xml_string(_model_xml([particle], [0], [(0, rotation, np.array([0, 0, height]))], config))
+    data = mujoco.MjData(model)
+    while data.time < max_sim_s:
+        mujoco.mj_step(model, data, nstep=25)
+        if data.time > 0.3 and np.linalg.norm(data.qvel[:3]) < rest_speed_m_s and np.linalg.norm(data.qvel[3:]) < 0.05:
+            break
+    return _instance_pose(model, data, geom=1)
+
+
+def _instance_pose(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> tuple[np.ndarray, np.ndarray]:
+    """World pose of the original (library) mesh frame of a geom's particle."""
+    mesh_id = model.geom_dataid[geom]
+    # MuJoCo re-centres a mesh at its centre of mass and aligns it with its inertia
+    # axes: v_geom = R_mesh^T (v - p_mesh). World: R_geom v_geom + p_geom.
+    r_mesh = np.zeros(9)
+    mujoco.mju_quat2Mat(r_mesh, model.mesh_quat[mesh_id])
+    rotation = data.geom_xmat[geom].reshape(3, 3) @ r_mesh.reshape(3, 3).T
+    translation = data.geom_xpos[geom] - rotation @ model.mesh_pos[mesh_id]
+    return rotation, translation
