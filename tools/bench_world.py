@@ -59,7 +59,8 @@ def main() -> None:
     print(f"pile: {stats['instances']} rocks dropped and settled in {pile_s:.1f} s wall ({stats['sim_s']:.1f} s simulated; "
           f"at rest {stats['at_rest']}, max speed {stats['max_speed_m_s'] * 100:.1f} cm/s, max penetration "
           f"{stats['max_penetration_m'] * 1000:.2f} mm, height {stats['pile_height_m']:.2f} m)")
-    print(f"scan ({LIDAR_FACES}-face meshes): {len(positions)} LiDARs x {len(targets)} rays = {rays.shape[0]} rays: BVH {build_s * 1000:.0f} ms, "
+    print(f"scan ({LIDAR_FACES}-face meshes): {len(positions)} LiDARs x {len(targets)} rays = {rays.shape[0]} rays: "
+          f"BVH {build_s * 1000:.0f} ms, "
           f"cast {cast_s * 1000:.0f} ms = {rays.shape[0] / cast_s / 1e6:.1f} M rays/s "
           f"({rays.shape[0] / (cast_s + build_s) / 1e6:.1f} M rays/s with the BVH build); {rock_points} points on rocks")
     print(f"per pile (drop + settle + scan): {pile_s + build_s + cast_s:.1f} s; with the library {total:.1f} s")

@@ -20,6 +20,10 @@ setup(
         "console_scripts": [
             "bag_player = agg_capture.ros.bag_player_node:main",
             "bag_recorder = agg_capture.ros.bag_recorder_node:main",
+            "sim_rig = agg_capture.ros.sim_rig_node:main",
+        ],
+        "agg.verbs": [
+            "sim = agg_capture.cli.sim",
         ],
     },
 )

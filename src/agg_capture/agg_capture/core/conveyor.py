@@ -1,5 +1,5 @@
-"""Conveyor rig for individual rocks (seed ch. 4): one rock at a time on a blue belt, seen by top, front and side cameras that are only roughly orthogonal and
-at unequal distances, a white 1.5 in. calibration ball in view, each rock imaged in three
+"""Conveyor rig for individual rocks (seed ch. 4): one rock at a time on a blue belt, seen
+by top, front and side cameras that are only roughly orthogonal and at unequal distances, a white 1.5 in. calibration ball in view, each rock imaged in three
 random re-orientations (dropped onto the belt and come to rest), with its true volume and
 mass.
 """

@@ -14,12 +14,20 @@ from agg_core.errors import AggError, ExitCode
 VERBS = ("play", "record", "echo", "topic", "bag", "launch")
 
 
+def _plugin_verbs() -> list:
+    """Verbs other packages contribute through the `agg.verbs` entry point group (as
+    ros2cli's extension points), e.g. agg_capture's `sim`: agg_core never imports them."""
+    from importlib import metadata
+
+    return [entry.load() for entry in sorted(metadata.entry_points(group="agg.verbs"), key=lambda e: e.name)]
+
+
 def build_parser() -> argparse.ArgumentParser:
     from agg_core.cli import bag, echo, launch, play, record, topic
 
     parser = argparse.ArgumentParser(prog="agg", description="Aggregate imaging graph: bags, topics, launch.")
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for module in (play, record, echo, topic, bag, launch):
+    for module in (play, record, echo, topic, bag, launch, *_plugin_verbs()):
         name = module.__name__.rsplit(".", 1)[1]
         sub = verbs.add_parser(name, help=module.HELP, description=module.__doc__,
                                formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,0 +1,1 @@
+"""`agg` verbs contributed by agg_capture (entry point group agg.verbs)."""

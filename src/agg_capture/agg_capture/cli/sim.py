@@ -1,0 +1,134 @@
+"""The synthetic aggregate world: datasets and bags, deterministic from --seed.
+
+    agg sim library  --out data/library --rr3 40 --rr4 40 --rr5 5 [--ballast 20]
+    agg sim piles    --out data/piles --count 10 [--mix RR3+RR4] [--form cone|layered]
+    agg sim images   --out data/images --scenes 4
+    agg sim conveyor --out data/conveyor --rocks 10
+    agg sim pairs    --out data/pairs --shapes 20 [--orientations 16]
+    agg sim bags     --out bags
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from agg_core.errors import ExitCode, UsageError
+
+HELP = "make the synthetic datasets and bags"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="sim_verb", metavar="library|piles|images|conveyor|pairs|bags", required=True)
+    for name in ("library", "piles", "images", "conveyor", "pairs", "bags"):
+        verb = sub.add_parser(name)
+        verb.add_argument("--out", required=True, help="output folder")
+        verb.add_argument("--seed", type=int, default=0)
+        verb.add_argument("--quiet", action="store_true", help="no progress bar")
+        if name == "library":
+            for category, default in (("rr3", 40), ("rr4", 40), ("rr5", 5), ("ballast", 0)):
+                verb.add_argument(f"--{category}", type=int, default=default, help=f"{category.upper()} rocks")
+        elif name == "piles":
+            verb.add_argument("--count", type=int, default=10)
+            verb.add_argument("--mix", default="RR3", help="RR3, RR4 or RR3+RR4")
+            verb.add_argument("--form", choices=("cone", "layered"), default="cone")
+            verb.add_argument("--rocks", type=int, default=150, help="rocks per pile")
+        elif name == "images":
+            verb.add_argument("--scenes", type=int, default=4)
+            verb.add_argument("--width", type=int, default=1024)
+            verb.add_argument("--height", type=int, default=768)
+            verb.add_argument("--rocks", type=int, default=150, help="rocks per pile")
+        elif name == "conveyor":
+            verb.add_argument("--rocks", type=int, default=10)
+            verb.add_argument("--category", default="RR3")
+        elif name == "pairs":
+            verb.add_argument("--shapes", type=int, default=20)
+            verb.add_argument("--orientations", type=int, default=16)
+            verb.add_argument("--category", default="RR3")
+
+
+def _progress(total: int, label: str, quiet: bool):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=label, unit="item", disable=quiet, file=sys.stderr)
+    return bar, bar.update
+
+
+def run(args: argparse.Namespace) -> int:
+    from agg_capture.core import datasets
+    from agg_capture.core.particles import format_library_summary
+
+    out = Path(args.out)
+    if args.sim_verb == "library":
+        counts = {k: v for k, v in (("RR3", args.rr3), ("RR4", args.rr4), ("RR5", args.rr5), ("ballast", args.ballast)) if v}
+        if not counts:
+            raise UsageError("no rocks requested")
+        bar, update = _progress(sum(counts.values()), "rocks", args.quiet)
+        summary = datasets.write_library(out, counts, args.seed, update)
+        bar.close()
+        print(format_library_summary(summary))
+    elif args.sim_verb == "piles":
+        bar, update = _progress(args.count, "piles", args.quiet)
+        datasets.write_piles(out, args.count, args.seed, mix=args.mix, form=args.form, rocks=args.rocks, progress=update)
+        bar.close()
+    elif args.sim_verb == "images":
+        bar, update = _progress(args.scenes, "scenes", args.quiet)
+        datasets.write_images(out, args.scenes, args.seed, width=args.width, height=args.height, rocks=args.rocks,
+                              progress=update)
+        bar.close()
+    elif args.sim_verb == "conveyor":
+        bar, update = _progress(args.rocks, "rocks", args.quiet)
+        datasets.write_conveyor(out, args.rocks, args.seed, category=args.category, progress=update)
+        bar.close()
+    elif args.sim_verb == "pairs":
+        bar, update = _progress(args.shapes, "shapes", args.quiet)
+        datasets.write_pairs(out, args.shapes, args.seed, category=args.category, orientations=args.orientations,
+                             progress=update)
+        bar.close()
+    else:
+        write_bags(out, args.seed, args.quiet)
+    print(f"wrote {out}")
+    return ExitCode.OK
+
+
+BUNDLED = {"sim_conveyor": "conveyor", "sim_stockpile_photos": "stockpile", "sim_uav_orbit": "uav",
+           "sim_lidar_stockpile": "lidar"}
+
+
+def write_bags(out: Path, seed: int, quiet: bool = False) -> None:
+    """The four bundled bags, each with ground_truth.json beside its metadata.yaml."""
+    import shutil
+
+    from agg_core.bag import BagWriter, message_definition
+    from rclpy.serialization import serialize_message
+
+    from agg_capture.ros.sim_messages import rig_recording
+
+    qos = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
+            "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
+            "avoid_ros_namespace_conventions": False}]
+    bar, update = _progress(len(BUNDLED), "bags", quiet)
+    for name, rig in BUNDLED.items():
+        recording = rig_recording(rig, seed)
+        path = out / name
+        shutil.rmtree(path, ignore_errors=True)
+        with BagWriter(path, compression="zstd") as writer:
+            for topic, type_name in recording.topics.items():
+                writer.add_topic("/" + topic, type_name, message_definition(type_name), qos)
+            for topic, stamp, message in recording.messages:
+                writer.write("/" + topic, stamp, serialize_message(message))
+        (path / "ground_truth.json").write_text(json.dumps(recording.truth, indent=1, default=_jsonable))
+        update(1)
+    bar.close()
+
+
+def _jsonable(value):
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value)}")

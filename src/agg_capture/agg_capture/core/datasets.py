@@ -1,0 +1,230 @@
+"""Datasets on disk, deterministic from a seed (one function per dataset; `agg sim ...`).
+
+    library/   <id>.ply (LOD0), <id>_lod<faces>.ply, library.json (morphology, mass)
+    piles/     scene_<k>.npz (xyz, rgb, lidar_id, instance_id), scene_<k>.json (per-instance truth)
+    images/    images/<name>.png, instances/<name>.png (uint16 ids), annotations.json (COCO, RLE masks)
+    conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
+    pairs/     <rock>_o<k>_v<n>.npz (partial, complete), split.json
+Every folder also gets dataset.json: the command's seed and configuration.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import open3d as o3d
+from pycocotools import mask as coco_mask
+
+from agg_capture.core.conveyor import ConveyorRig, image_rock
+from agg_capture.core.pairs import PairConfig, shape_pairs, split_by_shape
+from agg_capture.core.particles import Particle, generate_library, library_summary
+from agg_capture.core.references import BALL_LABEL, calibration_ball
+from agg_capture.core.sensors import (
+    LIDAR_FACES,
+    RENDER_FACES,
+    Camera,
+    LidarRig,
+    RenderStyle,
+    camera_ring,
+    geometry_from_pile,
+    handheld_path,
+    render,
+    scan_lidars,
+    uav_orbit,
+)
+from agg_capture.core.stockpile import PileConfig, PileScene, assemble_pile
+
+__all__ = ["make_pile", "write_conveyor", "write_images", "write_library", "write_pairs", "write_piles"]
+
+Progress = Callable[[int], None]
+
+
+def _noop(_: int) -> None:
+    pass
+
+
+def _dump(path: Path, document) -> None:
+    path.write_text(json.dumps(document, indent=1, default=_jsonable))
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value)}")
+
+
+def _categories(mix: str) -> list[str]:
+    return [c.strip() for c in mix.split("+") if c.strip()]
+
+
+def make_pile(seed: int, *, mix: str = "RR3", form: str = "cone", pool_size: int = 20, rocks: int = 150,
+              pool: list[Particle] | None = None) -> PileScene:
+    """One settled pile of about `rocks` rocks; the instance pool is made from (seed,
+    category) so scenes of one seed reuse the same rocks."""
+    if pool is None:
+        counts = {category: pool_size for category in _categories(mix)}
+        pool = generate_library(counts, seed=seed)
+    rng = np.random.default_rng([seed, 1])
+    largest = max(float(np.ptp(p.vertices, axis=0).max()) for p in pool) * 1.05
+    fraction = 0.4 if form == "cone" else 0.8
+    grid_n = max(1, min(3 if form == "cone" else 8, int(2.0 * fraction // largest)))
+    layers = max(1, -(-rocks // (grid_n * grid_n)))
+    return assemble_pile(pool, PileConfig(form=form, layers=(layers, layers), grid_n=grid_n, max_instances=rocks), rng)
+
+
+def pile_truth(scene: PileScene) -> list[dict]:
+    truth = []
+    for instance in scene.instances:
+        particle = scene.pool[instance.particle_index]
+        truth.append({"instance_id": instance.instance_id, "particle_id": particle.particle_id,
+                      "category": particle.category, "rotation": instance.rotation, "translation_m": instance.translation,
+                      "mass_kg": particle.mass_kg, "morphology": particle.morphology.as_dict()})
+    return truth
+
+
+def write_library(out: Path, counts: dict[str, int], seed: int, progress: Progress = _noop) -> list[dict]:
+    out.mkdir(parents=True, exist_ok=True)
+    entries, particles = [], []
+    for name, count in counts.items():
+        for particle in generate_library({name: count}, seed=seed):
+            particles.append(particle)
+            mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(particle.vertices),
+                                             o3d.utility.Vector3iVector(particle.faces))
+            o3d.io.write_triangle_mesh(str(out / f"{particle.particle_id}.ply"), mesh)
+            for faces, (vertices, triangles) in particle.lods.items():
+                lod = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(triangles))
+                o3d.io.write_triangle_mesh(str(out / f"{particle.particle_id}_lod{faces}.ply"), lod)
+            entries.append({"particle_id": particle.particle_id, "category": particle.category, "mass_kg": particle.mass_kg,
+                            "specific_gravity": particle.specific_gravity, "morphology": particle.morphology.as_dict(),
+                            "lods": sorted(particle.lods)})
+            progress(1)
+    summary = library_summary(particles)
+    _dump(out / "library.json", {"particles": entries, "summary": summary})
+    _dump(out / "dataset.json", {"kind": "library", "seed": seed, "counts": counts})
+    return summary
+
+
+def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str = "cone", rocks: int = 150,
+                progress: Progress = _noop) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    pool = generate_library({c: 20 for c in _categories(mix)}, seed=seed)
+    for index in range(count):
+        scene = make_pile(seed * 1000 + index, pool=pool, form=form, rocks=rocks)
+        scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES, rng=np.random.default_rng(index)), LidarRig(),
+                           np.random.default_rng([seed, index]), range_noise_m=0.002)
+        np.savez_compressed(out / f"scene_{index:04d}.npz", **{k: v for k, v in scan.items() if k != "rays_cast"})
+        visible = np.bincount(scan["instance_id"][scan["instance_id"] > 0], minlength=len(scene.instances) + 1)
+        truth = pile_truth(scene)
+        for entry in truth:
+            entry["visible_points"] = int(visible[entry["instance_id"]])
+        _dump(out / f"scene_{index:04d}.json", {"stats": scene.stats, "instances": truth})
+        progress(1)
+    _dump(out / "dataset.json", {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
+                                 "lidar_rig": LidarRig().__dict__})
+
+
+def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels: int = 30) -> list[dict]:
+    annotations = []
+    for label in np.unique(mask):
+        if label <= 0:
+            continue
+        binary = np.asfortranarray((mask == label).astype(np.uint8))
+        area = int(binary.sum())
+        if area < min_pixels:
+            continue
+        rle = coco_mask.encode(binary)
+        rle["counts"] = rle["counts"].decode("ascii")
+        annotations.append({"id": first_id + len(annotations), "image_id": image_id,
+                            "category_id": 2 if label == BALL_LABEL else 1, "instance_id": int(label),
+                            "segmentation": rle, "area": area, "bbox": [float(v) for v in coco_mask.toBbox(rle)],
+                            "iscrowd": 0})
+    return annotations
+
+
+def pile_cameras(kind: str, rng: np.random.Generator, *, width: int = 1024, height: int = 768) -> list[Camera]:
+    if kind == "ring":
+        return camera_ring(8, 1.0, 3 * np.sqrt(2) * 0.6, width=width, height=height, fov_deg=55)
+    if kind == "uav":
+        return uav_orbit((2.5, 4.0), 3.5, 6, width=width, height=height, fov_deg=60)
+    if kind == "handheld":
+        return handheld_path(8, 2.4, rng, width=width, height=height)
+    raise ValueError(f"unknown camera path {kind!r} (ring, uav, handheld)")
+
+
+def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Generator,
+                      palette: str = "dolomite") -> list[dict]:
+    geometry = geometry_from_pile(scene, faces=RENDER_FACES, palette=palette, rng=rng)
+    # the blue 2.25 in. calibration ball lies on the ground at the pile's foot
+    ball = calibration_ball((0.9 * scene.config.roi_m / 2, 0.0, 0.0286))
+    geometry.meshes.extend(ball.meshes)
+    return [render(geometry, camera, RenderStyle.random(rng), rng) for camera in cameras]
+
+
+def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = ("ring", "uav", "handheld"),
+                 width: int = 1024, height: int = 768, rocks: int = 150, progress: Progress = _noop) -> None:
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    (out / "instances").mkdir(parents=True, exist_ok=True)
+    pool = generate_library({"RR3": 20, "RR4": 10}, seed=seed)
+    coco = {"images": [], "annotations": [], "categories": [{"id": 1, "name": "rock"},
+                                                             {"id": 2, "name": "calibration_ball"}]}
+    for index in range(scenes):
+        scene = make_pile(seed * 1000 + index, pool=pool, form="cone" if index % 2 == 0 else "layered", rocks=rocks)
+        rng = np.random.default_rng([seed, index, 7])
+        palette = "dolomite" if index % 2 == 0 else "limestone"
+        for path in paths:
+            cameras = pile_cameras(path, rng, width=width, height=height)
+            for camera, output in zip(cameras, render_pile_views(scene, cameras, rng, palette)):
+                name = f"s{index:03d}_{camera.name}"
+                cv2.imwrite(str(out / "images" / f"{name}.png"), cv2.cvtColor(output["rgb"], cv2.COLOR_RGB2BGR))
+                cv2.imwrite(str(out / "instances" / f"{name}.png"), np.clip(output["instance"], 0, 65535).astype(np.uint16))
+                image_id = len(coco["images"]) + 1
+                coco["images"].append({"id": image_id, "file_name": f"images/{name}.png", "width": width,
+                                       "height": height, "scene": index, "camera": camera.name,
+                                       "k": camera.k, "world_to_camera": camera.world_to_camera})
+                coco["annotations"].extend(_coco_annotations(output["instance"], image_id, len(coco["annotations"]) + 1))
+        progress(1)
+    _dump(out / "annotations.json", coco)
+    _dump(out / "dataset.json", {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
+
+
+def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", progress: Progress = _noop) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    rig = ConveyorRig()
+    records = []
+    for particle in generate_library({category: rocks}, seed=seed):
+        for view in image_rock(particle, rig, np.random.default_rng([seed, len(records)])):
+            entry = {"particle_id": view.particle_id, "orientation": view.orientation_index, "volume_m3": view.volume_m3,
+                     "mass_kg": view.mass_kg, "ball_diameter_m": view.ball_diameter_m, "views": []}
+            for camera, rgb, mask in zip(view.cameras, view.rgb, view.masks):
+                stem = f"{view.particle_id}_o{view.orientation_index}_{camera.name}"
+                cv2.imwrite(str(out / f"{stem}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+                cv2.imwrite(str(out / f"{stem}_mask.png"), np.clip(mask, 0, 65535).astype(np.uint16))
+                entry["views"].append({"camera": camera.name, "image": f"{stem}.png", "mask": f"{stem}_mask.png",
+                                       "k": camera.k, "world_to_camera": camera.world_to_camera})
+            records.append(entry)
+        progress(1)
+    _dump(out / "conveyor.json", records)
+    _dump(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category})
+
+
+def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", orientations: int = 16,
+                progress: Progress = _noop) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    config = PairConfig(orientations=orientations)
+    library = generate_library({category: shapes}, seed=seed)
+    for index, particle in enumerate(library):
+        for pair in shape_pairs(particle, config, np.random.default_rng([seed, index])):
+            np.savez_compressed(out / f"{pair.particle_id}_o{pair.orientation:02d}_v{pair.visibility:02d}.npz",
+                                partial=pair.partial, complete=pair.complete, rotation=pair.rotation,
+                                visible_fraction=pair.visible_fraction)
+        progress(1)
+    split = split_by_shape([p.particle_id for p in library], np.random.default_rng(seed), orientations=orientations)
+    _dump(out / "split.json", split)
+    _dump(out / "dataset.json", {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
+                                 "config": config.__dict__})

@@ -1,0 +1,119 @@
+"""Simulated rigs as the messages a real rig would publish (Image + CameraInfo with
+consistent stamps and frame ids, PointCloud2 per LiDAR and merged), with their ground
+truth. One implementation behind both the sim_rig node and `agg sim bags`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image
+
+from agg_capture.core.conveyor import ConveyorRig, image_rock
+from agg_capture.core.datasets import make_pile, pile_cameras, pile_truth, render_pile_views
+from agg_capture.core.particles import generate_library
+from agg_capture.core.sensors import LIDAR_FACES, Camera, LidarRig, geometry_from_pile, scan_lidars
+
+__all__ = ["RIGS", "RigRecording", "rig_recording"]
+
+START_NS = 1_700_000_000_000_000_000
+
+
+@dataclass
+class RigRecording:
+    """Messages in publication order: (topic, stamp_ns, message); types per topic; truth."""
+
+    topics: dict[str, str] = field(default_factory=dict)
+    messages: list[tuple[str, int, object]] = field(default_factory=list)
+    truth: dict = field(default_factory=dict)
+
+    def add(self, topic: str, type_name: str, stamp_ns: int, message) -> None:
+        self.topics.setdefault(topic, type_name)
+        self.messages.append((topic, stamp_ns, message))
+
+
+def _camera_messages(recording: RigRecording, base: str, camera: Camera, rgb: np.ndarray, stamp: int) -> None:
+    """<base>/image_raw and <base>/camera_info, frame <base>_optical (OpenCV axes)."""
+    header = make_header(f"{base}_optical", stamp)
+    recording.add(f"{base}/image_raw", "sensor_msgs/msg/Image", stamp, numpy_to_image(rgb, "rgb8", header))
+    intrinsics = CameraIntrinsics(camera.width, camera.height, camera.k, np.zeros(5), "plumb_bob")
+    recording.add(f"{base}/camera_info", "sensor_msgs/msg/CameraInfo", stamp,
+                  intrinsics_to_camera_info(intrinsics, header))
+
+
+def _camera_truth(camera: Camera) -> dict:
+    return {"name": camera.name, "k": camera.k.tolist(), "world_to_camera": camera.world_to_camera.tolist(),
+            "width": camera.width, "height": camera.height}
+
+
+def conveyor(seed: int, *, rocks: int = 1, width: int = 480, height: int = 360) -> RigRecording:
+    recording = RigRecording(truth={"rig": "conveyor", "seed": seed, "frame": "belt", "triplets": []})
+    rig = ConveyorRig(width=width, height=height)
+    stamp = START_NS
+    for number, particle in enumerate(generate_library({"RR3": rocks}, seed=seed)):
+        for view in image_rock(particle, rig, np.random.default_rng([seed, number])):
+            for camera, rgb in zip(view.cameras, view.rgb):
+                _camera_messages(recording, f"conveyor/{camera.name}", camera, rgb, stamp)
+            recording.truth["triplets"].append({
+                "stamp_ns": stamp, "particle_id": view.particle_id, "orientation": view.orientation_index,
+                "volume_m3": view.volume_m3, "mass_kg": view.mass_kg, "ball_diameter_m": view.ball_diameter_m,
+                "morphology": particle.morphology.as_dict(), "cameras": [_camera_truth(c) for c in view.cameras]})
+            stamp += 500_000_000   # a triplet every 0.5 s
+    return recording
+
+
+def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, height: int = 480,
+                     count: int = 6) -> RigRecording:
+    """`count` photos along the path (evenly picked), small enough for a bundled bag."""
+    base = "uav/camera" if path == "uav" else "camera"
+    scene = make_pile(seed, mix="RR3+RR4", pool_size=12, rocks=100)
+    rng = np.random.default_rng([seed, 3])
+    cameras = pile_cameras(path, rng, width=width, height=height)
+    cameras = [cameras[i] for i in np.linspace(0, len(cameras) - 1, min(count, len(cameras))).round().astype(int)]
+    outputs = render_pile_views(scene, cameras, rng)
+    recording = RigRecording(truth={"rig": path, "seed": seed, "frame": "map", "pile": scene.stats,
+                                    "instances": pile_truth(scene), "images": []})
+    for index, (camera, output) in enumerate(zip(cameras, outputs)):
+        stamp = START_NS + index * 1_000_000_000
+        _camera_messages(recording, base, camera, output["rgb"], stamp)
+        recording.truth["images"].append({"stamp_ns": stamp, "camera": _camera_truth(camera),
+                                          "visible_instances": sorted(int(v) for v in np.unique(output["instance"]) if v > 0)})
+    return recording
+
+
+def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
+    from agg_core.ros.convert import xyz_to_pointcloud2
+
+    pool = generate_library({"RR3": 12}, seed=seed)
+    from agg_capture.core.stockpile import PileConfig, assemble_pile
+    scene = assemble_pile(pool, PileConfig(roi_m=roi_m, layers=(6, 6), grid_n=2), np.random.default_rng([seed, 1]))
+    rig = LidarRig(roi_m=roi_m)
+    scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES), rig, np.random.default_rng(seed), range_noise_m=0.002)
+    recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.stats,
+                                    "lidar_positions_m": rig.positions().tolist(), "instances": pile_truth(scene)})
+    stamp = START_NS
+    rgb = scan["rgb"].astype(np.uint32)
+    packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+    for lidar in range(len(rig.positions())):
+        keep = scan["lidar_id"] == lidar
+        cloud = xyz_to_pointcloud2(scan["xyz"][keep], make_header("map", stamp), rgb=packed[keep],
+                                   instance=scan["instance_id"][keep])
+        recording.add(f"lidar/l{lidar:02d}/points", "sensor_msgs/msg/PointCloud2", stamp, cloud)
+    merged = xyz_to_pointcloud2(scan["xyz"], make_header("map", stamp), rgb=packed,
+                                lidar=scan["lidar_id"].astype(np.uint16), instance=scan["instance_id"])
+    recording.add("lidar/merged/points", "sensor_msgs/msg/PointCloud2", stamp, merged)
+    return recording
+
+
+RIGS = {
+    "conveyor": conveyor,
+    "stockpile": lambda seed, **kw: stockpile_photos(seed, path="handheld", **kw),
+    "uav": lambda seed, **kw: stockpile_photos(seed, path="uav", **kw),
+    "lidar": lidar_stockpile,
+}
+
+
+def rig_recording(kind: str, seed: int, **options) -> RigRecording:
+    if kind not in RIGS:
+        raise ValueError(f"unknown rig {kind!r} (known: {', '.join(RIGS)})")
+    return RIGS[kind](seed, **options)

@@ -1,0 +1,82 @@
+"""sim_rig: a simulated rig publishing like the real sensors (conveyor three-view cameras,
+hand-held or UAV stockpile photos, multi-view LiDAR), with its ground truth as JSON on
+`ground_truth` (std_msgs/String, transient local). Topics are relative (namespace and
+remap as for a real driver)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+
+from agg_core.ros.node import run_node
+from agg_core.ros.params import declare_dataclass_parameters
+from agg_core.ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from agg_capture.ros.sim_messages import RIGS, rig_recording
+
+
+@dataclass(frozen=True)
+class SimRigParameters:
+    rig: str = "conveyor"          # conveyor | stockpile | uav | lidar
+    seed: int = 0
+    rate_hz: float = 2.0           # one recorded stamp group per period
+    loop: bool = False
+    best_effort: bool = False      # sensor-data QoS instead of reliable
+
+
+_DESCRIPTIONS = {"rig": f"which rig: {', '.join(RIGS)}", "seed": "world seed (same seed, same world)",
+                 "rate_hz": "publication rate of frames", "loop": "start again after the last frame",
+                 "best_effort": "publish with sensor-data QoS (best effort) instead of reliable"}
+
+
+def _to_jsonable(value):
+    import numpy as np
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(type(value))
+
+
+class SimRigNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_rig")
+        self.parameters = declare_dataclass_parameters(self, SimRigParameters, _DESCRIPTIONS)
+        p = self.parameters
+        if p.rig not in RIGS:
+            raise ValueError(f"parameter rig={p.rig!r}: choose one of {', '.join(RIGS)}")
+        if p.rate_hz <= 0:
+            raise ValueError(f"parameter rate_hz={p.rate_hz}: must be positive")
+        self.get_logger().info(f"building the {p.rig} world (seed {p.seed})")
+        self.recording = rig_recording(p.rig, p.seed)
+        qos = SENSOR_QOS if p.best_effort else RESULT_QOS
+        self.rig_publishers = {}
+        for topic in self.recording.topics:
+            message_type = type(next(m for t, _, m in self.recording.messages if t == topic))
+            self.rig_publishers[topic] = self.create_publisher(message_type, topic, qos)
+        truth = self.create_publisher(String, "ground_truth", ONE_SHOT_QOS)
+        truth.publish(String(data=json.dumps(self.recording.truth, default=_to_jsonable)))
+        self.frames = sorted({stamp for _, stamp, _ in self.recording.messages})
+        self.next_frame = 0
+        self.timer = self.create_timer(1.0 / p.rate_hz, self.publish_frame)
+        self.get_logger().info(f"publishing {len(self.frames)} frames on {len(self.rig_publishers)} topics")
+
+    def publish_frame(self) -> None:
+        if self.next_frame >= len(self.frames):
+            if not self.parameters.loop:
+                self.timer.cancel()
+                self.get_logger().info("all frames published")
+                return
+            self.next_frame = 0
+        stamp = self.frames[self.next_frame]
+        for topic, message_stamp, message in self.recording.messages:
+            if message_stamp == stamp:
+                self.rig_publishers[topic].publish(message)
+        self.next_frame += 1
+
+
+def main(args=None) -> int:
+    return run_node(SimRigNode, sys.argv if args is None else args)

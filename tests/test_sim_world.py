@@ -1,0 +1,114 @@
+"""`agg sim`: datasets from one command each, deterministic, and the bundled bags replay."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from agg_core.bag import BagReader
+from agg_core.errors import ExitCode
+from pycocotools import mask as coco_mask
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _digest(folder: Path) -> str:
+    h = hashlib.sha256()
+    for path in sorted(folder.rglob("*")):
+        if path.is_file():
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def test_library_is_deterministic_and_summarised(harness, tmp_path):
+    for name in ("a", "b"):
+        code, output = harness.run_agg("sim", "library", "--out", str(tmp_path / name), "--rr3", "2", "--rr4", "1",
+                                       "--rr5", "0", "--quiet")
+        assert code == 0, output
+    assert _digest(tmp_path / "a") == _digest(tmp_path / "b")
+    assert "RR3" in output and "1.55/1.97/3.26" in output      # the seed's row beside ours
+    library = json.loads((tmp_path / "a" / "library.json").read_text())
+    assert len(library["particles"]) == 3
+    assert (tmp_path / "a" / "RR3_0000.ply").is_file() and list((tmp_path / "a").glob("RR3_0000_lod*.ply"))
+
+
+def test_pile_scenes(harness, tmp_path):
+    code, output = harness.run_agg("sim", "piles", "--out", str(tmp_path), "--count", "1", "--rocks", "27", "--quiet")
+    assert code == 0, output
+    scan = np.load(tmp_path / "scene_0000.npz")
+    truth = json.loads((tmp_path / "scene_0000.json").read_text())
+    assert set(scan.files) >= {"xyz", "rgb", "lidar_id", "instance_id"}
+    ids = {entry["instance_id"] for entry in truth["instances"]}
+    assert set(np.unique(scan["instance_id"])) - {0} <= ids
+    assert sum(entry["visible_points"] for entry in truth["instances"]) == int((scan["instance_id"] > 0).sum())
+
+
+def test_coco_images_with_rle_masks(harness, tmp_path):
+    code, output = harness.run_agg("sim", "images", "--out", str(tmp_path), "--scenes", "1", "--rocks", "27",
+                                   "--width", "320", "--height", "240", "--quiet")
+    assert code == 0, output
+    coco = json.loads((tmp_path / "annotations.json").read_text())
+    assert len(coco["images"]) == 8 + 12 + 8                   # ring, UAV orbit at two heights, hand-held walk
+    first = coco["images"][0]
+    instances = cv2.imread(str(tmp_path / "instances" / Path(first["file_name"]).name), cv2.IMREAD_UNCHANGED)
+    annotations = [a for a in coco["annotations"] if a["image_id"] == first["id"]]
+    assert any(a["category_id"] == 2 for a in coco["annotations"])   # the calibration ball is labelled
+    for annotation in annotations:
+        decoded = coco_mask.decode(annotation["segmentation"])
+        assert decoded.sum() == annotation["area"]
+        np.testing.assert_array_equal(decoded.astype(bool), instances == annotation["instance_id"])
+
+
+def test_conveyor_and_pairs(harness, tmp_path):
+    code, output = harness.run_agg("sim", "conveyor", "--out", str(tmp_path / "conveyor"), "--rocks", "1", "--quiet")
+    assert code == 0, output
+    records = json.loads((tmp_path / "conveyor" / "conveyor.json").read_text())
+    assert len(records) == 3 and [v["camera"] for v in records[0]["views"]] == ["top", "front", "side"]
+    code, output = harness.run_agg("sim", "pairs", "--out", str(tmp_path / "pairs"), "--shapes", "3",
+                                   "--orientations", "2", "--quiet")
+    assert code == 0, output
+    split = json.loads((tmp_path / "pairs" / "split.json").read_text())
+    assert len(split["test"]["shapes"]) == 1
+    sample = np.load(next((tmp_path / "pairs").glob("*_v03.npz")))
+    assert sample["partial"].shape == (2048, 3) and sample["complete"].shape == (16384, 3)
+
+
+@pytest.mark.parametrize("name,topic,count", [
+    ("sim_conveyor", "/conveyor/side/image_raw", 3),
+    ("sim_stockpile_photos", "/camera/image_raw", 6),
+    ("sim_uav_orbit", "/uav/camera/image_raw", 6),
+    ("sim_lidar_stockpile", "/lidar/merged/points", 1),
+])
+def test_bundled_bags_replay_with_their_ground_truth(harness, name, topic, count):
+    bag = REPO / "bags" / name
+    assert (bag / "ground_truth.json").is_file()
+    assert sum(p.stat().st_size for p in bag.iterdir()) < 6 * 1024 * 1024
+    recorded = harness.replay(bag, [topic], play_args=["--topics", topic, "--rate", "20"])
+    assert recorded.count(topic) == count == BagReader(bag).topics[topic].message_count
+
+
+def test_sim_rig_node_publishes_like_a_lidar(harness):
+    graph = {"nodes": [{"name": "rig", "package": "agg_capture", "executable": "sim_rig",
+                        "parameters": {"rig": "lidar", "seed": 3, "rate_hz": 5.0, "loop": True}}]}
+    launch = harness.launch(graph)
+    try:
+        launch.wait_for_line("publishing", 120)
+        recorder, output = harness.start_recorder(["/lidar/merged/points", "/ground_truth"])
+        time.sleep(1.0)  # a few frames at 5 Hz
+        recorded = harness.stop_recorder(recorder, output)
+    finally:
+        launch.interrupt()
+    assert recorded.count("/lidar/merged/points") >= 1
+    truth = json.loads(recorded.of("/ground_truth")[0].data)
+    assert truth["rig"] == "lidar" and len(truth["lidar_positions_m"]) == 15
+
+
+def test_bad_sim_arguments(harness, tmp_path):
+    code, output = harness.run_agg("sim", "library", "--out", str(tmp_path), "--rr3", "0", "--rr4", "0", "--rr5", "0")
+    assert code == ExitCode.USAGE and "no rocks requested" in output
