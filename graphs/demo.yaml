@@ -1,6 +1,7 @@
-# The demo graph: replay the bundled rig recording into the graph, record what the graph
-# carries, and echo one camera calibration. Perception nodes join this graph as the
-# later packages land (agg_segment2d, agg_seg3d, agg_complete).
+# The demo graph: replay two bundled recordings of the simulated world (the conveyor
+# three-view rig and the 15-LiDAR stockpile scan) into the graph, record what the graph
+# carries, and echo one camera calibration. Perception nodes join this graph as the later
+# packages land (agg_segment2d, agg_recon3d, agg_seg3d, agg_complete).
 #   .venv/bin/agg launch graphs/demo.yaml
 name: demo
 nodes:
@@ -9,14 +10,21 @@ nodes:
     executable: bag_recorder
     parameters:
       output: out/demo/recorded
-      topics: [/rig/camera/image_raw, /rig/camera/camera_info, /rig/lidar/points]
+      topics: [/conveyor/top/image_raw, /conveyor/front/image_raw, /conveyor/side/image_raw,
+               /conveyor/top/camera_info, /lidar/merged/points]
       compression: zstd
   - name: calibration
-    command: [agg, echo, /rig/camera/camera_info, --once, --field, k, --timeout, "60"]
-  - name: player
+    command: [agg, echo, /conveyor/top/camera_info, --once, --field, k, --timeout, "60"]
+  - name: lidar_player
     package: agg_capture
     executable: bag_player
     parameters:
-      bag: bags/sensor_smoke
-      rate: 1.0
+      bag: bags/sim_lidar_stockpile
+      topics: [/lidar/merged/points]
+  - name: conveyor_player
+    package: agg_capture
+    executable: bag_player
+    parameters:
+      bag: bags/sim_conveyor
+      rate: 2.0
     on_exit: shutdown

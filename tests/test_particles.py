@@ -28,7 +28,7 @@ def test_rocks_are_watertight_angular_and_in_their_category(library):
         m = rock.morphology
         assert is_closed(rock.faces)
         assert category.fer_min <= m.flat_elongated_ratio <= category.fer_max
-        assert 0.70 <= m.sphericity <= 0.86
+        assert 0.70 <= m.sphericity <= 0.85
         assert category.min_size_m <= m.intermediate_dimension_m <= category.max_size_m
         assert np.allclose(rock.vertices.mean(axis=0), 0.0, atol=1e-9)  # centred at the vertex centroid
         assert rock.mass_kg == pytest.approx(m.volume_m3 * 2650.0)

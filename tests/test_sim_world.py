@@ -112,3 +112,18 @@ def test_sim_rig_node_publishes_like_a_lidar(harness):
 def test_bad_sim_arguments(harness, tmp_path):
     code, output = harness.run_agg("sim", "library", "--out", str(tmp_path), "--rr3", "0", "--rr4", "0", "--rr5", "0")
     assert code == ExitCode.USAGE and "no rocks requested" in output
+
+
+def test_rig_recordings_are_identical_from_the_same_seed():
+    """What `agg sim bags` writes regenerates identically (CDR padding aside: compare content)."""
+    import numpy as np
+
+    from agg_capture.ros.sim_messages import rig_recording
+    from agg_core.jsonio import dumps_json
+    from agg_core.ros.convert import pointcloud2_to_structured
+
+    a, b = rig_recording("lidar", 5), rig_recording("lidar", 5)
+    assert dumps_json(a.truth) == dumps_json(b.truth)
+    assert [(t, s) for t, s, _ in a.messages] == [(t, s) for t, s, _ in b.messages]
+    for (_, _, x), (_, _, y) in zip(a.messages, b.messages):
+        np.testing.assert_array_equal(pointcloud2_to_structured(x), pointcloud2_to_structured(y))

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.bag import BagWriter, message_definition
+from agg_core.bag.qos import RELIABLE_VOLATILE
 from agg_core.ros.convert import (
     CameraIntrinsics,
     intrinsics_to_camera_info,
@@ -28,9 +29,7 @@ from agg_core.ros.convert import (
 )
 from rclpy.serialization import serialize_message
 
-SENSOR_QOS = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
-               "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
-               "avoid_ros_namespace_conventions": False}]
+SENSOR_QOS = [RELIABLE_VOLATILE]
 
 
 def pattern(index: int, width: int = 320, height: int = 240) -> np.ndarray:

@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -102,13 +101,13 @@ def write_bags(out: Path, seed: int, quiet: bool = False) -> None:
     import shutil
 
     from agg_core.bag import BagWriter, message_definition
+    from agg_core.bag.qos import RELIABLE_VOLATILE
+    from agg_core.jsonio import dump_json
     from rclpy.serialization import serialize_message
 
     from agg_capture.ros.sim_messages import rig_recording
 
-    qos = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
-            "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
-            "avoid_ros_namespace_conventions": False}]
+    qos = [RELIABLE_VOLATILE]
     bar, update = _progress(len(BUNDLED), "bags", quiet)
     for name, rig in BUNDLED.items():
         recording = rig_recording(rig, seed)
@@ -119,16 +118,7 @@ def write_bags(out: Path, seed: int, quiet: bool = False) -> None:
                 writer.add_topic("/" + topic, type_name, message_definition(type_name), qos)
             for topic, stamp, message in recording.messages:
                 writer.write("/" + topic, stamp, serialize_message(message))
-        (path / "ground_truth.json").write_text(json.dumps(recording.truth, indent=1, default=_jsonable))
+        dump_json(path / "ground_truth.json", recording.truth)
         update(1)
     bar.close()
 
-
-def _jsonable(value):
-    import numpy as np
-
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serialisable: {type(value)}")

@@ -1,7 +1,7 @@
 """Conveyor rig for individual rocks (seed ch. 4): one rock at a time on a blue belt, seen
-by top, front and side cameras that are only roughly orthogonal and at unequal distances, a white 1.5 in. calibration ball in view, each rock imaged in three
-random re-orientations (dropped onto the belt and come to rest), with its true volume and
-mass.
+by top, front and side cameras that are only roughly orthogonal and at unequal distances,
+a white 1.5 in. calibration ball in view, each rock imaged in three random re-orientations
+(dropped onto the belt and come to rest), with its true volume and mass.
 """
 
 from __future__ import annotations

@@ -10,19 +10,19 @@ Every folder also gets dataset.json: the command's seed and configuration.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 import open3d as o3d
+from agg_core.jsonio import dump_json
 from pycocotools import mask as coco_mask
 
 from agg_capture.core.conveyor import ConveyorRig, image_rock
 from agg_capture.core.pairs import PairConfig, shape_pairs, split_by_shape
 from agg_capture.core.particles import Particle, generate_library, library_summary
-from agg_capture.core.references import BALL_LABEL, calibration_ball
+from agg_capture.core.references import BALL_LABEL, calibration_ball, marker_blocks
 from agg_capture.core.sensors import (
     LIDAR_FACES,
     RENDER_FACES,
@@ -47,18 +47,6 @@ def _noop(_: int) -> None:
     pass
 
 
-def _dump(path: Path, document) -> None:
-    path.write_text(json.dumps(document, indent=1, default=_jsonable))
-
-
-def _jsonable(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serialisable: {type(value)}")
-
-
 def _categories(mix: str) -> list[str]:
     return [c.strip() for c in mix.split("+") if c.strip()]
 
@@ -73,9 +61,11 @@ def make_pile(seed: int, *, mix: str = "RR3", form: str = "cone", pool_size: int
     rng = np.random.default_rng([seed, 1])
     largest = max(float(np.ptp(p.vertices, axis=0).max()) for p in pool) * 1.05
     fraction = 0.4 if form == "cone" else 0.8
+    if form == "cone" and 2.0 * fraction // largest < 2:
+        fraction = 0.6   # large rocks: widen the release grid rather than drop one at a time
     grid_n = max(1, min(3 if form == "cone" else 8, int(2.0 * fraction // largest)))
-    layers = max(1, -(-rocks // (grid_n * grid_n)))
-    return assemble_pile(pool, PileConfig(form=form, layers=(layers, layers), grid_n=grid_n, max_instances=rocks), rng)
+    return assemble_pile(pool, PileConfig(form=form, layers=(max(1, -(-rocks // (grid_n * grid_n))),) * 2,
+                                          grid_n=grid_n, grid_fraction=fraction, max_instances=rocks), rng)
 
 
 def pile_truth(scene: PileScene) -> list[dict]:
@@ -105,8 +95,8 @@ def write_library(out: Path, counts: dict[str, int], seed: int, progress: Progre
                             "lods": sorted(particle.lods)})
             progress(1)
     summary = library_summary(particles)
-    _dump(out / "library.json", {"particles": entries, "summary": summary})
-    _dump(out / "dataset.json", {"kind": "library", "seed": seed, "counts": counts})
+    dump_json(out / "library.json", {"particles": entries, "summary": summary})
+    dump_json(out / "dataset.json", {"kind": "library", "seed": seed, "counts": counts})
     return summary
 
 
@@ -123,10 +113,14 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
         truth = pile_truth(scene)
         for entry in truth:
             entry["visible_points"] = int(visible[entry["instance_id"]])
-        _dump(out / f"scene_{index:04d}.json", {"stats": scene.stats, "instances": truth})
+        dump_json(out / f"scene_{index:04d}.json", {"stats": scene.reproducible_stats(), "instances": truth})
         progress(1)
-    _dump(out / "dataset.json", {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
+    dump_json(out / "dataset.json", {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
                                  "lidar_rig": LidarRig().__dict__})
+
+
+def _coco_category(label: int) -> int:
+    return 1 if label < BALL_LABEL else 2 if label == BALL_LABEL else 3
 
 
 def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels: int = 30) -> list[dict]:
@@ -141,7 +135,7 @@ def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels
         rle = coco_mask.encode(binary)
         rle["counts"] = rle["counts"].decode("ascii")
         annotations.append({"id": first_id + len(annotations), "image_id": image_id,
-                            "category_id": 2 if label == BALL_LABEL else 1, "instance_id": int(label),
+                            "category_id": _coco_category(int(label)), "instance_id": int(label),
                             "segmentation": rle, "area": area, "bbox": [float(v) for v in coco_mask.toBbox(rle)],
                             "iscrowd": 0})
     return annotations
@@ -157,12 +151,20 @@ def pile_cameras(kind: str, rng: np.random.Generator, *, width: int = 1024, heig
     raise ValueError(f"unknown camera path {kind!r} (ring, uav, handheld)")
 
 
+def pile_markers(scene: PileScene):
+    """Red, blue and yellow marker blocks at a corner of the ROI, legs of 0.8 x the ROI edge."""
+    half = scene.config.roi_m / 2
+    return marker_blocks((-1.05 * half, -1.05 * half, 0.0), spacing_m=0.8 * scene.config.roi_m)
+
+
 def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Generator,
                       palette: str = "dolomite") -> list[dict]:
     geometry = geometry_from_pile(scene, faces=RENDER_FACES, palette=palette, rng=rng)
-    # the blue 2.25 in. calibration ball lies on the ground at the pile's foot
-    ball = calibration_ball((0.9 * scene.config.roi_m / 2, 0.0, 0.0286))
+    # the blue 2.25 in. calibration ball lies on the ground at the pile's foot; the three
+    # marker blocks (3D scale reference) stand around the pile at known distances
+    ball = calibration_ball((1.1 * scene.config.roi_m / 2, 0.15 * scene.config.roi_m, 0.0286))
     geometry.meshes.extend(ball.meshes)
+    geometry.meshes.extend(pile_markers(scene).meshes)
     return [render(geometry, camera, RenderStyle.random(rng), rng) for camera in cameras]
 
 
@@ -172,7 +174,8 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
     (out / "instances").mkdir(parents=True, exist_ok=True)
     pool = generate_library({"RR3": 20, "RR4": 10}, seed=seed)
     coco = {"images": [], "annotations": [], "categories": [{"id": 1, "name": "rock"},
-                                                             {"id": 2, "name": "calibration_ball"}]}
+                                                             {"id": 2, "name": "calibration_ball"},
+                                                             {"id": 3, "name": "marker_block"}]}
     for index in range(scenes):
         scene = make_pile(seed * 1000 + index, pool=pool, form="cone" if index % 2 == 0 else "layered", rocks=rocks)
         rng = np.random.default_rng([seed, index, 7])
@@ -189,8 +192,8 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
                                        "k": camera.k, "world_to_camera": camera.world_to_camera})
                 coco["annotations"].extend(_coco_annotations(output["instance"], image_id, len(coco["annotations"]) + 1))
         progress(1)
-    _dump(out / "annotations.json", coco)
-    _dump(out / "dataset.json", {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
+    dump_json(out / "annotations.json", coco)
+    dump_json(out / "dataset.json", {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
 
 
 def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", progress: Progress = _noop) -> None:
@@ -209,8 +212,8 @@ def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", p
                                        "k": camera.k, "world_to_camera": camera.world_to_camera})
             records.append(entry)
         progress(1)
-    _dump(out / "conveyor.json", records)
-    _dump(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category})
+    dump_json(out / "conveyor.json", records)
+    dump_json(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category})
 
 
 def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", orientations: int = 16,
@@ -225,6 +228,6 @@ def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", ori
                                 visible_fraction=pair.visible_fraction)
         progress(1)
     split = split_by_shape([p.particle_id for p in library], np.random.default_rng(seed), orientations=orientations)
-    _dump(out / "split.json", split)
-    _dump(out / "dataset.json", {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
+    dump_json(out / "split.json", split)
+    dump_json(out / "dataset.json", {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
                                  "config": config.__dict__})

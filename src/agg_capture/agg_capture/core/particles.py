@@ -43,7 +43,7 @@ __all__ = [
 LOD_FACES = (2000, 1000, 500)
 _TANGENT_PLANES = 30      # fewer tangent planes: more faceted, angular bodies
 _FER_GAIN = 1.6           # body FER - 1 relative to the target FER - 1 (calibrated on the library)
-_SPHERICITY_RANGE = (0.70, 0.86)   # the seed's library: crushed rocks, 0.70-0.85
+_SPHERICITY_RANGE = (0.70, 0.85)   # the seed's library: crushed rocks, 0.70-0.85
 _MAX_TRIES = 25
 WATER_DENSITY_KG_M3 = 1000.0
 

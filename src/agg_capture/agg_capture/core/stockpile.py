@@ -47,8 +47,8 @@ class PileConfig:
         if not 0.2 <= self.roi_m <= 50:
             raise SceneConfigError(f"roi_m={self.roi_m} is outside 0.2-50 m")
         low, high = self.layers
-        if not 1 <= low <= high <= 100:
-            raise SceneConfigError(f"layers={self.layers}: need 1 <= L_min <= L_max <= 100")
+        if not 1 <= low <= high <= 1000:
+            raise SceneConfigError(f"layers={self.layers}: need 1 <= L_min <= L_max <= 1000")
         if self.grid_fraction is not None and not 0.05 <= self.grid_fraction <= 1.0:
             raise SceneConfigError(f"grid_fraction={self.grid_fraction} is outside 0.05-1")
         if self.grid_n is not None and not 1 <= self.grid_n <= 60:
@@ -75,6 +75,11 @@ class PileScene:
     instances: list[PileInstance]
     config: PileConfig
     stats: dict = field(default_factory=dict)
+
+    def reproducible_stats(self) -> dict:
+        """stats without the wall-clock time, for ground truth files that must be identical
+        when regenerated from the same seed."""
+        return {k: v for k, v in self.stats.items() if k != "wall_s"}
 
     def instance_mesh(self, index: int, faces: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World vertices (N, 3) m and faces of an instance, at the given level of detail."""

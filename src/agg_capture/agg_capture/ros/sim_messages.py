@@ -10,7 +10,7 @@ import numpy as np
 from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image
 
 from agg_capture.core.conveyor import ConveyorRig, image_rock
-from agg_capture.core.datasets import make_pile, pile_cameras, pile_truth, render_pile_views
+from agg_capture.core.datasets import make_pile, pile_cameras, pile_markers, pile_truth, render_pile_views
 from agg_capture.core.particles import generate_library
 from agg_capture.core.sensors import LIDAR_FACES, Camera, LidarRig, geometry_from_pile, scan_lidars
 
@@ -71,8 +71,12 @@ def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, hei
     cameras = pile_cameras(path, rng, width=width, height=height)
     cameras = [cameras[i] for i in np.linspace(0, len(cameras) - 1, min(count, len(cameras))).round().astype(int)]
     outputs = render_pile_views(scene, cameras, rng)
-    recording = RigRecording(truth={"rig": path, "seed": seed, "frame": "map", "pile": scene.stats,
-                                    "instances": pile_truth(scene), "images": []})
+    markers = pile_markers(scene)
+    recording = RigRecording(truth={"rig": path, "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
+                                    "instances": pile_truth(scene), "images": [],
+                                    "calibration_ball": {"diameter_m": 0.05715, "label": 1000},
+                                    "marker_blocks": {"edge_m": markers.size_m, "top_centres_m": markers.marker_points.tolist(),
+                                                      "labels": [1001, 1002, 1003]}})
     for index, (camera, output) in enumerate(zip(cameras, outputs)):
         stamp = START_NS + index * 1_000_000_000
         _camera_messages(recording, base, camera, output["rgb"], stamp)
@@ -89,7 +93,7 @@ def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
     scene = assemble_pile(pool, PileConfig(roi_m=roi_m, layers=(6, 6), grid_n=2), np.random.default_rng([seed, 1]))
     rig = LidarRig(roi_m=roi_m)
     scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES), rig, np.random.default_rng(seed), range_noise_m=0.002)
-    recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.stats,
+    recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
                                     "lidar_positions_m": rig.positions().tolist(), "instances": pile_truth(scene)})
     stamp = START_NS
     rgb = scan["rgb"].astype(np.uint32)

@@ -5,10 +5,10 @@ remap as for a real driver)."""
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass
 
+from agg_core.jsonio import dumps_json
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS
@@ -32,15 +32,6 @@ _DESCRIPTIONS = {"rig": f"which rig: {', '.join(RIGS)}", "seed": "world seed (sa
                  "best_effort": "publish with sensor-data QoS (best effort) instead of reliable"}
 
 
-def _to_jsonable(value):
-    import numpy as np
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(type(value))
-
-
 class SimRigNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_rig")
@@ -58,7 +49,7 @@ class SimRigNode(Node):
             message_type = type(next(m for t, _, m in self.recording.messages if t == topic))
             self.rig_publishers[topic] = self.create_publisher(message_type, topic, qos)
         truth = self.create_publisher(String, "ground_truth", ONE_SHOT_QOS)
-        truth.publish(String(data=json.dumps(self.recording.truth, default=_to_jsonable)))
+        truth.publish(String(data=dumps_json(self.recording.truth)))
         self.frames = sorted({stamp for _, stamp, _ in self.recording.messages})
         self.next_frame = 0
         self.timer = self.create_timer(1.0 / p.rate_hz, self.publish_frame)

@@ -11,9 +11,16 @@ from typing import Any
 
 import yaml
 
-__all__ = ["QosDict", "dump_qos_profiles", "parse_qos_profiles"]
+__all__ = ["RELIABLE_VOLATILE", "QosDict", "dump_qos_profiles", "parse_qos_profiles"]
 
 QosDict = dict[str, Any]
+
+#: The profile of a reliable, volatile, keep-last-10 publisher (what bags we write offer).
+RELIABLE_VOLATILE: QosDict = {
+    "history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
+    "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
+    "avoid_ros_namespace_conventions": False,
+}
 
 _HISTORY = {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}
 _RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}

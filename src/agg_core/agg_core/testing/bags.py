@@ -7,14 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from agg_core.bag import BagWriter, message_definition
+from agg_core.bag.qos import RELIABLE_VOLATILE
 
 __all__ = ["write_cloud_bag", "write_image_bag"]
 
-_RELIABLE_SENSOR_QOS = [{
-    "history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",
-    "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
-    "avoid_ros_namespace_conventions": False,
-}]
+_RELIABLE_SENSOR_QOS = [RELIABLE_VOLATILE]
 
 
 def write_image_bag(path: Path, *, count: int, width: int = 640, height: int = 480, rate_hz: float = 30.0,
