@@ -11,7 +11,8 @@ nodes:
     parameters:
       output: out/demo/recorded
       topics: [/conveyor/top/image_raw, /conveyor/front/image_raw, /conveyor/side/image_raw,
-               /conveyor/top/camera_info, /lidar/merged/points]
+               /conveyor/top/camera_info, /conveyor/front/camera_info, /conveyor/side/camera_info,
+               /lidar/merged/points]
       compression: zstd
   - name: calibration
     command: [agg, echo, /conveyor/top/camera_info, --once, --field, k, --timeout, "60"]

@@ -117,7 +117,6 @@ def test_bad_sim_arguments(harness, tmp_path):
 def test_rig_recordings_are_identical_from_the_same_seed():
     """What `agg sim bags` writes regenerates identically (CDR padding aside: compare content)."""
     import numpy as np
-
     from agg_capture.ros.sim_messages import rig_recording
     from agg_core.jsonio import dumps_json
     from agg_core.ros.convert import pointcloud2_to_structured
