@@ -126,3 +126,12 @@ def test_rig_recordings_are_identical_from_the_same_seed():
     assert [(t, s) for t, s, _ in a.messages] == [(t, s) for t, s, _ in b.messages]
     for (_, _, x), (_, _, y) in zip(a.messages, b.messages):
         np.testing.assert_array_equal(pointcloud2_to_structured(x), pointcloud2_to_structured(y))
+
+
+def test_sim_rig_with_a_bad_parameter_says_so(harness):
+    graph = {"nodes": [{"name": "rig", "package": "agg_capture", "executable": "sim_rig",
+                        "parameters": {"rig": "submarine"}}]}
+    launch = harness.launch(graph)
+    assert launch.wait(60) == ExitCode.NODE_DIED
+    assert "parameter rig='submarine': choose one of conveyor, stockpile, uav, lidar" in launch.output
+    assert "Traceback" not in launch.output

@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+from agg_core.errors import UsageError
 from agg_core.jsonio import dumps_json
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
@@ -38,9 +39,9 @@ class SimRigNode(Node):
         self.parameters = declare_dataclass_parameters(self, SimRigParameters, _DESCRIPTIONS)
         p = self.parameters
         if p.rig not in RIGS:
-            raise ValueError(f"parameter rig={p.rig!r}: choose one of {', '.join(RIGS)}")
+            raise UsageError(f"parameter rig={p.rig!r}: choose one of {', '.join(RIGS)}")
         if p.rate_hz <= 0:
-            raise ValueError(f"parameter rate_hz={p.rate_hz}: must be positive")
+            raise UsageError(f"parameter rate_hz={p.rate_hz}: must be positive")
         self.get_logger().info(f"building the {p.rig} world (seed {p.seed})")
         self.recording = rig_recording(p.rig, p.seed)
         qos = SENSOR_QOS if p.best_effort else RESULT_QOS

@@ -11,6 +11,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from agg_core.environment import apply_transport_defaults
+from agg_core.errors import AggError
 
 __all__ = ["init_ros", "run_node"]
 
@@ -27,16 +28,23 @@ def init_ros(args: Sequence[str] | None = None, *, own_signals: bool = False) ->
 
 
 def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Jazzy's pattern: init, spin in try, destroy and try_shutdown in finally."""
+    """Jazzy's pattern: init, spin in try, destroy and try_shutdown in finally.
+
+    A node that cannot start because of its configuration (AggError, e.g. a bad
+    parameter) prints one line and exits with the error's code instead of a traceback."""
     init_ros(sys.argv if args is None else args)
     node = None
+    code = 0
     try:
         node = node_factory()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except AggError as error:
+        print(f"{getattr(node_factory, '__name__', 'node')}: error: {error}", file=sys.stderr)
+        code = error.exit_code
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
