@@ -30,7 +30,7 @@ def main() -> None:
     started = time.monotonic()
     pool = generate_library({args.category: args.pool}, seed=args.seed)
     library_s = time.monotonic() - started
-    grid_n = 3
+    grid_n = 2   # the default narrow spout of a dumped cone (PileConfig.grid_fraction 0.22)
     layers = -(-args.rocks // (grid_n * grid_n))
     config = PileConfig(form="cone", layers=(layers, layers), grid_n=grid_n, max_instances=args.rocks)
     started = time.monotonic()
@@ -58,7 +58,7 @@ def main() -> None:
     print(f"library: {args.pool} {args.category} rocks in {library_s:.1f} s")
     print(f"pile: {stats['instances']} rocks dropped and settled in {pile_s:.1f} s wall ({stats['sim_s']:.1f} s simulated; "
           f"at rest {stats['at_rest']}, max speed {stats['max_speed_m_s'] * 100:.1f} cm/s, max penetration "
-          f"{stats['max_penetration_m'] * 1000:.2f} mm, height {stats['pile_height_m']:.2f} m)")
+          f"{stats['max_penetration_m'] * 1000:.2f} mm, height {stats['pile_height_m']:.2f} m, flank {stats['slope_deg']:.0f} deg)")
     print(f"scan ({LIDAR_FACES}-face meshes): {len(positions)} LiDARs x {len(targets)} rays = {rays.shape[0]} rays: "
           f"BVH {build_s * 1000:.0f} ms, "
           f"cast {cast_s * 1000:.0f} ms = {rays.shape[0] / cast_s / 1e6:.1f} M rays/s "

@@ -60,7 +60,7 @@ def make_pile(seed: int, *, mix: str = "RR3", form: str = "cone", pool_size: int
         pool = generate_library(counts, seed=seed)
     rng = np.random.default_rng([seed, 1])
     largest = max(float(np.ptp(p.vertices, axis=0).max()) for p in pool) * 1.05
-    fraction = 0.4 if form == "cone" else 0.8
+    fraction = 0.22 if form == "cone" else 0.8
     if form == "cone" and 2.0 * fraction // largest < 2:
         fraction = 0.6   # large rocks: widen the release grid rather than drop one at a time
     grid_n = max(1, min(3 if form == "cone" else 8, int(2.0 * fraction // largest)))

@@ -30,7 +30,7 @@ class SceneConfigError(AggError, ValueError):
 class PileConfig:
     roi_m: float = 2.0                   # edge of the square region of interest (m)
     form: str = "cone"                   # "cone" or "layered"
-    grid_fraction: float | None = None   # grid size / ROI (default 0.4 cone, 0.8 layered)
+    grid_fraction: float | None = None   # grid size / ROI (default 0.22 cone, 0.8 layered)
     grid_n: int | None = None            # N_g; default: as many as fit without contact
     layers: tuple[int, int] = (3, 6)     # L_min, L_max
     max_instances: int | None = None     # cap on N_g^2 * L
@@ -89,7 +89,16 @@ class PileScene:
         return vertices @ instance.rotation.T + instance.translation, triangles
 
 
-_WAVE_PERIOD_S = 0.3
+_WAVE_PERIOD_S = 0.2
+
+
+def _slope_deg(instances: list[PileInstance]) -> float:
+    """Mean flank angle: pile height over the radius holding 90% of the rocks (degrees)."""
+    if len(instances) < 2:
+        return 0.0
+    centres = np.array([i.translation for i in instances])
+    radius = float(np.percentile(np.linalg.norm(centres[:, :2] - np.median(centres[:, :2], axis=0), axis=1), 90))
+    return float(np.degrees(np.arctan2(centres[:, 2].max(), max(radius, 1e-6))))
 
 
 def _pile_top(data: mujoco.MjData, bodies: list[int]) -> float:
@@ -145,7 +154,7 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
         raise SceneConfigError("the particle pool is empty")
     extents = np.array([np.ptp(p.vertices, axis=0).max() for p in pool])
     spacing = float(extents.max()) * 1.05
-    fraction = config.grid_fraction if config.grid_fraction is not None else (0.4 if config.form == "cone" else 0.8)
+    fraction = config.grid_fraction if config.grid_fraction is not None else (0.22 if config.form == "cone" else 0.8)
     span = config.roi_m * fraction
     grid_n = config.grid_n or max(1, int(span // spacing))
     if grid_n > 1 and span / (grid_n - 1) < spacing * 0.999 and config.grid_n:
@@ -166,7 +175,8 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
     used = sorted({s[0] for s in starts})
     if config.form == "cone":
         # Dumped pile: rocks arrive in waves of one grid layer, each released just above
-        # the pile's current top, as from a loader bucket or conveyor head. Waiting rocks
+        # the pile's current top from a narrow spout (a loader bucket or conveyor head),
+        # which builds a cone of about 25 degrees instead of a flat mound. Waiting rocks
         # float out of the way with gravity compensated.
         parked = [(index, rotation, np.array([config.roi_m * 4 + 2 * spacing * n, 0.0, 10.0]))
                   for n, (index, rotation, _) in enumerate(starts)]
@@ -214,7 +224,8 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
     stats = {"instances": len(instances), "grid_n": grid_n, "layers": layers, "sim_s": float(data.time),
              "wall_s": wall_s, "max_speed_m_s": max_speed, "at_rest": max_speed < config.rest_speed_m_s,
              "max_penetration_m": float(max(0.0, -min((c.dist for c in data.contact[: data.ncon]), default=0.0))),
-             "pile_height_m": float(heights.max()) if len(heights) else 0.0, "in_roi": int(in_roi.sum())}
+             "pile_height_m": float(heights.max()) if len(heights) else 0.0, "in_roi": int(in_roi.sum()),
+             "slope_deg": _slope_deg(instances)}
     return PileScene(pool=pool, instances=instances, config=config, stats=stats)
 
 

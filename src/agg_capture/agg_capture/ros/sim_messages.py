@@ -90,7 +90,8 @@ def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
 
     pool = generate_library({"RR3": 12}, seed=seed)
     from agg_capture.core.stockpile import PileConfig, assemble_pile
-    scene = assemble_pile(pool, PileConfig(roi_m=roi_m, layers=(6, 6), grid_n=2), np.random.default_rng([seed, 1]))
+    scene = assemble_pile(pool, PileConfig(roi_m=roi_m, layers=(6, 6), grid_n=2, grid_fraction=0.5),
+                          np.random.default_rng([seed, 1]))
     rig = LidarRig(roi_m=roi_m)
     scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES), rig, np.random.default_rng(seed), range_noise_m=0.002)
     recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
