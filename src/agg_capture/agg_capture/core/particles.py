@@ -16,7 +16,7 @@ passes).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -280,10 +280,6 @@ def load_particle_mesh(path: str | Path, *, category: str = "imported", specific
     morphology = morphology_of_mesh(vertices, faces)
     return Particle(particle_id=path.stem, category=category, vertices=vertices, faces=faces, morphology=morphology,
                     specific_gravity=specific_gravity, lods=lods, source=str(path))
-
-
-def with_category(particle: Particle, category: str) -> Particle:
-    return replace(particle, category=category)
 
 
 # The seed's table "Flat and Elongated Ratios (3D FER) for Different Riprap Categories":

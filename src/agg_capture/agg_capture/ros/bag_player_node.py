@@ -7,8 +7,8 @@ import sys
 from dataclasses import dataclass
 
 from agg_core.bag import BagReader
-from agg_core.errors import AggError, ExitCode
-from agg_core.ros.node import init_ros
+from agg_core.errors import AggError
+from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.player import BagPlayer, PlayOptions
 from rclpy.node import Node
@@ -53,23 +53,14 @@ class BagPlayerNode(Node):
         return BagPlayer(self, BagReader(p.bag), options)
 
 
-def main(args=None) -> int:
-    import rclpy
+def _play(node: BagPlayerNode) -> None:
+    player = node.build_player()
+    signal.signal(signal.SIGINT, lambda *_: player.request_stop())
+    signal.signal(signal.SIGTERM, lambda *_: player.request_stop())
+    stats = player.play()
+    node.get_logger().info(f"published {stats.messages} messages on {len(stats.per_topic)} topics "
+                           f"in {stats.wall_s:.2f} s")
 
-    init_ros(sys.argv if args is None else args, own_signals=True)
-    node = BagPlayerNode()
-    code = ExitCode.OK
-    try:
-        player = node.build_player()
-        signal.signal(signal.SIGINT, lambda *_: player.request_stop())
-        signal.signal(signal.SIGTERM, lambda *_: player.request_stop())
-        stats = player.play()
-        node.get_logger().info(f"published {stats.messages} messages on {len(stats.per_topic)} topics "
-                               f"in {stats.wall_s:.2f} s")
-    except AggError as error:
-        node.get_logger().error(str(error))
-        code = error.exit_code
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+
+def main(args=None) -> int:
+    return run_node(BagPlayerNode, sys.argv if args is None else args, task=_play, own_signals=True)

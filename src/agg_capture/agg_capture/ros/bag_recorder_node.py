@@ -7,8 +7,8 @@ import sys
 from dataclasses import dataclass
 
 from agg_core.bag import BagWriter
-from agg_core.errors import AggError, ExitCode
-from agg_core.ros.node import init_ros
+from agg_core.errors import AggError
+from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.recorder import BagRecorder, RecordOptions
 from rclpy.executors import SingleThreadedExecutor
@@ -47,30 +47,21 @@ class BagRecorderNode(Node):
             topics=p.topics, all_topics=p.all, exclude=p.exclude or None))
 
 
-def main(args=None) -> int:
-    import rclpy
-
-    init_ros(sys.argv if args is None else args, own_signals=True)
+def _record(node: BagRecorderNode) -> None:
     stop = {"requested": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(requested=True))
     signal.signal(signal.SIGTERM, lambda *_: stop.update(requested=True))
-    node = None
-    code = ExitCode.OK
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        node = BagRecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
         while not stop["requested"]:
             executor.spin_once(timeout_sec=0.05)
         node.recorder.stop_discovery()
         node.recorder.drain(executor)
-        node.writer.close()
-        node.get_logger().info(f"wrote {node.recorder.stats.messages} messages to {node.parameters.output}")
-    except AggError as error:
-        (node.get_logger().error(str(error)) if node else print(f"bag_recorder: error: {error}", file=sys.stderr))
-        code = error.exit_code
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        node.writer.close()  # whatever happened, what was received is on disk
+    node.get_logger().info(f"wrote {node.recorder.stats.messages} messages to {node.parameters.output}")
+
+
+def main(args=None) -> int:
+    return run_node(BagRecorderNode, sys.argv if args is None else args, task=_record, own_signals=True)

@@ -24,7 +24,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from agg_core.bag.qos import QosDict, parse_qos_profiles
-from agg_core.errors import BagError
+from agg_core.errors import BagError, TopicNotFoundError
 
 __all__ = ["BagMessage", "BagReader", "TopicInfo"]
 
@@ -155,7 +155,7 @@ class BagReader:
                     except (ValueError, yaml.YAMLError):
                         qos = []
                     info = self.topics[channel.topic] = TopicInfo(
-                        name=channel.topic, type=_ros_type_name(schema.name if schema else ""),
+                        name=channel.topic, type=schema.name if schema else "",
                         serialization_format=channel.message_encoding, offered_qos_profiles=qos,
                         type_description_hash=channel.metadata.get("topic_type_hash", ""))
                     counted_from_files = True
@@ -228,7 +228,6 @@ class BagReader:
         if wanted is not None:
             unknown = sorted(wanted - set(self.topics))
             if unknown:
-                from agg_core.errors import TopicNotFoundError
                 raise TopicNotFoundError(f"{self.path}: no topic {', '.join(unknown)} in the bag "
                                          f"(it has {', '.join(sorted(self.topics)) or 'none'})")
         damage: list[str] = []
@@ -279,10 +278,6 @@ class BagReader:
             return
         if state.damage and state.damage != "no summary section":
             damage.append(f"{state.path}: incomplete ({state.damage}); read {count} messages")
-
-
-def _ros_type_name(schema_name: str) -> str:
-    return schema_name
 
 
 def _describe(error: BaseException) -> str:

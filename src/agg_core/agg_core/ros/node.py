@@ -27,21 +27,28 @@ def init_ros(args: Sequence[str] | None = None, *, own_signals: bool = False) ->
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=options)
 
 
-def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Jazzy's pattern: init, spin in try, destroy and try_shutdown in finally.
+def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             task: Callable[[Node], None] | None = None, own_signals: bool = False) -> int:
+    """Jazzy's pattern: init, run in try, destroy and try_shutdown in finally.
 
-    A node that cannot start because of its configuration (AggError, e.g. a bad
-    parameter) prints one line and exits with the error's code instead of a traceback."""
-    init_ros(sys.argv if args is None else args)
+    task: what to do with the node (default: rclpy.spin); nodes that must finish work on
+    a signal (player, recorder) pass their own loop with own_signals=True. A node that
+    cannot start or run because of its input or configuration (AggError, e.g. a bad
+    parameter or a damaged bag) logs one line and exits with the error's code instead of
+    a traceback."""
+    init_ros(sys.argv if args is None else args, own_signals=own_signals)
     node = None
     code = 0
     try:
         node = node_factory()
-        rclpy.spin(node)
+        (task or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except AggError as error:
-        print(f"{getattr(node_factory, '__name__', 'node')}: error: {error}", file=sys.stderr)
+        if node is not None:
+            node.get_logger().error(str(error))
+        else:
+            print(f"{getattr(node_factory, '__name__', 'node')}: error: {error}", file=sys.stderr)
         code = error.exit_code
     finally:
         if node is not None:
