@@ -51,16 +51,27 @@ def test_agg_core_imports_ros_only_in_its_ros_facing_modules():
     assert offenders == []
 
 
-def test_packages_do_not_import_each_others_internals():
-    """Only agg_core (and agg_msgs) are shared; a package never imports another package."""
+def test_packages_import_each_other_only_as_declared_and_without_cycles():
+    """agg_core (and agg_msgs) are shared by all; beyond that a package imports another only
+    when its package.xml declares the dependency (agg_recon3d's three-view rig uses
+    agg_segment2d's colour segmentation), and the dependencies form no cycle."""
+    import re
+
     packages = ("agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete")
+    declared = {p: set(re.findall(r"<exec_depend>(\w+)</exec_depend>", (SRC / p / "package.xml").read_text())) for p in packages}
     offenders = []
     for package in packages:
         for path in _python_files(package, package, "**", "*.py"):
-            others = sorted(n for n in _imports(path) if n in packages and n != package)
+            others = sorted(n for n in _imports(path) if n in packages and n != package and n not in declared[package])
             if others:
-                offenders.append(f"{path.relative_to(REPO)}: {', '.join(others)}")
+                offenders.append(f"{path.relative_to(REPO)}: {', '.join(others)} (not in package.xml)")
     assert offenders == []
+    graph = {p: declared[p] & set(packages) for p in packages}
+
+    def reaches(start, target, seen=()):
+        return any(n == target or (n not in seen and reaches(n, target, (*seen, n))) for n in graph[start])
+
+    assert [p for p in packages if reaches(p, p)] == []
 
 
 def test_every_package_has_the_ament_python_skeleton():

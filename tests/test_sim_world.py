@@ -69,7 +69,9 @@ def test_conveyor_and_pairs(harness, tmp_path):
     code, output = harness.run_agg("sim", "conveyor", "--out", str(tmp_path / "conveyor"), "--rocks", "1", "--quiet")
     assert code == 0, output
     records = json.loads((tmp_path / "conveyor" / "conveyor.json").read_text())
-    assert len(records) == 3 and [v["camera"] for v in records[0]["views"]] == ["top", "front", "side"]
+    assert len(records) == 1 and [t["kind"] for t in records[0]["triplets"]] == ["calibration", "rock", "rock", "rock"]
+    assert [v["camera"] for v in records[0]["triplets"][0]["views"]] == ["top", "front", "side"]
+    assert {t["light"] for t in records[0]["triplets"]} <= {"sun", "shade"}
     code, output = harness.run_agg("sim", "pairs", "--out", str(tmp_path / "pairs"), "--shapes", "3",
                                    "--orientations", "2", "--quiet")
     assert code == 0, output
@@ -80,7 +82,7 @@ def test_conveyor_and_pairs(harness, tmp_path):
 
 
 @pytest.mark.parametrize("name,topic,count", [
-    ("sim_conveyor", "/conveyor/side/image_raw", 3),
+    ("sim_conveyor", "/conveyor/side/image_raw", 8),
     ("sim_stockpile_photos", "/camera/image_raw", 6),
     ("sim_uav_orbit", "/uav/camera/image_raw", 6),
     ("sim_lidar_stockpile", "/lidar/merged/points", 1),
@@ -88,7 +90,7 @@ def test_conveyor_and_pairs(harness, tmp_path):
 def test_bundled_bags_replay_with_their_ground_truth(harness, name, topic, count):
     bag = REPO / "bags" / name
     assert (bag / "ground_truth.json").is_file()
-    assert sum(p.stat().st_size for p in bag.iterdir()) < 6 * 1024 * 1024
+    assert sum(p.stat().st_size for p in bag.iterdir()) < 10 * 1024 * 1024     # small enough for the repository
     recorded = harness.replay(bag, [topic], play_args=["--topics", topic, "--rate", "20"])
     assert recorded.count(topic) == count == BagReader(bag).topics[topic].message_count
 

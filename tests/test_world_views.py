@@ -15,22 +15,31 @@ def rock():
     return generate_particle("RR3", np.random.default_rng(4), particle_id="RR3_test")
 
 
-def test_conveyor_views_see_the_rock_and_the_ball(rock):
-    views = image_rock(rock, ConveyorRig(width=320, height=240), np.random.default_rng(0), orientations=3)
-    assert len(views) == 3
-    rotations = [v.rotation for v in views]
-    assert not np.allclose(rotations[0], rotations[1])            # re-oriented
-    for view in views:
-        assert [c.name for c in view.cameras] == ["top", "front", "side"]
-        distances = [np.linalg.norm(c.position) for c in view.cameras]
-        assert len({round(d, 2) for d in distances}) == 3           # unequal distances
-        for mask in view.masks:
-            assert (mask == 1).sum() > 200 and (mask == BALL_LABEL).sum() > 20
-        assert view.volume_m3 == pytest.approx(rock.morphology.volume_m3)
-        assert view.mass_kg == pytest.approx(rock.mass_kg)
-        # the rock rests on the belt: its lowest point is at z = 0
-        lowest = (rock.vertices @ view.rotation.T + view.translation)[:, 2].min()
-        assert abs(lowest) < 0.004
+def test_conveyor_session_calibrates_then_shows_the_rock_in_three_orientations(rock):
+    session = image_rock(rock, ConveyorRig(width=320, height=240), np.random.default_rng(0), orientations=3)
+    assert [c.name for c in session.cameras] == ["top", "front", "side"]
+    distances = [np.linalg.norm(c.position - [0, 0, 0.04]) for c in session.cameras]
+    assert len({round(d, 2) for d in distances}) == 3                       # unequal distances
+    # the calibration triplet: the ball alone at the spot, seen by every camera
+    assert session.calibration.kind == "calibration"
+    for mask in session.calibration.masks:
+        assert (mask == BALL_LABEL).sum() > 20 and not (mask == 1).any()
+    assert len(session.triplets) == 3
+    rotations = [t.rotation for t in session.triplets]
+    assert not np.allclose(rotations[0], rotations[1])                      # re-oriented
+    for triplet in session.triplets:
+        assert triplet.light in ("sun", "shade")
+        for mask in triplet.masks:
+            assert (mask == 1).sum() > 200 and not (mask == BALL_LABEL).any()
+        # the rock rests on the belt: its lowest point is at z = 0, its centroid on the spot
+        placed = rock.vertices @ triplet.rotation.T + triplet.translation
+        assert abs(placed[:, 2].min()) < 0.004
+        assert np.linalg.norm(placed.mean(axis=0)[:2]) < 0.03
+    assert session.volume_m3 == pytest.approx(rock.morphology.volume_m3)
+    assert session.mass_kg == pytest.approx(rock.mass_kg)
+    # the top camera's image is upright: +x to the right, +y up (the shared layout)
+    top = session.cameras[0]
+    assert top.rotation[:, 0] @ [1, 0, 0] > 0.95 and top.rotation[:, 1] @ [0, -1, 0] > 0.95
 
 
 def test_scale_references():

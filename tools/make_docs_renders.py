@@ -87,8 +87,8 @@ def main() -> None:
 
     # conveyor triplet
     rock = generate_library({"RR3": 1}, seed=args.seed + 1)[0]
-    views = image_rock(rock, ConveyorRig(width=400, height=300), rng, orientations=1)[0]
-    _save(out / "world_conveyor.png", np.hstack(views.rgb))
+    session = image_rock(rock, ConveyorRig(width=400, height=300), rng, orientations=1)
+    _save(out / "world_conveyor.png", np.vstack([np.hstack(session.calibration.rgb), np.hstack(session.triplets[0].rgb)]))
 
     # a partial-complete pair at visibility 3, 6 and complete
     pairs = shape_pairs(rock, PairConfig(orientations=1), rng)

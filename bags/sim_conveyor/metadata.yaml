@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1000000000
+    nanoseconds: 3500000000
   starting_time:
     nanoseconds_since_epoch: 1700000000000000000
-  message_count: 18
+  message_count: 48
   topics_with_message_count:
   - topic_metadata:
       name: /conveyor/top/image_raw
@@ -16,7 +16,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   - topic_metadata:
       name: /conveyor/top/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -26,7 +26,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   - topic_metadata:
       name: /conveyor/front/image_raw
       type: sensor_msgs/msg/Image
@@ -36,7 +36,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   - topic_metadata:
       name: /conveyor/front/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -46,7 +46,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   - topic_metadata:
       name: /conveyor/side/image_raw
       type: sensor_msgs/msg/Image
@@ -56,7 +56,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   - topic_metadata:
       name: /conveyor/side/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -66,7 +66,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 3
+    message_count: 8
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -76,7 +76,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
     duration:
-      nanoseconds: 1000000000
-    message_count: 18
+      nanoseconds: 3500000000
+    message_count: 48
   custom_data: {}
   ros_distro: jazzy

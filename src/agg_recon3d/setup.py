@@ -18,6 +18,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "three_view = agg_recon3d.ros.three_view_node:main",
+        ],
+        "agg.eval": [
+            "three-view = agg_recon3d.cli.eval_three_view",
         ],
     },
 )

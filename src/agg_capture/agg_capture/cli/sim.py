@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         elif name == "conveyor":
             verb.add_argument("--rocks", type=int, default=10)
             verb.add_argument("--category", default="RR3")
+            verb.add_argument("--width", type=int, default=1024)
+            verb.add_argument("--height", type=int, default=768)
+        elif name == "bags":
+            verb.add_argument("--only", nargs="+", metavar="BAG", help=f"only these ({', '.join(BUNDLED)})")
         elif name == "pairs":
             verb.add_argument("--shapes", type=int, default=20)
             verb.add_argument("--orientations", type=int, default=16)
@@ -79,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     elif args.sim_verb == "conveyor":
         bar, update = _progress(args.rocks, "rocks", args.quiet)
-        datasets.write_conveyor(out, args.rocks, args.seed, category=args.category, progress=update)
+        datasets.write_conveyor(out, args.rocks, args.seed, category=args.category, width=args.width,
+                                height=args.height, progress=update)
         bar.close()
     elif args.sim_verb == "pairs":
         bar, update = _progress(args.shapes, "shapes", args.quiet)
@@ -87,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
                              progress=update)
         bar.close()
     else:
-        write_bags(out, args.seed, args.quiet)
+        write_bags(out, args.seed, args.quiet, only=args.only)
     print(f"wrote {out}")
     return ExitCode.OK
 
@@ -96,8 +101,9 @@ BUNDLED = {"sim_conveyor": "conveyor", "sim_stockpile_photos": "stockpile", "sim
            "sim_lidar_stockpile": "lidar"}
 
 
-def write_bags(out: Path, seed: int, quiet: bool = False) -> None:
-    """The four bundled bags, each with ground_truth.json beside its metadata.yaml."""
+def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None = None) -> None:
+    """The four bundled bags (or those named in `only`), each with ground_truth.json beside
+    its metadata.yaml."""
     import shutil
 
     from agg_core.bag import BagWriter, message_definition
@@ -108,8 +114,12 @@ def write_bags(out: Path, seed: int, quiet: bool = False) -> None:
     from agg_capture.ros.sim_messages import rig_recording
 
     qos = [RELIABLE_VOLATILE]
-    bar, update = _progress(len(BUNDLED), "bags", quiet)
-    for name, rig in BUNDLED.items():
+    unknown = sorted(set(only or ()) - set(BUNDLED))
+    if unknown:
+        raise UsageError(f"unknown bag {', '.join(unknown)} (bundled: {', '.join(BUNDLED)})")
+    chosen = {name: rig for name, rig in BUNDLED.items() if not only or name in only}
+    bar, update = _progress(len(chosen), "bags", quiet)
+    for name, rig in chosen.items():
         recording = rig_recording(rig, seed)
         path = out / name
         shutil.rmtree(path, ignore_errors=True)

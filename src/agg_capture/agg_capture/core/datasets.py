@@ -19,7 +19,7 @@ import open3d as o3d
 from agg_core.jsonio import dump_json
 from pycocotools import mask as coco_mask
 
-from agg_capture.core.conveyor import ConveyorRig, image_rock
+from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
 from agg_capture.core.pairs import PairConfig, shape_pairs, split_by_shape
 from agg_capture.core.particles import Particle, generate_library, library_summary
 from agg_capture.core.references import BALL_LABEL, calibration_ball, marker_blocks
@@ -196,24 +196,35 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
     dump_json(out / "dataset.json", {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
 
 
-def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", progress: Progress = _noop) -> None:
+def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", width: int = 1024, height: int = 768,
+                   progress: Progress = _noop) -> None:
+    """One session per rock (calibration triplet, then three re-orientations): PNG images,
+    uint16 truth masks (1 rock, 1000 ball) and conveyor.json with cameras, light and truth."""
     out.mkdir(parents=True, exist_ok=True)
-    rig = ConveyorRig()
-    records = []
-    for particle in generate_library({category: rocks}, seed=seed):
-        for view in image_rock(particle, rig, np.random.default_rng([seed, len(records)])):
-            entry = {"particle_id": view.particle_id, "orientation": view.orientation_index, "volume_m3": view.volume_m3,
-                     "mass_kg": view.mass_kg, "ball_diameter_m": view.ball_diameter_m, "views": []}
-            for camera, rgb, mask in zip(view.cameras, view.rgb, view.masks):
-                stem = f"{view.particle_id}_o{view.orientation_index}_{camera.name}"
+    rig = ConveyorRig(width=width, height=height)
+    sessions = []
+    for number, particle in enumerate(generate_library({category: rocks}, seed=seed)):
+        session = image_rock(particle, rig, np.random.default_rng([seed, number]))
+        triplets = []
+        for triplet in [session.calibration, *session.triplets]:
+            tag = "cal" if triplet.kind == "calibration" else f"o{triplet.orientation_index}"
+            views = []
+            for camera, rgb, mask in zip(session.cameras, triplet.rgb, triplet.masks):
+                stem = f"{session.particle_id}_{tag}_{camera.name}"
                 cv2.imwrite(str(out / f"{stem}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
                 cv2.imwrite(str(out / f"{stem}_mask.png"), np.clip(mask, 0, 65535).astype(np.uint16))
-                entry["views"].append({"camera": camera.name, "image": f"{stem}.png", "mask": f"{stem}_mask.png",
-                                       "k": camera.k, "world_to_camera": camera.world_to_camera})
-            records.append(entry)
+                views.append({"camera": camera.name, "image": f"{stem}.png", "mask": f"{stem}_mask.png"})
+            triplets.append({"kind": triplet.kind, "orientation": triplet.orientation_index, "light": triplet.light,
+                             "views": views})
+        sessions.append({"particle_id": session.particle_id, "volume_m3": session.volume_m3, "mass_kg": session.mass_kg,
+                         "ball_diameter_m": session.ball_diameter_m, "morphology": particle.morphology.as_dict(),
+                         "cameras": [{"name": c.name, "k": c.k, "world_to_camera": c.world_to_camera,
+                                      "width": c.width, "height": c.height} for c in session.cameras],
+                         "triplets": triplets})
         progress(1)
-    dump_json(out / "conveyor.json", records)
-    dump_json(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category})
+    dump_json(out / "conveyor.json", sessions)
+    dump_json(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category,
+                                     "view_axes": VIEW_AXES, "width": width, "height": height})
 
 
 def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", orientations: int = 16,

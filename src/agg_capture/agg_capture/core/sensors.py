@@ -121,10 +121,12 @@ class Camera:
     name: str = "camera"
 
     @staticmethod
-    def from_fov(width: int, height: int, horizontal_fov_deg: float, eye, target, name: str = "camera") -> Camera:
+    def from_fov(width: int, height: int, horizontal_fov_deg: float, eye, target, name: str = "camera",
+                 up=(0.0, 0.0, 1.0)) -> Camera:
+        """`up`: the world direction that appears upwards in the image."""
         fx = width / 2 / np.tan(np.radians(horizontal_fov_deg) / 2)
         k = np.array([[fx, 0, width / 2], [0, fx, height / 2], [0, 0, 1.0]])
-        return Camera(width, height, k, look_at(np.asarray(eye, float), np.asarray(target, float)),
+        return Camera(width, height, k, look_at(np.asarray(eye, float), np.asarray(target, float), np.asarray(up, float)),
                       np.asarray(eye, float), name)
 
     @property

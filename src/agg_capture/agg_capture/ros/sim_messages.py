@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image
 
-from agg_capture.core.conveyor import ConveyorRig, image_rock
+from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
 from agg_capture.core.datasets import make_pile, pile_cameras, pile_markers, pile_truth, render_pile_views
 from agg_capture.core.particles import generate_library
 from agg_capture.core.sensors import LIDAR_FACES, Camera, LidarRig, geometry_from_pile, scan_lidars
@@ -46,18 +46,23 @@ def _camera_truth(camera: Camera) -> dict:
             "width": camera.width, "height": camera.height}
 
 
-def conveyor(seed: int, *, rocks: int = 1, width: int = 480, height: int = 360) -> RigRecording:
-    recording = RigRecording(truth={"rig": "conveyor", "seed": seed, "frame": "belt", "triplets": []})
+def conveyor(seed: int, *, rocks: int = 2, width: int = 480, height: int = 360) -> RigRecording:
+    """Per rock: the calibration triplet (ball alone), then three re-orientations; a triplet
+    every 0.5 s, the three views of a triplet stamped alike."""
+    recording = RigRecording(truth={"rig": "conveyor", "seed": seed, "frame": "belt", "view_axes": VIEW_AXES,
+                                    "triplets": []})
     rig = ConveyorRig(width=width, height=height)
     stamp = START_NS
     for number, particle in enumerate(generate_library({"RR3": rocks}, seed=seed)):
-        for view in image_rock(particle, rig, np.random.default_rng([seed, number])):
-            for camera, rgb in zip(view.cameras, view.rgb):
+        session = image_rock(particle, rig, np.random.default_rng([seed, number]))
+        for triplet in [session.calibration, *session.triplets]:
+            for camera, rgb in zip(session.cameras, triplet.rgb):
                 _camera_messages(recording, f"conveyor/{camera.name}", camera, rgb, stamp)
             recording.truth["triplets"].append({
-                "stamp_ns": stamp, "particle_id": view.particle_id, "orientation": view.orientation_index,
-                "volume_m3": view.volume_m3, "mass_kg": view.mass_kg, "ball_diameter_m": view.ball_diameter_m,
-                "morphology": particle.morphology.as_dict(), "cameras": [_camera_truth(c) for c in view.cameras]})
+                "stamp_ns": stamp, "kind": triplet.kind, "particle_id": session.particle_id,
+                "orientation": triplet.orientation_index, "light": triplet.light,
+                "volume_m3": session.volume_m3, "mass_kg": session.mass_kg, "ball_diameter_m": session.ball_diameter_m,
+                "morphology": particle.morphology.as_dict(), "cameras": [_camera_truth(c) for c in session.cameras]})
             stamp += 500_000_000   # a triplet every 0.5 s
     return recording
 

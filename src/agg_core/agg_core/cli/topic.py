@@ -59,8 +59,14 @@ def _info(cli, args) -> int:
     if not types:
         raise TopicNotFoundError(f"topic {topic} is not on the graph (waited {args.spin_time:g} s)")
     cli.spin_for(0.3)  # let the remaining endpoints of the topic arrive
-    publishers = cli.node.get_publishers_info_by_topic(topic)
-    subscriptions = cli.node.get_subscriptions_info_by_topic(topic)
+    while True:
+        publishers = cli.node.get_publishers_info_by_topic(topic)
+        subscriptions = cli.node.get_subscriptions_info_by_topic(topic)
+        # an endpoint can be discovered before its participant's node names are: wait for them
+        unnamed = [e for e in (*publishers, *subscriptions) if "_UNKNOWN_" in e.node_name]
+        if not unnamed or time.monotonic() >= deadline:
+            break
+        cli.spin_for(0.1)
     print(f"Type: {', '.join(types)}")
     print(f"Publisher count: {len(publishers)}")
     print(f"Subscription count: {len(subscriptions)}")

@@ -200,12 +200,13 @@ class ReplayHarness:
 
     def replay(self, bag: Path, record_topics: Iterable[str], *, graph: dict[str, Any] | Path | None = None,
                play_args: Iterable[str] = (), ready_line: str | None = None,
-               timeout_s: float = 300.0) -> RecordedBag:
+               timeout_s: float = 300.0, settle_s: float = 0.0) -> RecordedBag:
         """Start `graph`, record `record_topics`, play `bag`, stop all; the decoded recording.
 
         The recorder subscribes as soon as the topics' publishers exist (the nodes of the
         graph, or the player for the bag's own topics): with wait_for_topics the harness
         waits for the node publishers before playing, so no early result is missed.
+        settle_s: time the nodes get after the last message to publish their last results.
         """
         launch = self.launch(graph) if graph is not None else None
         try:
@@ -220,6 +221,7 @@ class ReplayHarness:
             code, text = self.play(bag, *play_args, timeout_s=timeout_s)
             if code != 0:
                 raise AssertionError(f"agg play exited with {code}:\n{text}")
+            time.sleep(settle_s)
             return self.stop_recorder(recorder, output)
         finally:
             if launch is not None:
