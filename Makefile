@@ -14,13 +14,12 @@ demo: setup
 	@rm -rf out/demo
 	@echo "== bundled bags (simulated conveyor rig and LiDAR stockpile scan)"
 	@$(AGG) bag info bags/sim_conveyor
-	@echo "== agg launch graphs/demo.yaml (players -> recorder, camera calibration echo)"
+	@echo "== agg launch graphs/demo.yaml (players -> three_view -> recorder; each rock's mass echoed)"
 	@$(DEMO_ENV) $(AGG) launch graphs/demo.yaml
 	@echo "== what the graph recorded"
 	@$(AGG) bag info out/demo/recorded
-	@echo "== ground truth of the simulated rocks in bags/sim_conveyor (what later nodes must measure)"
-	@$(PY) -c "import json; t = json.load(open('bags/sim_conveyor/ground_truth.json')); \
-	[print(f\"{r['particle_id']} orientation {r['orientation']}: volume {r['volume_m3'] * 1e6:.0f} cm^3, mass {r['mass_kg']:.2f} kg, 3D FER {r['morphology']['flat_elongated_ratio']:.2f}\") for r in t['triplets']]"
+	@echo "== measured against the ground truth of bags/sim_conveyor"
+	@$(PY) tools/demo_conveyor_report.py out/demo/recorded bags/sim_conveyor/ground_truth.json
 
 test: setup
 	@$(PY) -m pytest -q -ra
@@ -31,6 +30,7 @@ test-fast: setup
 bench: setup
 	@$(DEMO_ENV) $(PY) tools/bench_transport.py
 	@$(PY) tools/bench_world.py
+	@$(PY) tools/bench_three_view.py
 
 lint: setup
 	@$(VENV)/bin/ruff check src tests tools

@@ -12,7 +12,9 @@ nodes:
     parameters:
       ball_diameter_m: 0.0381        # the 1.5 in. white calibration ball
       specific_gravity: 2.65
-      systematic_correction: 0.954   # the seed's c1; fit your rig's with `agg eval three-view --fit-c1-on`
+      # c1: the seed's is 0.954; 0.9016 is this simulated rig's, fitted on a calibration set
+      # (agg eval three-view --fit-c1-on data/conveyor_cal). Fit a real rig's the same way.
+      systematic_correction: 0.9016
       tolerance_s: 0.05
   - name: recorder
     package: agg_capture
@@ -30,3 +32,4 @@ nodes:
       bag: bags/sim_conveyor
       wait_for_subscribers_s: 60.0
     on_exit: shutdown
+    shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops

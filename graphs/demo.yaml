@@ -1,10 +1,16 @@
 # The demo graph: replay two bundled recordings of the simulated world (the conveyor
-# three-view rig and the 15-LiDAR stockpile scan) into the graph, record what the graph
-# carries, and echo one camera calibration. Perception nodes join this graph as the later
-# packages land (agg_segment2d, agg_recon3d, agg_seg3d, agg_complete).
+# three-view rig and the 15-LiDAR stockpile scan) into the graph; the three-view node
+# measures every rock on the conveyor; record what the graph carries and echo each rock's
+# volume and mass. The stockpile stages join as their packages land (agg_seg3d, agg_complete).
 #   .venv/bin/agg launch graphs/demo.yaml
 name: demo
 nodes:
+  - name: three_view
+    package: agg_recon3d
+    executable: three_view
+    namespace: conveyor
+    parameters:
+      systematic_correction: 0.9016   # this simulated rig's c1 (see graphs/conveyor.yaml)
   - name: recorder
     package: agg_capture
     executable: bag_recorder
@@ -12,10 +18,10 @@ nodes:
       output: out/demo/recorded
       topics: [/conveyor/top/image_raw, /conveyor/front/image_raw, /conveyor/side/image_raw,
                /conveyor/top/camera_info, /conveyor/front/camera_info, /conveyor/side/camera_info,
-               /lidar/merged/points]
+               /lidar/merged/points, /conveyor/particle_volume, /conveyor/overlay, /diagnostics]
       compression: zstd
-  - name: calibration
-    command: [agg, echo, /conveyor/top/camera_info, --once, --field, k, --timeout, "60"]
+  - name: rocks
+    command: [agg, echo, /conveyor/particle_volume, --timeout, "120", --field, estimated_mass_kg]
   - name: lidar_player
     package: agg_capture
     executable: bag_player
@@ -28,4 +34,7 @@ nodes:
     parameters:
       bag: bags/sim_conveyor
       rate: 2.0
+      wait_for_subscribers_s: 60.0
+      min_subscribers: 2               # three_view and the recorder
     on_exit: shutdown
+    shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops

@@ -23,6 +23,7 @@ class BagPlayerParameters:
     start_s: float = 0.0
     duration_s: float = -1.0               # negative: the whole bag
     wait_for_subscribers_s: float = 10.0
+    min_subscribers: int = 1
     linger_s: float = 30.0
 
 
@@ -33,7 +34,8 @@ _DESCRIPTIONS = {
     "topics": "bag topics to play (empty: all)",
     "start_s": "skip this many seconds of the bag's beginning",
     "duration_s": "play only this many seconds (negative: all)",
-    "wait_for_subscribers_s": "max wait for every topic to have a subscriber",
+    "wait_for_subscribers_s": "max wait for every topic to have min_subscribers",
+    "min_subscribers": "matched subscribers each topic waits for (e.g. a node and a recorder)",
     "linger_s": "max wait for reliable subscribers to acknowledge everything",
 }
 
@@ -49,7 +51,8 @@ class BagPlayerNode(Node):
             raise AggError("parameter 'bag' is empty: give the bag to play")
         options = PlayOptions(rate=p.rate, loop=p.loop, topics=p.topics or None, start_offset_s=p.start_s,
                               duration_s=None if p.duration_s < 0 else p.duration_s,
-                              wait_for_subscribers_s=p.wait_for_subscribers_s, linger_s=p.linger_s)
+                              wait_for_subscribers_s=p.wait_for_subscribers_s, min_subscribers=p.min_subscribers,
+                              linger_s=p.linger_s)
         return BagPlayer(self, BagReader(p.bag), options)
 
 

@@ -15,6 +15,7 @@
         max_restarts: 3
         restart_delay_s: 1.0
         on_exit: continue            # continue | shutdown: stop the graph when it ends
+        shutdown_delay_s: 0.0        # with on_exit shutdown: give the others this long to finish first
       - name: recorder
         command: [agg, record, -o, out, --all]   # any command instead of package/executable
 
@@ -39,7 +40,7 @@ __all__ = ["Graph", "NodeSpec", "load_graph", "resolve_executable"]
 _RESTART_POLICIES = ("never", "on-failure", "always")
 _ON_EXIT = ("continue", "shutdown")
 _NODE_KEYS = {"name", "package", "executable", "command", "namespace", "parameters", "parameter_files",
-              "remappings", "arguments", "restart", "max_restarts", "restart_delay_s", "on_exit", "environment"}
+              "remappings", "arguments", "restart", "max_restarts", "restart_delay_s", "on_exit", "shutdown_delay_s", "environment"}
 _GRAPH_KEYS = {"name", "environment", "nodes"}
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NAMESPACE = re.compile(r"^/?([A-Za-z][A-Za-z0-9_]*)?(/[A-Za-z][A-Za-z0-9_]*)*$")
@@ -58,6 +59,7 @@ class NodeSpec:
     max_restarts: int = 3
     restart_delay_s: float = 1.0
     on_exit: str = "continue"
+    shutdown_delay_s: float = 0.0
     environment: dict[str, str] = field(default_factory=dict)
 
 
@@ -135,14 +137,15 @@ def _parse_node(entry: Any, index: int, base: Path) -> NodeSpec:
     try:
         max_restarts = int(entry.get("max_restarts", 3))
         restart_delay_s = float(entry.get("restart_delay_s", 1.0))
+        shutdown_delay_s = float(entry.get("shutdown_delay_s", 0.0))
     except (TypeError, ValueError):
-        raise GraphFileError(f"{where}: 'max_restarts' and 'restart_delay_s' must be numbers") from None
+        raise GraphFileError(f"{where}: 'max_restarts', 'restart_delay_s' and 'shutdown_delay_s' must be numbers") from None
     return NodeSpec(
         name=name, command=command + [str(a) for a in arguments], ros=ros, namespace=namespace,
         parameters=parameters, parameter_files=parameter_files,
         remappings=_string_map(entry.get("remappings", {}) or {}, f"{where} remappings"),
         restart=restart, max_restarts=max_restarts, restart_delay_s=restart_delay_s, on_exit=on_exit,
-        environment=_string_map(entry.get("environment", {}) or {}, f"{where} environment"))
+        shutdown_delay_s=shutdown_delay_s, environment=_string_map(entry.get("environment", {}) or {}, f"{where} environment"))
 
 
 def parse_graph(document: Any, *, base: Path, source: str = "graph") -> Graph:

@@ -154,6 +154,10 @@ class Supervisor:
                 self.exit_code = ExitCode.NODE_DIED
                 return False
             if spec.on_exit == "shutdown":
+                if spec.shutdown_delay_s > 0:
+                    # the others finish what the ended node gave them (the last frames of a bag)
+                    self.say(f"[launch] {name} ended the graph; stopping in {spec.shutdown_delay_s:g} s")
+                    self._stop.wait(spec.shutdown_delay_s)
                 return False
         return bool(self._running)
 
