@@ -68,5 +68,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"[agg play] warning: not acknowledged by every subscriber within {args.linger:g} s: "
                   f"{', '.join(stats.unacknowledged_topics)}", file=sys.stderr)
         if player.stop_requested:
+            if stats.resume_offset_s is not None and not args.loop:
+                print(f"[agg play] interrupted; resume with --start {stats.resume_offset_s:.9f}", file=sys.stderr)
             return ExitCode.INTERRUPTED
     return ExitCode.OK

@@ -8,6 +8,7 @@ with received, answered, diagnosed and dropped.
 
 from __future__ import annotations
 
+import threading
 from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -26,14 +27,18 @@ class NodeDiagnostics:
         self.node = node
         self.name = node.get_fully_qualified_name()
         self.counters: Counter = Counter({key: 0 for key in COUNTERS})
+        self._lock = threading.Lock()
         self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, _DIAGNOSTICS_QOS)
         self.timer = node.create_timer(period_s, self.publish_counters) if period_s > 0 else None
 
     def count(self, key: str, amount: int = 1) -> None:
-        self.counters[key] += amount
+        with self._lock:                      # callbacks and worker threads both count
+            self.counters[key] += amount
 
     def _values(self, extra: dict | None = None) -> list[KeyValue]:
-        values = {**{k: self.counters[k] for k in COUNTERS}, **(extra or {})}
+        with self._lock:
+            counters = {k: self.counters[k] for k in COUNTERS}
+        values = {**counters, **(extra or {})}
         return [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
 
     def _publish(self, status: DiagnosticStatus) -> None:

@@ -60,6 +60,16 @@ class PlayStats:
     wall_s: float = 0.0
     unacknowledged_topics: list[str] = field(default_factory=list)
     unmatched_topics: list[str] = field(default_factory=list)
+    bag_start_ns: int | None = None           # the bag's first log time
+    last_log_time_ns: int | None = None       # log time of the last message published
+
+    @property
+    def resume_offset_s(self) -> float | None:
+        """--start that plays on right after the last published message (ns exact when
+        printed with nine decimals)."""
+        if self.bag_start_ns is None or self.last_log_time_ns is None:
+            return None
+        return (self.last_log_time_ns + 1 - self.bag_start_ns) / 1e9
 
 
 @dataclass
@@ -137,9 +147,10 @@ class BagPlayer:
                      f"{self.options.wait_for_subscribers_s:g} s on "
                      f"{', '.join(stats.unmatched_topics)}; playing anyway")
         first_ns = last_ns = None
+        begin_ns, _ = self.reader.time_bounds_ns()
+        stats.bag_start_ns = begin_ns
         if self.options.start_offset_s > 0 or self.options.duration_s is not None:
-            begin_ns, _ = self.reader.time_bounds_ns()
-            first_ns = begin_ns + int(self.options.start_offset_s * 1e9)
+            first_ns = begin_ns + round(self.options.start_offset_s * 1e9)
             if self.options.duration_s is not None:
                 last_ns = first_ns + int(self.options.duration_s * 1e9)
         start_wall = time.monotonic()
@@ -169,6 +180,7 @@ class BagPlayer:
             output = self.outputs[message.topic]
             output.publisher.publish(message.data)
             stats.messages += 1
+            stats.last_log_time_ns = message.log_time_ns
             stats.bytes += len(message.data)
             stats.per_topic[message.topic] = stats.per_topic.get(message.topic, 0) + 1
             if output.reliable:

@@ -75,6 +75,28 @@ class BallCalibration:
     def diameter_px(self, view: str) -> float:
         return float(2 * np.sqrt(self.masks[view].sum() / np.pi))
 
+    def save(self, path) -> None:
+        """Atomically (a restarted node must never read half a file)."""
+        import os
+        from pathlib import Path
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(temporary, source=np.array(self.source), views=np.array(list(self.masks)),
+                            **{f"mask_{v}": np.packbits(m) for v, m in self.masks.items()},
+                            **{f"shape_{v}": np.array(m.shape) for v, m in self.masks.items()})
+        os.replace(temporary, path)
+
+    @staticmethod
+    def load(path) -> BallCalibration:
+        with np.load(path) as data:
+            masks = {}
+            for view in data["views"]:
+                shape = tuple(int(v) for v in data[f"shape_{view}"])
+                masks[str(view)] = np.unpackbits(data[f"mask_{view}"], count=int(np.prod(shape))).reshape(shape).astype(bool)
+            return BallCalibration(masks, str(data["source"]))
+
 
 @dataclass
 class ThreeViewResult:

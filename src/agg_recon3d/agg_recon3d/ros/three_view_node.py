@@ -12,8 +12,11 @@ a made-up volume; the node goes on with the next triplet.
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -34,12 +37,13 @@ from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
 from agg_core.sync import StampPairer
 from agg_segment2d.core.colour import ColourSegmentationConfig
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from agg_msgs.msg import ParticleVolume, VolumeCorrection
-from agg_recon3d.core.three_view import SYSTEMATIC_CORRECTION, ThreeViewConfig, ThreeViewError
+from agg_recon3d.core.three_view import SYSTEMATIC_CORRECTION, BallCalibration, ThreeViewConfig, ThreeViewError
 from agg_recon3d.core.three_view_rig import ThreeViewRig, triplet_overlay
 
 COLOUR_ENCODINGS = {"rgb8": None, "bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB, "bgra8": cv2.COLOR_BGRA2RGB}
@@ -61,6 +65,9 @@ class ThreeViewParameters:
     overlay_height_px: int = 360
     sensor_qos: bool = False
     frame_id: str = "belt"
+    queue_depth: int = 2
+    drop_policy: str = "oldest"
+    calibration_file: str = ""
 
 
 _DESCRIPTIONS = {
@@ -78,6 +85,9 @@ _DESCRIPTIONS = {
     "overlay_height_px": "height of each view in the overlay image",
     "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
     "frame_id": "frame of the reconstruction (the rig's frame)",
+    "queue_depth": "complete triplets waiting to be measured; beyond it one is dropped (counted, diagnosed)",
+    "drop_policy": "which triplet a full queue drops: oldest (keep up with the belt) or newest",
+    "calibration_file": "keep the ball calibration here (.npz): a restarted node measures on at once",
 }
 
 
@@ -104,6 +114,10 @@ class ThreeViewNode(Node):
                             ("timeout_s", p.timeout_s)):
             if not value > 0:
                 raise UsageError(f"parameter {name}={value}: must be positive")
+        if p.queue_depth < 1:
+            raise UsageError(f"parameter queue_depth={p.queue_depth}: must be at least 1")
+        if p.drop_policy not in ("oldest", "newest"):
+            raise UsageError(f"parameter drop_policy={p.drop_policy!r}: choose oldest or newest")
         if p.threshold not in ("midpoint", "adaptive", "otsu", "hysteresis"):
             raise UsageError(f"parameter threshold={p.threshold!r}: choose midpoint, adaptive, otsu or hysteresis")
         config = ThreeViewConfig(ball_diameter_m=p.ball_diameter_m, specific_gravity=p.specific_gravity,
@@ -123,6 +137,21 @@ class ThreeViewNode(Node):
         self.diagnostics = NodeDiagnostics(self)
         self.particles = 0
         self.last_frame_wall = time.monotonic()
+        if p.calibration_file and os.path.isfile(p.calibration_file):
+            try:
+                self.rig.calibration = BallCalibration.load(p.calibration_file)
+                self.get_logger().info(f"calibration restored from {p.calibration_file}")
+            except (OSError, ValueError, KeyError) as error:
+                self.diagnostics.diagnose("calibration_file", f"{p.calibration_file} unreadable ({error}); "
+                                          "waiting for a calibration triplet", inputs=0)
+        # Measuring takes longer than a frame period on a slow machine: callbacks only pair
+        # frames and queue complete triplets; one worker measures. A full queue drops a
+        # triplet by policy (counted and diagnosed) instead of growing without bound.
+        self.queue: deque = deque()
+        self.queue_ready = threading.Condition()
+        self.stopping = False
+        self.worker = threading.Thread(target=self._work, name="three_view_worker", daemon=True)
+        self.worker.start()
 
         qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         prefix = p.camera_prefix.rstrip("/")
@@ -189,7 +218,42 @@ class ThreeViewNode(Node):
                                       f"triplet at {group.stamp_ns} ns; {len(group.frames)} image(s) not measured",
                                       stamp_ns=group.stamp_ns, inputs=len(group.frames))
         for group in events.complete:
-            self._measure(group)
+            self._enqueue(group)
+
+    def _enqueue(self, group) -> None:
+        with self.queue_ready:
+            if len(self.queue) >= self.parameters.queue_depth:
+                dropped = self.queue.popleft() if self.parameters.drop_policy == "oldest" else group
+                if dropped is not group:
+                    self.queue.append(group)
+                self.diagnostics.diagnose("triplet", f"triplet at {dropped.stamp_ns} ns dropped: measuring is slower than "
+                                          f"the rig (queue of {self.parameters.queue_depth} full, drop "
+                                          f"{self.parameters.drop_policy})", dropped=True, inputs=len(dropped.frames),
+                                          stamp_ns=dropped.stamp_ns)
+            else:
+                self.queue.append(group)
+            self.queue_ready.notify()
+
+    def _work(self) -> None:
+        while True:
+            with self.queue_ready:
+                while not self.queue and not self.stopping:
+                    self.queue_ready.wait()
+                if self.stopping:
+                    return
+                group = self.queue.popleft()
+            try:
+                self._measure(group)
+            except Exception as error:  # noqa: BLE001 - one bad triplet must not stop the worker
+                self.diagnostics.diagnose("triplet", f"triplet at {group.stamp_ns} ns failed: {error!r}",
+                                          level=DiagnosticStatus.ERROR, inputs=len(group.frames))
+
+    def destroy_node(self) -> None:
+        with self.queue_ready:
+            self.stopping = True
+            self.queue_ready.notify_all()
+        self.worker.join(timeout=5.0)
+        super().destroy_node()
 
     def _measure(self, group) -> None:
         images = {view: group.frames[view][1][0] for view in self.pairer.streams}
@@ -205,11 +269,16 @@ class ThreeViewNode(Node):
         overlay_header = type(header)(stamp=header.stamp, frame_id=header.frame_id)
         self.overlay_publisher.publish(numpy_to_image(overlay, "rgb8", overlay_header))
         if outcome.kind == "calibration":
+            if self.parameters.calibration_file:
+                self.rig.calibration.save(self.parameters.calibration_file)
             diameters = ", ".join(f"{v} {outcome.ball_masks[v].sum() ** 0.5 * 2 / np.pi ** 0.5:.1f} px" for v in images)
             self.get_logger().info(f"calibrated from the ball alone at {group.stamp_ns} ns: {diameters}")
             return
         self.particles += 1
         self.volume_publisher.publish(self._message(outcome.result, header))
+        result = outcome.result
+        self.get_logger().info(f"rock {self.particles} at {group.stamp_ns} ns: volume {result.volume_m3 * 1e6:.1f} cm^3 "
+                               f"(raw {result.raw_volume_m3 * 1e6:.1f}), mass {result.mass_kg:.3f} kg")
 
     def _message(self, result, header) -> ParticleVolume:
         message = ParticleVolume()
@@ -238,3 +307,7 @@ class ThreeViewNode(Node):
 
 def main(args=None) -> int:
     return run_node(ThreeViewNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""Reliability of the graph: faults (SIGKILL and restart, recorder killed, player resumed),
+isolation by domain, input caps, and sustained load with counted drops."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from agg_core.bag import BagReader
+from agg_core.ros.convert import stamp_to_ns
+from agg_core.testing import read_bag_messages
+from agg_core.testing.bags import write_image_bag
+from agg_core.testing.replay import ReplayHarness, isolated_ros_environment
+
+REPO = Path(__file__).resolve().parents[1]
+CONVEYOR_BAG = REPO / "bags" / "sim_conveyor"
+
+
+def _three_view(parameters: dict, **extra) -> dict:
+    return {"name": "three_view", "package": "agg_recon3d", "executable": "three_view", "namespace": "conveyor",
+            "parameters": parameters, **extra}
+
+
+def test_node_killed_mid_replay_comes_back_with_its_calibration(harness, tmp_path):
+    truth = json.loads((CONVEYOR_BAG / "ground_truth.json").read_text())["triplets"]
+    calibration = tmp_path / "calibration.npz"
+    graph = {"nodes": [_three_view({"calibration_file": str(calibration)}, restart="on-failure", max_restarts=3,
+                                   restart_delay_s=0.2)]}
+    launch = harness.launch(graph)
+    try:
+        pid = int(re.search(r"pid (\d+)", launch.wait_for_line("started three_view", 30)).group(1))
+        launch.wait_for_line("three-view rig on", 60)
+        recorder, output = harness.start_recorder(["/conveyor/particle_volume"])
+        # 2.5 s between triplets: calibration, rock o0, o1, o2, calibration, rock ...
+        player = harness.agg("play", str(CONVEYOR_BAG), "--rate", "0.2", "--wait-for-subscribers", "60", name="player")
+        launch.wait_for_line("rock 1 at", 60)
+        os.kill(pid, signal.SIGKILL)                                   # mid-replay, after the first rock
+        launch.wait_for_line("restarting three_view", 30)
+        launch.wait_for_line("calibration restored from", 60)
+        assert player.wait(180) == 0, player.output
+        time.sleep(3.0)
+        recorded = harness.stop_recorder(recorder, output)
+    finally:
+        launch.interrupt()
+    assert calibration.is_file()
+    stamps = {stamp_to_ns(m.header.stamp) for m in recorded.of("/conveyor/particle_volume")}
+    rocks = [t["stamp_ns"] for t in truth if t["kind"] == "rock"]
+    assert rocks[0] in stamps                                          # before the kill
+    # the first rock's last orientation comes before the next calibration triplet: measured
+    # only because the restarted node restored the calibration from its file
+    assert rocks[2] in stamps, (sorted(stamps), rocks)
+    assert set(rocks[3:]) <= stamps                                    # and everything after
+
+
+def test_recorder_killed_leaves_a_bag_readable_to_its_last_chunk(harness, tmp_path):
+    bag = write_image_bag(tmp_path / "images", count=400, width=640, height=480, rate_hz=50.0, seed=5)
+    output = tmp_path / "killed"
+    recorder = harness.agg("record", "-o", str(output), "/camera/image_raw", name="recorder")
+    player = harness.agg("play", str(bag), "--wait-for-subscribers", "60", name="player")
+    recorder.wait_for_line("recording /camera/image_raw", 60)          # once the player's topic is up
+    time.sleep(4.0)                                                    # about half the bag
+    recorder.kill()                                                    # SIGKILL: no footer, no metadata update
+    player.wait(120)
+    from agg_core.errors import BagError
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image
+
+    images = []
+    try:
+        for message in BagReader(output).messages():
+            images.append(deserialize_message(message.data, Image))
+        damaged = ""
+    except BagError as error:                                          # after every readable message
+        damaged = str(error)
+    assert "truncated" in damaged and f"after {len(images)} readable messages" in damaged
+    original = read_bag_messages(bag).of("/camera/image_raw")
+    assert 0 < len(images) < len(original)
+    stamps = [stamp_to_ns(m.header.stamp) for m in images]
+    assert stamps == [stamp_to_ns(m.header.stamp) for m in original[:len(images)]]  # a prefix, intact
+    assert BagReader(output).topics["/camera/image_raw"].type == "sensor_msgs/msg/Image"
+
+
+def test_player_interrupted_and_resumed_delivers_every_message_once(harness, tmp_path):
+    bag = write_image_bag(tmp_path / "images", count=120, width=64, height=48, rate_hz=30.0, seed=6)
+    recorder, output = harness.start_recorder(["/camera/image_raw"], wait_for_topics=False)
+    player = harness.agg("play", str(bag), "--wait-for-subscribers", "60", name="player")
+    recorder.wait_for_line("recording /camera/image_raw", 60)
+    time.sleep(2.5)
+    assert player.interrupt() == 130
+    start = re.search(r"resume with --start ([0-9.]+)", player.output).group(1)
+    code, text = harness.play(bag, "--start", start)
+    assert code == 0, text
+    recorded = harness.stop_recorder(recorder, output)
+    stamps = [stamp_to_ns(m.header.stamp) for m in recorded.of("/camera/image_raw")]
+    expected = [stamp_to_ns(m.header.stamp) for m in read_bag_messages(bag).of("/camera/image_raw")]
+    assert 0 < float(start) < 4.0
+    assert stamps == expected                                          # none lost, none twice, in order
+
+
+def test_domains_keep_graphs_apart(tmp_path):
+    bag = write_image_bag(tmp_path / "images", count=60, width=32, height=24, rate_hz=30.0)
+    first = ReplayHarness(tmp_path / "a", isolated_ros_environment(domain_id=151))
+    second = ReplayHarness(tmp_path / "b", isolated_ros_environment(domain_id=152))
+    try:
+        recorder, output = second.start_recorder(["/camera/image_raw"], wait_for_topics=False)
+        player = first.agg("play", str(bag), "--loop", "--wait-for-subscribers", "0", name="player")
+        time.sleep(3.0)
+        code, listing = second.run_agg("topic", "list")
+        assert "/camera/image_raw" not in listing
+        assert "recording /camera/image_raw" not in recorder.output    # it never saw the topic
+        recorded = second.stop_recorder(recorder, output)
+        assert recorded.count("/camera/image_raw") == 0
+        player.interrupt()
+        # the same recorder on the player's domain gets them
+        recorded = first.replay(bag, ["/camera/image_raw"])
+        assert recorded.count("/camera/image_raw") == 60
+    finally:
+        first.close()
+        second.close()
+
+
+def test_input_size_cap_is_a_parameter(harness):
+    graph = {"nodes": [_three_view({"max_image_pixels": 100_000})]}      # the bag's images are 172,800 px
+    recorded = harness.replay(CONVEYOR_BAG, ["/conveyor/particle_volume", "/diagnostics"], graph=graph,
+                              ready_line="three-view rig on", settle_s=2.0)
+    assert recorded.count("/conveyor/particle_volume") == 0
+    messages = [s.message for a in recorded.of("/diagnostics") for s in a.status if not s.name.endswith("counters")]
+    assert messages and all("exceeds the cap of 100000 pixels" in m for m in messages if "refused" in m)
+
+
+def test_sustained_load_drops_by_policy_and_accounts_for_every_image():
+    """A short run of the load benchmark: 10 Hz triplets of 1.2 MP images, faster than the
+    node measures on 2 cores."""
+    done = subprocess.run([sys.executable, str(REPO / "tools" / "load_three_view.py"), "--duration", "15", "--rate", "10",
+                           "--warmup", "5"], capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["accounted"], (report, done.stderr[-3000:])
+    counters = report["counters"]
+    assert counters["dropped"] > 0 and report["measured"] > 10
+    assert counters["diagnosed"] == 0
+    assert report["latency_s"]["max"] < 5.0                           # bounded: a queue of two, not a backlog
+    assert report["rss_growth_pct"] < 10.0
