@@ -147,3 +147,112 @@ def test_sustained_load_drops_by_policy_and_accounts_for_every_image():
     assert counters["diagnosed"] == 0
     assert report["latency_s"]["max"] < 5.0                           # bounded: a queue of two, not a backlog
     assert report["rss_growth_pct"] < 10.0
+
+
+def _corpus_bag(path: Path) -> tuple[Path, list[tuple[str, str, str]]]:
+    """Calibration, then each bad image (top view) and each bad CameraInfo (front) followed
+    by a good triplet, then an out-of-order and a duplicate triplet. Returns the bag and the
+    expected (input, reason) diagnostics."""
+    from agg_core.bag import BagWriter, message_definition
+    from agg_core.bag.qos import RELIABLE_VOLATILE
+    from agg_core.ros.convert import ns_to_stamp
+    from agg_core.testing.corpus import bad_camera_infos, bad_images
+    from rclpy.serialization import serialize_message
+
+    source = read_bag_messages(CONVEYOR_BAG)
+    views = ("top", "front", "side")
+    image = {v: source.of(f"/conveyor/{v}/image_raw") for v in views}
+    info = {v: source.of(f"/conveyor/{v}/camera_info") for v in views}
+    plan, expected = [(0, {})], []
+    for name, bad, reason in bad_images(image["top"][1]):
+        plan += [(1, {"top/image_raw": bad}), (1, {})]
+        expected.append(("top/image_raw", reason, name))
+    for name, bad, reason in bad_camera_infos(info["front"][2]):
+        plan.append((2, {"front/camera_info": bad}))
+        expected.append(("front/camera_info", reason, name))
+    start = stamp_to_ns(image["top"][0].header.stamp)
+    stamps = [start + i * 500_000_000 for i in range(len(plan))]
+    plan.append((3, {}))                                  # out of order: stamped before the last one
+    stamps.append(stamps[-1] - 200_000_000)
+    plan.append((2, {}))                                  # a duplicate of the last good triplet
+    stamps.append(stamps[-3])
+    expected += [("top/image_raw", "late", "out_of_order"), ("top/image_raw", "late", "duplicate")]
+    with BagWriter(path) as writer:
+        for v in views:
+            writer.add_topic(f"/conveyor/{v}/image_raw", "sensor_msgs/msg/Image",
+                             message_definition("sensor_msgs/msg/Image"), [RELIABLE_VOLATILE])
+            writer.add_topic(f"/conveyor/{v}/camera_info", "sensor_msgs/msg/CameraInfo",
+                             message_definition("sensor_msgs/msg/CameraInfo"), [RELIABLE_VOLATILE])
+        for log_index, ((k, faults), stamp) in enumerate(zip(plan, stamps)):
+            log_time = start + log_index * 500_000_000    # the recording order; stamps may run backwards
+            for v in views:
+                for kind, message in (("camera_info", info[v][k]), ("image_raw", image[v][k])):
+                    message = faults.get(f"{v}/{kind}", message)
+                    message.header.stamp = ns_to_stamp(stamp)
+                    writer.write(f"/conveyor/{v}/{kind}", log_time, serialize_message(message))
+    return path, expected
+
+
+def test_bad_input_corpus_is_diagnosed_and_every_image_accounted(harness, tmp_path):
+    bag, expected = _corpus_bag(tmp_path / "corpus")
+    graph = {"nodes": [_three_view({"timeout_s": 1.0})]}
+    recorded = harness.replay(bag, ["/conveyor/particle_volume", "/diagnostics"], graph=graph,
+                              ready_line="three-view rig on", settle_s=4.0)
+    statuses = [s for a in recorded.of("/diagnostics") for s in a.status]
+    problems = [(s.name.rsplit(": ", 1)[-1], s.message) for s in statuses if not s.name.endswith(": counters")]
+    text = "\n".join(f"{n}: {m}" for n, m in problems)
+    for input_name, reason, case in expected:
+        assert any(n == input_name and reason in m for n, m in problems), f"{case}: no diagnostic\n{text}"
+    # the good triplet after each bad image, and the three with a bad CameraInfo (ignored)
+    assert recorded.count("/conveyor/particle_volume") == 6 + 3
+    last = [s for s in statuses if s.name.endswith(": counters")][-1]
+    counters = {kv.key: int(kv.value) for kv in last.values}
+    images = 3 * (1 + 2 * 6 + 3 + 2)
+    assert counters["received"] == images
+    assert counters["answered"] + counters["diagnosed"] + counters["dropped"] == images, counters
+
+
+def test_bad_parameters_stop_the_node_with_one_line(harness):
+    for parameters, words in (({"queue_depth": 0}, "queue_depth=0"), ({"drop_policy": "random"}, "drop_policy"),
+                              ({"view_axes": ["top:+x,-y", "front:+x"]}, "view_axes"),
+                              ({"ball_diameter_m": -1.0}, "ball_diameter_m")):
+        launch = harness.launch({"nodes": [_three_view(parameters)]})
+        assert launch.wait(60) == 7, launch.output                      # the node died: exit 7 from launch
+        assert words in launch.output and "Traceback" not in launch.output, launch.output
+
+
+def test_bad_clouds_are_refused_with_their_reason():
+    import numpy as np
+    from agg_core.ros.convert import ConversionError, pointcloud2_to_xyz, xyz_to_pointcloud2
+    from agg_core.testing.corpus import bad_clouds
+
+    good = xyz_to_pointcloud2(np.random.default_rng(0).uniform(-1, 1, (500, 3)).astype(np.float32))
+    for name, cloud, reason in bad_clouds(good):
+        if not reason:                                   # NaN/Inf and empty parse; the consumer decides
+            assert np.isfinite(pointcloud2_to_xyz(cloud)).all(), name
+            continue
+        try:
+            pointcloud2_to_xyz(cloud)
+        except ConversionError as error:
+            assert reason in str(error), (name, str(error))
+        else:
+            raise AssertionError(f"{name}: accepted")
+
+
+def test_agg_diagnostics_shows_the_counters_and_problems(harness, tmp_path):
+    bag, _ = _corpus_bag(tmp_path / "corpus")
+    launch = harness.launch({"nodes": [_three_view({})]})
+    try:
+        launch.wait_for_line("three-view rig on", 60)
+        watcher = harness.agg("diagnostics", "--duration", "25", "--problems", "2", name="diagnostics")
+        code, text = harness.play(bag)
+        assert code == 0, text
+        assert watcher.wait(60) == 0
+    finally:
+        launch.interrupt()
+    lines = watcher.output.splitlines()
+    assert lines[0].split() == ["node", "received", "answered", "diagnosed", "dropped"]
+    row = next(line for line in lines if line.startswith("/conveyor/three_view"))
+    received, answered, diagnosed, dropped = (int(v) for v in row.split()[1:])
+    assert received == 3 * 18 and answered + diagnosed + dropped == received and diagnosed > 0
+    assert any(line.strip().startswith("WARN") for line in lines)

@@ -4,8 +4,8 @@ here also accounts for every frame it does not pair).
 
 Frames join the open group whose stamp is within `tolerance_ns` of theirs; a group is
 complete when every stream has a frame. A group still incomplete once a frame
-`timeout_ns` newer has arrived is expired (the missing streams are named), and a frame
-older than the last group already decided is late. Nothing is dropped silently: every
+`timeout_ns` newer has arrived is expired (the missing streams are named), and a frame no
+newer than the last group already decided (out of order, or a duplicate) is late. Nothing is dropped silently: every
 frame ends in a complete group, an expired group, or the `late` list.
 """
 
@@ -49,7 +49,9 @@ class StampPairer:
         if stream not in self.streams:
             raise KeyError(f"unknown stream {stream!r} (streams: {', '.join(self.streams)})")
         events = PairingEvents()
-        if self.decided_until_ns is not None and stamp_ns < self.decided_until_ns - self.tolerance_ns:
+        fits_open = any(abs(g.stamp_ns - stamp_ns) <= self.tolerance_ns and stream not in g.frames for g in self.open)
+        if self.decided_until_ns is not None and stamp_ns <= self.decided_until_ns and not fits_open:
+            # older than a group already decided: out of order, or a duplicate of it
             events.late.append((stream, stamp_ns, item))
             return events
         self.newest_ns = stamp_ns if self.newest_ns is None else max(self.newest_ns, stamp_ns)

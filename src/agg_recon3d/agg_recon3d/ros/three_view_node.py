@@ -207,8 +207,8 @@ class ThreeViewNode(Node):
     # --- triplets -----------------------------------------------------------------------
     def _handle(self, events) -> None:
         for stream, stamp, _ in events.late:
-            self.diagnostics.diagnose(f"{stream}/image_raw", f"image at {stamp} ns came too late: its triplet was "
-                                      "already measured or diagnosed", stamp_ns=stamp)
+            self.diagnostics.diagnose(f"{stream}/image_raw", f"image at {stamp} ns is late: not newer than a "
+                                      "triplet already measured or diagnosed (out of order or a duplicate)", stamp_ns=stamp)
         for stream, stamp, _ in events.duplicate:
             self.diagnostics.diagnose(f"{stream}/image_raw", f"second image for the triplet at {stamp} ns ignored",
                                       stamp_ns=stamp)
