@@ -256,3 +256,30 @@ def test_agg_diagnostics_shows_the_counters_and_problems(harness, tmp_path):
     received, answered, diagnosed, dropped = (int(v) for v in row.split()[1:])
     assert received == 3 * 18 and answered + diagnosed + dropped == received and diagnosed > 0
     assert any(line.strip().startswith("WARN") for line in lines)
+
+
+def test_recorder_under_sustained_lidar_load_loses_nothing():
+    """A short run of the recorder load benchmark: 10 Hz clouds of 200k points (2.4 MB)."""
+    done = subprocess.run([sys.executable, str(REPO / "tools" / "load_recorder.py"), "--duration", "10", "--rate", "10",
+                           "--warmup", "4"], capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["sent"] >= 90 and report["recorded"] == report["sent"], report
+    assert report["lost"] == 0 and report["out_of_order"] == 0 and report["recorder_exit"] == 0
+    assert report["rss_growth_pct"] < 10.0
+
+
+def test_recorder_node_publishes_its_counters(harness, tmp_path):
+    bag = write_image_bag(tmp_path / "images", count=40, width=32, height=24, rate_hz=40.0)
+    graph = {"nodes": [{"name": "recorder", "package": "agg_capture", "executable": "bag_recorder",
+                        "parameters": {"output": str(tmp_path / "out"), "topics": ["/camera/image_raw"]}}]}
+    launch = harness.launch(graph)
+    try:
+        watcher = harness.agg("diagnostics", "--duration", "20", "--node", "/recorder", name="diagnostics")
+        code, text = harness.play(bag)
+        assert code == 0, text
+        assert watcher.wait(60) == 0
+    finally:
+        launch.interrupt()
+    row = next(line for line in watcher.output.splitlines() if line.startswith("/recorder"))
+    assert [int(v) for v in row.split()[1:]] == [40, 40, 0, 0], watcher.output

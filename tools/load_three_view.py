@@ -29,11 +29,6 @@ REPO = Path(__file__).resolve().parents[1]
 VIEWS = ("top", "front", "side")
 
 
-def _rss_kib(pid: int) -> int:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1])
-    return 0
 
 
 def main() -> int:
@@ -48,6 +43,7 @@ def main() -> int:
 
     from agg_core.ros.convert import image_to_numpy, make_header, numpy_to_image, stamp_to_ns
     from agg_core.testing import read_bag_messages
+    from agg_core.testing.process import resident_kib
     from agg_core.testing.replay import isolated_ros_environment
 
     env = isolated_ros_environment()
@@ -115,8 +111,8 @@ def main() -> int:
                 while time.monotonic() < next_due:
                     cli.spin_for(min(0.02, max(next_due - time.monotonic(), 0)))
                 if baseline is None and time.monotonic() - start >= warmup:
-                    baseline = _rss_kib(node_process.pid)
-                rss.append(_rss_kib(node_process.pid))
+                    baseline = resident_kib(node_process.pid)
+                rss.append(resident_kib(node_process.pid))
             cli.spin_for(6.0)                                 # the queue drains, the counters update
     finally:
         node_process.terminate()

@@ -21,7 +21,8 @@ import numpy as np
 
 from agg_core.errors import AggError
 
-__all__ = ["Morphology2D", "MorphologyError2D", "feret_diameters", "morphology_of_mask"]
+__all__ = ["Ellipsoid", "Morphology2D", "MorphologyError2D", "ellipsoid_from_silhouette", "feret_diameters",
+           "morphology_of_mask"]
 
 
 class MorphologyError2D(AggError, ValueError):
@@ -94,3 +95,40 @@ def morphology_of_mask(mask: np.ndarray, scale_m_per_px: float = 1.0) -> Morphol
         equivalent_diameter_m=float(2 * np.sqrt(area_px / np.pi) * s), feret_max_m=feret_max * s, feret_min_m=feret_min * s,
         flat_elongated_ratio=feret_max / feret_min if feret_min > 0 else float("nan"),
         circularity=float(min(1.0, 4 * np.pi * area_px / perimeter_px**2)), orientation_rad=angle)
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """Semi-axes a <= b <= c (m) of the ellipsoid a silhouette stands for, its volume, and
+    whether the assumed 3D FER was rejected (the silhouette is flatter than it)."""
+
+    a: float
+    b: float
+    c: float
+    volume_m3: float
+    fer_rejected: bool
+
+    def mass_kg(self, specific_gravity: float = 2.65) -> float:
+        return self.volume_m3 * specific_gravity * 1000.0
+
+
+def ellipsoid_from_silhouette(feret_max_m: float, feret_min_m: float, fer_3d: float) -> Ellipsoid:
+    """The seed's four steps (ch. 5, volume/weight estimation):
+    1. the silhouette is the ellipse with axes L_max and L_min;
+    2. L_max is the ellipsoid's longest dimension, 2c (the longest dimension is assumed visible);
+    3. with the user's 3D FER = c / a: if the 2D FER exceeds it, the shortest dimension is in
+       view, the 3D FER is rejected and 2a = 2b = L_min; otherwise the hidden dimension is
+       the shortest, 2b = L_min and a = c / FER_3D;
+    4. V = 4/3 pi a b c."""
+    if not fer_3d >= 1.0:
+        raise MorphologyError2D(f"3D FER must be at least 1, got {fer_3d}")
+    if not (feret_max_m >= feret_min_m > 0):
+        raise MorphologyError2D(f"need L_max >= L_min > 0, got {feret_max_m}, {feret_min_m}")
+    c = feret_max_m / 2
+    rejected = feret_max_m / feret_min_m > fer_3d
+    if rejected:
+        a = b = feret_min_m / 2
+    else:
+        b = feret_min_m / 2
+        a = c / fer_3d
+    return Ellipsoid(a, b, c, 4.0 / 3.0 * np.pi * a * b * c, bool(rejected))

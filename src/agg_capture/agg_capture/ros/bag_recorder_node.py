@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from agg_core.bag import BagWriter
 from agg_core.errors import AggError
+from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.recorder import BagRecorder, RecordOptions
@@ -45,6 +46,16 @@ class BagRecorderNode(Node):
         self.writer = BagWriter(p.output, compression=p.compression)
         self.recorder = BagRecorder(self, self.writer, RecordOptions(
             topics=p.topics, all_topics=p.all, exclude=p.exclude or None))
+        # every message received is written (answered) or, if the writer failed, diagnosed
+        self.diagnostics = NodeDiagnostics(self, period_s=0)
+        self.create_timer(1.0, self.publish_counters)
+
+    def publish_counters(self) -> None:
+        stats = self.recorder.stats
+        self.diagnostics.set("received", stats.messages + stats.failed)
+        self.diagnostics.set("answered", stats.messages)
+        self.diagnostics.set("diagnosed", stats.failed)
+        self.diagnostics.publish_counters()
 
 
 def _record(node: BagRecorderNode) -> None:

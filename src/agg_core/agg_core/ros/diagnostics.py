@@ -35,6 +35,11 @@ class NodeDiagnostics:
         with self._lock:                      # callbacks and worker threads both count
             self.counters[key] += amount
 
+    def set(self, key: str, value: int) -> None:
+        """For nodes whose core keeps its own tallies (the recorder)."""
+        with self._lock:
+            self.counters[key] = value
+
     def _values(self, extra: dict | None = None) -> list[KeyValue]:
         with self._lock:
             counters = {k: self.counters[k] for k in COUNTERS}

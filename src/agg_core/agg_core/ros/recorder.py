@@ -39,6 +39,7 @@ class RecordOptions:
 class RecordStats:
     messages: int = 0
     bytes: int = 0
+    failed: int = 0                      # received but not written (the writer raised, e.g. disk full)
     per_topic: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, str] = field(default_factory=dict)   # topic -> reason
     first_write_s: float | None = None   # time.monotonic() of the first and last write
@@ -109,7 +110,12 @@ class BagRecorder:
     def _callback_for(self, topic: str):
         def on_message(data: bytes, info: dict) -> None:
             received = info.get("received_timestamp") or time.time_ns()
-            self.writer.write(topic, received, data, info.get("source_timestamp") or received)
+            try:
+                self.writer.write(topic, received, data, info.get("source_timestamp") or received)
+            except OSError as error:     # keep recording what can be written; say what was not
+                self.stats.failed += 1
+                self.node.get_logger().error(f"{topic}: message not written: {error}")
+                return
             now = time.monotonic()
             if self.stats.first_write_s is None:
                 self.stats.first_write_s = now

@@ -1,0 +1,102 @@
+"""Gradation: size distributions of particle samples (dissertation ch. 5 and 10), one
+implementation for every stage (2D images, completed 3D rocks).
+
+A Gradation holds per-bin counts and the cumulative percent passing (by count or by mass,
+as sieve curves are by mass) of one metric, with summaries of the metrics; Gradations add,
+so per-image curves accumulate over a run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Gradation", "MetricSummary", "gradation", "log_bin_edges", "summarise_metric"]
+
+PERCENTILES = (10.0, 30.0, 50.0, 60.0, 90.0)     # D10, D30, D50, D60, D90
+
+
+@dataclass(frozen=True)
+class MetricSummary:
+    name: str
+    unit: str
+    count: int
+    mean: float
+    std: float
+    min: float
+    max: float
+    percentiles: tuple[float, ...]
+    percentile_values: tuple[float, ...]
+
+
+def summarise_metric(name: str, unit: str, values, percentiles=PERCENTILES) -> MetricSummary:
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    if len(values) == 0:
+        nan = float("nan")
+        return MetricSummary(name, unit, 0, nan, nan, nan, nan, tuple(percentiles), tuple(nan for _ in percentiles))
+    return MetricSummary(name, unit, len(values), float(values.mean()), float(values.std()), float(values.min()),
+                         float(values.max()), tuple(percentiles), tuple(float(v) for v in np.percentile(values, percentiles)))
+
+
+def log_bin_edges(low: float, high: float, per_decade: int = 10) -> np.ndarray:
+    """Sieve-like geometric edges covering [low, high]."""
+    if not (0 < low < high):
+        raise ValueError(f"bin range must satisfy 0 < low < high, got {low}, {high}")
+    start, stop = np.floor(np.log10(low) * per_decade), np.ceil(np.log10(high) * per_decade)
+    return 10 ** (np.arange(start, stop + 1) / per_decade)
+
+
+@dataclass
+class Gradation:
+    size_metric: str                     # e.g. "equivalent_diameter_m"
+    size_unit: str                       # "m" or "kg"
+    weighting: str                       # "count" or "mass"
+    bin_edges: np.ndarray
+    counts: np.ndarray                   # particles per bin [edge_i, edge_i+1)
+    weights: np.ndarray                  # what the curve accumulates per bin (count or mass in kg)
+    below: float = 0.0                   # weight finer than the first edge
+    above: float = 0.0                   # weight coarser than the last edge
+    rejected: int = 0
+    filters: list[str] = field(default_factory=list)
+
+    @property
+    def sample_size(self) -> int:
+        return int(self.counts.sum())
+
+    @property
+    def percent_passing(self) -> np.ndarray:
+        """Percent (0-100) of the sample finer than each bin's upper edge."""
+        total = self.weights.sum() + self.below + self.above
+        if total <= 0:
+            return np.zeros(len(self.counts))
+        return 100.0 * (self.below + np.cumsum(self.weights)) / total
+
+    def __add__(self, other: Gradation) -> Gradation:
+        if (other.size_metric, other.weighting) != (self.size_metric, self.weighting) or not np.array_equal(
+                other.bin_edges, self.bin_edges):
+            raise ValueError("gradations add only with the same metric, weighting and bins")
+        return Gradation(self.size_metric, self.size_unit, self.weighting, self.bin_edges, self.counts + other.counts,
+                         self.weights + other.weights, self.below + other.below, self.above + other.above,
+                         self.rejected + other.rejected, sorted(set(self.filters) | set(other.filters)))
+
+
+def gradation(sizes, bin_edges, *, size_metric: str, size_unit: str, masses=None, rejected: int = 0,
+              filters: list[str] | None = None) -> Gradation:
+    """Histogram of `sizes` over `bin_edges`; weighted by `masses` (kg) when given, the way
+    sieve analyses are, else by count."""
+    sizes = np.asarray(sizes, float)
+    edges = np.asarray(bin_edges, float)
+    if edges.ndim != 1 or len(edges) < 2 or np.any(np.diff(edges) <= 0):
+        raise ValueError("bin_edges must be at least two ascending values")
+    weights = np.ones_like(sizes) if masses is None else np.asarray(masses, float)
+    if weights.shape != sizes.shape:
+        raise ValueError(f"{len(weights)} masses for {len(sizes)} sizes")
+    finite = np.isfinite(sizes) & np.isfinite(weights)
+    sizes, weights = sizes[finite], weights[finite]
+    counts, _ = np.histogram(sizes, edges)
+    weighted, _ = np.histogram(sizes, edges, weights=weights)
+    return Gradation(size_metric, size_unit, "count" if masses is None else "mass", edges, counts.astype(np.int64),
+                     weighted, float(weights[sizes < edges[0]].sum()), float(weights[sizes >= edges[-1]].sum()),
+                     rejected + int((~finite).sum()), list(filters or []))

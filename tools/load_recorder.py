@@ -1,0 +1,110 @@
+"""Sustained load on the recorder: PointCloud2 at the LiDAR rate for a set time.
+
+    .venv/bin/python tools/load_recorder.py --duration 600 --rate 10 --points 200000
+    (make bench runs it for 10 minutes; the CI test for 15 s)
+
+Starts `agg record` (a subprocess in its own ROS domain) on /lidar/points, publishes 200k-
+point xyz clouds (2.4 MB) at `rate` Hz with fresh stamps, stops the recorder, reads the bag
+back. Prints one JSON line: clouds sent, recorded, lost, out of order; the recorder's
+resident memory after warm-up and at the end, and its growth; the bag's size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=600.0)
+    parser.add_argument("--rate", type=float, default=10.0)
+    parser.add_argument("--points", type=int, default=200_000)
+    parser.add_argument("--warmup", type=float, default=None, help="seconds before the memory baseline (default: a third)")
+    parser.add_argument("--output", type=Path, help="bag folder (default: a temporary one, removed)")
+    args = parser.parse_args()
+
+    from agg_core.bag import BagReader
+    from agg_core.testing.process import resident_kib
+    from agg_core.testing.replay import isolated_ros_environment
+
+    env = isolated_ros_environment()
+    os.environ.update(env)
+    import rclpy
+    from agg_core.cli.api import CliNode
+    from agg_core.ros.convert import make_header, xyz_to_pointcloud2
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import PointCloud2
+
+    scratch = Path(tempfile.mkdtemp(prefix="agg_load_recorder_"))
+    output = args.output or scratch / "recorded"
+    recorder = subprocess.Popen([sys.executable, "-m", "agg_core.cli.main", "record", "-o", str(output), "/lidar/points"],
+                                env={**os.environ, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    sent = []
+    rss = []
+    baseline = None
+    try:
+        with CliNode("load_recorder") as cli:
+            publisher = cli.node.create_publisher(PointCloud2, "/lidar/points",
+                                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            deadline = time.monotonic() + 60
+            while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+                cli.spin_for(0.1)
+            cloud = xyz_to_pointcloud2(np.random.default_rng(0).uniform(-20, 20, (args.points, 3)).astype(np.float32))
+            period = 1.0 / args.rate
+            warmup = args.duration / 3 if args.warmup is None else args.warmup
+            start = next_due = time.monotonic()
+            while time.monotonic() - start < args.duration:
+                stamp = time.time_ns()
+                cloud.header = make_header("lidar", stamp)
+                publisher.publish(cloud)
+                sent.append(stamp)
+                next_due += period
+                while time.monotonic() < next_due:
+                    cli.spin_for(min(0.02, max(next_due - time.monotonic(), 0)))
+                if baseline is None and time.monotonic() - start >= warmup:
+                    baseline = resident_kib(recorder.pid)
+                rss.append(resident_kib(recorder.pid))
+            publisher.wait_for_all_acked()
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(timeout=120)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    from rclpy.serialization import deserialize_message
+
+    stamps = []
+    for message in BagReader(output).messages():
+        header = deserialize_message(message.data, PointCloud2).header
+        stamps.append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+    size = sum(p.stat().st_size for p in Path(output).iterdir())
+    report = {
+        "duration_s": args.duration, "rate_hz": args.rate, "points": args.points,
+        "sent": len(sent), "recorded": len(stamps), "lost": len(set(sent) - set(stamps)),
+        "out_of_order": int(sum(1 for a, b in zip(stamps, stamps[1:]) if b < a)),
+        "recorder_exit": recorder.returncode,
+        "rss_mib": {"after_warmup": (baseline or 0) / 1024, "end": (rss[-1] if rss else 0) / 1024,
+                    "max": max(rss, default=0) / 1024},
+        "rss_growth_pct": 100 * (rss[-1] / baseline - 1) if baseline and rss else None,
+        "bag_mb": size / 1e6,
+    }
+    print(json.dumps(report))
+    if args.output is None:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
