@@ -19,5 +19,8 @@ setup(
     entry_points={
         "console_scripts": [
         ],
+        "agg.eval": [
+            "seg2d = agg_segment2d.cli.eval_seg2d",
+        ],
     },
 )

@@ -1,0 +1,136 @@
+"""Instance-segmentation metrics for 2D masks and 3D point sets (dissertation ch. 5 and 8),
+one implementation for every evaluation.
+
+The seed's metrics: instances are matched one to one at IoU >= 0.5; completeness is the
+matched share of the ground truth (recall), precision ("IoU AP" in ch. 8) is the mean IoU
+of the matched pairs. COCO's mask AP (IoU 0.50:0.95) and AP50 come from pycocotools.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["InstanceScores", "aabb_iou_matrix", "coco_mask_ap", "label_iou_matrix", "match_instances", "score_instances"]
+
+
+@dataclass(frozen=True)
+class InstanceScores:
+    ground_truth: int
+    predicted: int
+    matched: int
+    completeness: float          # matched / ground truth
+    precision: float             # mean IoU of the matched pairs (NaN when none)
+    pairs: tuple[tuple[int, int, float], ...]   # (predicted index, truth index, IoU)
+
+
+def label_iou_matrix(predicted: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """IoU between every predicted and every true instance of two label arrays of the same
+    shape (label images, or per-point labels; 0 or negative = none). Returns (IoU matrix
+    (P, G), predicted ids, true ids) from one contingency table, not P x G mask passes."""
+    predicted = np.asarray(predicted).ravel()
+    truth = np.asarray(truth).ravel()
+    if predicted.shape != truth.shape:
+        raise ValueError(f"label arrays differ in size: {predicted.size} vs {truth.size}")
+    predicted_ids = np.unique(predicted[predicted > 0])
+    truth_ids = np.unique(truth[truth > 0])
+    p_index = np.searchsorted(predicted_ids, predicted)
+    t_index = np.searchsorted(truth_ids, truth)
+    p_valid = (predicted > 0)
+    t_valid = (truth > 0)
+    both = p_valid & t_valid
+    p_count, t_count = len(predicted_ids), len(truth_ids)
+    intersection = np.bincount(p_index[both] * t_count + t_index[both], minlength=p_count * t_count)
+    intersection = intersection.reshape(p_count, t_count).astype(float)
+    p_area = np.bincount(p_index[p_valid], minlength=p_count).astype(float)
+    t_area = np.bincount(t_index[t_valid], minlength=t_count).astype(float)
+    union = p_area[:, None] + t_area[None, :] - intersection
+    with np.errstate(invalid="ignore", divide="ignore"):
+        iou = np.where(union > 0, intersection / union, 0.0)
+    return iou, predicted_ids, truth_ids
+
+
+def aabb_iou_matrix(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """IoU of axis-aligned boxes, each row (min_x, min_y, min_z, max_x, max_y, max_z) (or the
+    2D analogue with four columns)."""
+    predicted = np.asarray(predicted, float).reshape(len(predicted), -1)
+    truth = np.asarray(truth, float).reshape(len(truth), -1)
+    d = predicted.shape[1] // 2
+    low = np.maximum(predicted[:, None, :d], truth[None, :, :d])
+    high = np.minimum(predicted[:, None, d:], truth[None, :, d:])
+    intersection = np.prod(np.clip(high - low, 0, None), axis=2)
+    volume_p = np.prod(predicted[:, d:] - predicted[:, :d], axis=1)
+    volume_t = np.prod(truth[:, d:] - truth[:, :d], axis=1)
+    union = volume_p[:, None] + volume_t[None, :] - intersection
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(union > 0, intersection / union, 0.0)
+
+
+def match_instances(iou: np.ndarray, threshold: float = 0.5) -> list[tuple[int, int, float]]:
+    """One-to-one matching, highest IoU first, pairs at IoU >= threshold."""
+    iou = np.asarray(iou, float)
+    if iou.size == 0:
+        return []
+    order = np.argsort(-iou, axis=None)
+    used_p, used_t, pairs = set(), set(), []
+    for flat in order:
+        p, t = np.unravel_index(flat, iou.shape)
+        value = iou[p, t]
+        if value < threshold:
+            break
+        if p in used_p or t in used_t:
+            continue
+        used_p.add(p)
+        used_t.add(t)
+        pairs.append((int(p), int(t), float(value)))
+    return pairs
+
+
+def score_instances(iou: np.ndarray, threshold: float = 0.5) -> InstanceScores:
+    """The seed's completeness and precision from a (predicted x truth) IoU matrix."""
+    iou = np.asarray(iou, float)
+    if iou.ndim != 2:
+        raise ValueError(f"expected a (predicted, truth) IoU matrix, got shape {iou.shape}")
+    pairs = match_instances(iou, threshold)
+    truth_count, predicted_count = iou.shape[1], iou.shape[0]
+    completeness = len(pairs) / truth_count if truth_count else float("nan")
+    precision = float(np.mean([v for _, _, v in pairs])) if pairs else float("nan")
+    return InstanceScores(truth_count, predicted_count, len(pairs), completeness, precision, tuple(pairs))
+
+
+def coco_mask_ap(predicted_masks: list[np.ndarray], scores: list[float], truth_masks: list[np.ndarray]) -> dict[str, float]:
+    """COCO mask AP (IoU 0.50:0.95) and AP50 of one image's predictions (pycocotools)."""
+    import contextlib
+    import io
+
+    from pycocotools import mask as mask_utils
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    def rle(mask):
+        encoded = mask_utils.encode(np.asfortranarray(np.asarray(mask, np.uint8)))
+        encoded["counts"] = encoded["counts"].decode()
+        return encoded
+
+    if not truth_masks:
+        return {"ap": float("nan"), "ap50": float("nan")}
+    height, width = np.asarray(truth_masks[0]).shape
+    truth = COCO()
+    truth.dataset = {"images": [{"id": 1, "height": height, "width": width}], "categories": [{"id": 1, "name": "rock"}],
+                     "annotations": [{"id": i + 1, "image_id": 1, "category_id": 1, "segmentation": rle(m),
+                                      "area": float(np.asarray(m).sum()), "bbox": list(mask_utils.toBbox(rle(m))),
+                                      "iscrowd": 0} for i, m in enumerate(truth_masks)]}
+    with contextlib.redirect_stdout(io.StringIO()):
+        truth.createIndex()
+        if predicted_masks:
+            detections = truth.loadRes([{"image_id": 1, "category_id": 1, "segmentation": rle(m), "score": float(s)}
+                                        for m, s in zip(predicted_masks, scores)])
+        else:
+            return {"ap": 0.0, "ap50": 0.0}
+        evaluation = COCOeval(truth, detections, "segm")
+        evaluation.params.maxDets = [1, 10, max(100, len(predicted_masks))]
+        evaluation.evaluate()
+        evaluation.accumulate()
+        evaluation.summarize()
+    return {"ap": float(max(evaluation.stats[0], 0.0)), "ap50": float(max(evaluation.stats[1], 0.0))}

@@ -1,0 +1,54 @@
+"""Stockpile-photo instance segmentation against a dataset from `agg sim images`: per image
+and averaged, the seed's completeness (matched at IoU >= 0.5 over the ground truth) and
+precision (mean IoU of the matched), COCO mask AP and AP50, and the error of the median
+size (ESD) of instances clear of the border.
+
+    agg sim images --out data/images_test --scenes 4 --seed 100
+    agg eval seg2d --dataset data/images_test --model watershed
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from agg_core.errors import UsageError
+from agg_core.jsonio import dump_json
+
+HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
+MODELS = ("watershed",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim images`")
+    parser.add_argument("--model", default="watershed", choices=MODELS)
+    parser.add_argument("--limit", type=int, help="first N images only")
+    parser.add_argument("--json", type=Path, help="write the per-image results here")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from tqdm import tqdm
+
+    from agg_segment2d.core.evaluation import evaluate_images, summarise_images
+    from agg_segment2d.core.watershed import WatershedSegmenter
+
+    if not (args.dataset / "annotations.json").is_file():
+        raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    segmenter = WatershedSegmenter()
+    with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
+        results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
+    print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")
+    for r in results:
+        print(f"{r.file_name:28} {r.ground_truth:6d} {r.predicted:6d} {100 * r.completeness:8.1f}% {100 * r.precision:8.1f}% "
+              f"{100 * r.ap:5.1f} {100 * r.ap50:5.1f} {r.d50_error_pct:+9.1f}")
+    summary = summarise_images(results)
+    print(f"{args.model} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
+          f"{100 * summary['precision']:.1f}%, mask AP {100 * summary['ap']:.1f}, AP50 {100 * summary['ap50']:.1f}, "
+          f"|D50 error| {summary['d50_abs_error_pct']:.1f}%")
+    if args.json:
+        dump_json(args.json, {"model": args.model, "summary": summary, "images": [asdict(r) for r in results]})
+    return 0

@@ -1,0 +1,74 @@
+"""Evaluation of a stockpile-photo segmenter against a `agg sim images` dataset: the seed's
+completeness and precision (matched at IoU >= 0.5), COCO mask AP and AP50, and the error of
+the predicted size distribution (ESD of instances clear of the image border) against the
+true one, per image and averaged."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from agg_core.instance_metrics import coco_mask_ap, label_iou_matrix, score_instances
+
+from agg_segment2d.core.instances import InstanceSegmenter
+
+__all__ = ["ImageScores", "evaluate_images", "summarise_images"]
+
+#: labels at or above this are scale references (ball 1000, marker blocks 1001-1003), not rocks
+REFERENCE_LABELS = 1000
+
+
+@dataclass
+class ImageScores:
+    file_name: str
+    camera: str
+    ground_truth: int
+    predicted: int
+    completeness: float
+    precision: float
+    ap: float
+    ap50: float
+    d50_error_pct: float             # predicted vs true median ESD of instances clear of the border
+
+
+def _esd_clear_of_border(labels: np.ndarray) -> np.ndarray:
+    ids = np.unique(labels[labels > 0])
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+    areas = np.bincount(labels.ravel())
+    return np.array([2 * np.sqrt(areas[i] / np.pi) for i in ids if i not in border])
+
+
+def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int | None = None,
+                    progress=lambda n: None) -> list[ImageScores]:
+    dataset = Path(dataset)
+    coco = json.loads((dataset / "annotations.json").read_text())
+    results = []
+    for image in coco["images"][:limit]:
+        rgb = cv2.cvtColor(cv2.imread(str(dataset / image["file_name"])), cv2.COLOR_BGR2RGB)
+        truth = cv2.imread(str(dataset / image["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
+        truth = np.where((truth > 0) & (truth < REFERENCE_LABELS), truth, 0).astype(np.int64)
+        predicted = segmenter.segment(rgb)
+        iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
+        scores = score_instances(iou)
+        ap = coco_mask_ap(predicted.masks(), list(predicted.scores), [truth == i for i in truth_ids])
+        true_esd, predicted_esd = _esd_clear_of_border(truth), _esd_clear_of_border(predicted.labels)
+        d50 = (100 * (np.median(predicted_esd) / np.median(true_esd) - 1)
+               if len(true_esd) and len(predicted_esd) else float("nan"))
+        results.append(ImageScores(image["file_name"], image.get("camera", ""), scores.ground_truth, scores.predicted,
+                                   scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50)))
+        progress(1)
+    return results
+
+
+def summarise_images(results: list[ImageScores]) -> dict[str, float]:
+    def mean(name):
+        values = [getattr(r, name) for r in results if np.isfinite(getattr(r, name))]
+        return float(np.mean(values)) if values else float("nan")
+
+    return {"images": len(results), "completeness": mean("completeness"), "precision": mean("precision"),
+            "ap": mean("ap"), "ap50": mean("ap50"),
+            "d50_abs_error_pct": float(np.mean([abs(r.d50_error_pct) for r in results if np.isfinite(r.d50_error_pct)]))
+            if results else float("nan")}

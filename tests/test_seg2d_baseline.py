@@ -1,0 +1,54 @@
+"""The watershed baseline behind the instance-segmenter interface, and `agg eval seg2d`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+from agg_segment2d.core.watershed import WatershedSegmenter
+
+
+def _discs(size=(240, 320), seed=0):
+    rng = np.random.default_rng(seed)
+    image = np.full((*size, 3), 40, np.uint8)
+    truth = np.zeros(size, np.uint16)
+    for label, (x, y, r) in enumerate(((70, 80, 40), (180, 90, 45), (120, 180, 35)), start=1):
+        colour = tuple(int(v) for v in rng.integers(140, 230, size=3))
+        cv2.circle(image, (x, y), r, colour, -1)
+        cv2.circle(truth, (x, y), r, label, -1)
+    image = np.clip(image + rng.normal(0, 3, image.shape), 0, 255).astype(np.uint8)
+    return image, truth
+
+
+def test_watershed_finds_separated_rocks():
+    image, truth = _discs()
+    instances = WatershedSegmenter().segment(image)
+    assert instances.labels.shape == truth.shape and instances.count == len(instances.scores) >= 3
+    for label in (1, 2, 3):
+        overlaps = [np.logical_and(m, truth == label).sum() / np.logical_or(m, truth == label).sum() for m in instances.masks()]
+        assert max(overlaps) > 0.8
+
+
+def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
+    (tmp_path / "images").mkdir()
+    (tmp_path / "instances").mkdir()
+    images = []
+    for index in range(2):
+        image, truth = _discs(seed=index)
+        cv2.imwrite(str(tmp_path / "images" / f"s{index}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(tmp_path / "instances" / f"s{index}.png"), truth)
+        images.append({"id": index + 1, "file_name": f"images/s{index}.png", "width": 320, "height": 240, "camera": "c"})
+    (tmp_path / "annotations.json").write_text(json.dumps({"images": images, "annotations": [], "categories": []}))
+    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+                           "--quiet", "--json", str(tmp_path / "out.json")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "watershed on 2 images: completeness" in done.stdout
+    summary = json.loads((tmp_path / "out.json").read_text())["summary"]
+    assert summary["completeness"] == pytest.approx(1.0) and summary["precision"] > 0.8 and summary["ap50"] > 0.9
+    missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path / "x")],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "not an images dataset" in missing.stderr
