@@ -19,5 +19,8 @@ setup(
     entry_points={
         "console_scripts": [
         ],
+        "agg.eval": [
+            "seg3d = agg_seg3d.cli.eval_seg3d",
+        ],
     },
 )
