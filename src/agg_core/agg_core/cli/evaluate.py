@@ -10,9 +10,19 @@ from __future__ import annotations
 
 import argparse
 from importlib import metadata
+from pathlib import Path
 
 VERB = "eval"
 HELP = "evaluate a stage against ground truth and print its figures"
+
+
+def add_dataset_arguments(parser: argparse.ArgumentParser, *, made_by: str, models: tuple[str, ...], unit: str) -> None:
+    """The arguments every evaluation takes: its dataset, the model, a limit, JSON output."""
+    parser.add_argument("--dataset", required=True, type=Path, help=f"folder written by `{made_by}`")
+    parser.add_argument("--model", default=models[0], choices=models)
+    parser.add_argument("--limit", type=int, help=f"first N {unit} only")
+    parser.add_argument("--json", type=Path, help=f"write the per-{unit.rstrip('s')} results here")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
+from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 
@@ -21,11 +21,7 @@ MODELS = ("geometric",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim piles`")
-    parser.add_argument("--model", default="geometric", choices=MODELS)
-    parser.add_argument("--limit", type=int, help="first N piles only")
-    parser.add_argument("--json", type=Path, help="write the per-pile results here")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_dataset_arguments(parser, made_by="agg sim piles", models=MODELS, unit="piles")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
+from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 
@@ -21,11 +21,7 @@ MODELS = ("watershed",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim images`")
-    parser.add_argument("--model", default="watershed", choices=MODELS)
-    parser.add_argument("--limit", type=int, help="first N images only")
-    parser.add_argument("--json", type=Path, help="write the per-image results here")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_dataset_arguments(parser, made_by="agg sim images", models=MODELS, unit="images")
 
 
 def run(args: argparse.Namespace) -> int:
