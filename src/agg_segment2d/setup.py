@@ -22,5 +22,8 @@ setup(
         "agg.eval": [
             "seg2d = agg_segment2d.cli.eval_seg2d",
         ],
+        "agg.train": [
+            "seg2d = agg_segment2d.cli.train_seg2d",
+        ],
     },
 )
