@@ -9,8 +9,9 @@ module per evaluation with HELP, add_arguments(parser) and run(args) -> int, e.g
 from __future__ import annotations
 
 import argparse
-from importlib import metadata
 from pathlib import Path
+
+from agg_core.cli.plugins import add_plugin_subcommands
 
 VERB = "eval"
 HELP = "evaluate a stage against ground truth and print its figures"
@@ -26,13 +27,7 @@ def add_dataset_arguments(parser: argparse.ArgumentParser, *, made_by: str, mode
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    evaluations = parser.add_subparsers(dest="eval_what", metavar="WHAT", required=True)
-    for entry in sorted(metadata.entry_points(group="agg.eval"), key=lambda e: e.name):
-        module = entry.load()
-        sub = evaluations.add_parser(entry.name, help=module.HELP, description=module.__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-        module.add_arguments(sub)
-        sub.set_defaults(eval_run=module.run)
+    add_plugin_subcommands(parser, "agg.eval", dest="eval_what", run_key="eval_run")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,19 +7,14 @@
 from __future__ import annotations
 
 import argparse
-from importlib import metadata
+
+from agg_core.cli.plugins import add_plugin_subcommands
 
 HELP = "train a model (resumable; uses a CUDA GPU when present)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    trainers = parser.add_subparsers(dest="train_what", metavar="WHAT", required=True)
-    for entry in sorted(metadata.entry_points(group="agg.train"), key=lambda e: e.name):
-        module = entry.load()
-        sub = trainers.add_parser(entry.name, help=module.HELP, description=module.__doc__,
-                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-        module.add_arguments(sub)
-        sub.set_defaults(train_run=module.run)
+    add_plugin_subcommands(parser, "agg.train", dest="train_what", run_key="train_run")
 
 
 def run(args: argparse.Namespace) -> int:
