@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["InstanceScores", "aabb_iou_matrix", "coco_mask_ap", "label_iou_matrix", "match_instances", "score_instances"]
+__all__ = ["InstanceScores", "aabb_iou_matrix", "coco_mask_ap", "finite_mean",
+           "label_iou_matrix", "match_instances", "score_instances"]
 
 
 @dataclass(frozen=True)
@@ -134,3 +135,10 @@ def coco_mask_ap(predicted_masks: list[np.ndarray], scores: list[float], truth_m
         evaluation.accumulate()
         evaluation.summarize()
     return {"ap": float(max(evaluation.stats[0], 0.0)), "ap50": float(max(evaluation.stats[1], 0.0))}
+
+
+def finite_mean(records, name: str) -> float:
+    """Mean of attribute `name` over per-image or per-pile records, NaNs skipped (an image
+    without matches has no precision); NaN when none is finite."""
+    values = [getattr(r, name) for r in records if np.isfinite(getattr(r, name))]
+    return float(np.mean(values)) if values else float("nan")

@@ -11,15 +11,22 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 __all__ = ["bad_camera_infos", "bad_clouds", "bad_images"]
 
 
-def bad_images(good: Image) -> list[tuple[str, Image, str]]:
-    """Broken variants of a good rgb8 Image (same header)."""
-    cases = []
+def _variants(good, cases: list):
+    """A function adding (name, a copy of `good` with `fields` changed, reason) to `cases`."""
 
     def variant(name: str, reason: str, **fields) -> None:
         message = copy.deepcopy(good)
         for key, value in fields.items():
             setattr(message, key, value)
         cases.append((name, message, reason))
+
+    return variant
+
+
+def bad_images(good: Image) -> list[tuple[str, Image, str]]:
+    """Broken variants of a good rgb8 Image (same header)."""
+    cases = []
+    variant = _variants(good, cases)
 
     row = good.width * 3
     variant("step_too_small", "smaller than width", step=row - 1)
@@ -49,12 +56,7 @@ def bad_camera_infos(good: CameraInfo) -> list[tuple[str, CameraInfo, str]]:
 def bad_clouds(good: PointCloud2) -> list[tuple[str, PointCloud2, str]]:
     """Broken variants of a good xyz float32 PointCloud2."""
     cases = []
-
-    def variant(name: str, reason: str, **fields) -> None:
-        message = copy.deepcopy(good)
-        for key, value in fields.items():
-            setattr(message, key, value)
-        cases.append((name, message, reason))
+    variant = _variants(good, cases)
 
     fields = list(good.fields)
     variant("missing_z", "no field", fields=[f for f in fields if f.name != "z"])

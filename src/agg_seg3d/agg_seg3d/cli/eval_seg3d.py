@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
 from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
@@ -29,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from agg_seg3d.core.evaluation import evaluate_piles
+    from agg_seg3d.core.evaluation import evaluate_piles, summarise_piles
     from agg_seg3d.core.geometric import GeometricSegmenter
 
     if not list(args.dataset.glob("scene_*.npz")):
@@ -42,11 +41,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r.scene:12} {r.points:8d} {r.ground_truth:6d} {r.predicted:6d} {100 * r.box_completeness:9.1f}% "
               f"{100 * r.box_iou_ap:9.1f}% {100 * r.point_completeness:8.1f}% {100 * r.point_iou_ap:8.1f}% {r.seconds:6.2f}")
 
-    def mean(name):
-        values = [getattr(r, name) for r in results if np.isfinite(getattr(r, name))]
-        return float(np.mean(values)) if values else float("nan")
-
-    summary = {k: mean(k) for k in ("box_completeness", "box_iou_ap", "point_completeness", "point_iou_ap", "seconds")}
+    summary = summarise_piles(results)
     print(f"{args.model} on {len(results)} piles: completeness {100 * summary['box_completeness']:.1f}%, IoU AP "
           f"{100 * summary['box_iou_ap']:.1f}% (boxes); {100 * summary['point_completeness']:.1f}% / "
           f"{100 * summary['point_iou_ap']:.1f}% (point masks); {summary['seconds']:.2f} s per pile")

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from agg_core.instance_metrics import aabb_iou_matrix, label_iou_matrix, score_instances
+from agg_core.instance_metrics import aabb_iou_matrix, finite_mean, label_iou_matrix, score_instances
 
-__all__ = ["PileScores", "evaluate_piles", "instance_boxes"]
+__all__ = ["PileScores", "evaluate_piles", "instance_boxes", "summarise_piles"]
 
 
 @dataclass
@@ -51,3 +51,8 @@ def evaluate_piles(dataset: Path, segmenter, *, limit: int | None = None, progre
                                   boxes.precision, points.completeness, points.precision, seconds))
         progress(1)
     return results
+
+
+def summarise_piles(results: list[PileScores]) -> dict[str, float]:
+    return {k: finite_mean(results, k) for k in ("box_completeness", "box_iou_ap", "point_completeness", "point_iou_ap",
+                                                 "seconds")}

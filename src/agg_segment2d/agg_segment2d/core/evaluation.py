@@ -11,7 +11,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from agg_core.instance_metrics import coco_mask_ap, label_iou_matrix, score_instances
+from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
 
 from agg_segment2d.core.instances import InstanceSegmenter
 
@@ -65,8 +65,7 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
 
 def summarise_images(results: list[ImageScores]) -> dict[str, float]:
     def mean(name):
-        values = [getattr(r, name) for r in results if np.isfinite(getattr(r, name))]
-        return float(np.mean(values)) if values else float("nan")
+        return finite_mean(results, name)
 
     return {"images": len(results), "completeness": mean("completeness"), "precision": mean("precision"),
             "ap": mean("ap"), "ap50": mean("ap50"),
