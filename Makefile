@@ -31,6 +31,7 @@ bench: setup
 	@$(DEMO_ENV) $(PY) tools/bench_transport.py
 	@$(PY) tools/bench_world.py
 	@$(PY) tools/bench_three_view.py
+	@$(PY) tools/bench_seg2d.py
 	@echo "== sustained load, 10 minutes each (three_view at 10 Hz of 1.2 MP triplets; recorder at 10 Hz of 200k-point clouds)"
 	@$(PY) tools/load_three_view.py --duration 600
 	@$(PY) tools/load_recorder.py --duration 600

@@ -3,11 +3,9 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 
-import cv2
 import numpy as np
 import pytest
 import torch
@@ -17,22 +15,15 @@ from agg_segment2d.models.training import TrainConfig, train
 from test_seg2d_baseline import _discs
 
 TINY = MaskRCNNConfig(min_size=160, max_size=160)
+ONE_EPOCH = TrainConfig(architecture="maskrcnn", epochs=1, crop_px=160)
+TWO_EPOCHS = TrainConfig(architecture="maskrcnn", epochs=2, crop_px=160)
 
 
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("images")
-    (root / "images").mkdir()
-    (root / "instances").mkdir()
-    images = []
-    for index in range(2):
-        image, truth = _discs(seed=index)
-        truth[5:20, 5:20] = 1000                                     # a "ball" instance too
-        cv2.imwrite(str(root / "images" / f"s{index}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        cv2.imwrite(str(root / "instances" / f"s{index}.png"), truth)
-        images.append({"id": index + 1, "file_name": f"images/s{index}.png", "width": 320, "height": 240})
-    (root / "annotations.json").write_text(json.dumps({"images": images, "annotations": [], "categories": []}))
-    return root
+    from test_seg2d_baseline import write_disc_dataset
+
+    return write_disc_dataset(tmp_path_factory.mktemp("images"), ball=True)
 
 
 def test_weights_fit_in_one_file_under_50_mb_and_load_back(tmp_path):
@@ -48,13 +39,13 @@ def test_weights_fit_in_one_file_under_50_mb_and_load_back(tmp_path):
 
 def test_training_is_seeded_and_resumes(tiny_dataset, tmp_path):
     out = tmp_path / "tiny.pt"
-    first = train(tiny_dataset, out, TrainConfig(epochs=1, crop_px=160), TINY, progress=False, log=lambda _: None)
+    first = train(tiny_dataset, out, ONE_EPOCH, TINY, progress=False, log=lambda _: None)
     assert (tmp_path / "tiny.pt.ckpt").is_file() and len(first["history"]) == 1
-    again = train(tiny_dataset, tmp_path / "again.pt", TrainConfig(epochs=1, crop_px=160), TINY, progress=False,
+    again = train(tiny_dataset, tmp_path / "again.pt", ONE_EPOCH, TINY, progress=False,
                   log=lambda _: None)
     assert again["history"][0]["loss"] == pytest.approx(first["history"][0]["loss"], rel=1e-5)   # same seed, same run
     lines = []
-    resumed = train(tiny_dataset, out, TrainConfig(epochs=2, crop_px=160), TINY, progress=False, log=lines.append)
+    resumed = train(tiny_dataset, out, TWO_EPOCHS, TINY, progress=False, log=lines.append)
     assert any("resuming" in line and "after epoch 1" in line for line in lines)
     assert [h["epoch"] for h in resumed["history"]] == [1, 2]
 
@@ -64,7 +55,7 @@ def test_tiles_cover_the_image_and_the_segmenter_merges_them(tiny_dataset, tmp_p
     assert tile_origins(1000, 400, 100) == [0, 300, 600]
     assert tile_origins(1100, 400, 100)[-1] == 700
     out = tmp_path / "tiny.pt"
-    train(tiny_dataset, out, TrainConfig(epochs=1, crop_px=160), TINY, progress=False, log=lambda _: None)
+    train(tiny_dataset, out, ONE_EPOCH, TINY, progress=False, log=lambda _: None)
     segmenter = MaskRCNNSegmenter(out, score_threshold=0.0, tile_px=160, overlap_px=40)
     image, _ = _discs(size=(300, 420))
     instances = segmenter.segment(image)
@@ -75,7 +66,8 @@ def test_tiles_cover_the_image_and_the_segmenter_merges_them(tiny_dataset, tmp_p
 
 def test_train_and_eval_commands(tiny_dataset, tmp_path):
     weights = tmp_path / "cli.pt"
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--dataset", str(tiny_dataset),
+    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--architecture", "maskrcnn",
+                           "--dataset", str(tiny_dataset),
                            "--out", str(weights), "--epochs", "1", "--crop", "160", "--min-size", "160", "--quiet"],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
@@ -86,5 +78,6 @@ def test_train_and_eval_commands(tiny_dataset, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "maskrcnn on 2 images" in done.stdout
     missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tiny_dataset),
-                              "--model", "maskrcnn"], capture_output=True, text=True, timeout=120)
-    assert missing.returncode == 2 and "needs --weights" in missing.stderr
+                              "--model", "maskrcnn", "--weights", str(tmp_path / "none.pt")], capture_output=True,
+                             text=True, timeout=120)
+    assert missing.returncode == 2 and "not found" in missing.stderr and "agg train seg2d" in missing.stderr

@@ -24,6 +24,22 @@ def _discs(size=(240, 320), seed=0):
     return image, truth
 
 
+def write_disc_dataset(root, *, ball: bool = False):
+    """A two-image dataset in `agg sim images` layout: disc rocks (and a square "ball")."""
+    (root / "images").mkdir()
+    (root / "instances").mkdir()
+    images = []
+    for index in range(2):
+        image, truth = _discs(seed=index)
+        if ball:
+            truth[5:20, 5:20] = 1000
+        cv2.imwrite(str(root / "images" / f"s{index}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        cv2.imwrite(str(root / "instances" / f"s{index}.png"), truth)
+        images.append({"id": index + 1, "file_name": f"images/s{index}.png", "width": 320, "height": 240, "camera": "c"})
+    (root / "annotations.json").write_text(json.dumps({"images": images, "annotations": [], "categories": []}))
+    return root
+
+
 def test_watershed_finds_separated_rocks():
     image, truth = _discs()
     instances = WatershedSegmenter().segment(image)
@@ -34,17 +50,10 @@ def test_watershed_finds_separated_rocks():
 
 
 def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
-    (tmp_path / "images").mkdir()
-    (tmp_path / "instances").mkdir()
-    images = []
-    for index in range(2):
-        image, truth = _discs(seed=index)
-        cv2.imwrite(str(tmp_path / "images" / f"s{index}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        cv2.imwrite(str(tmp_path / "instances" / f"s{index}.png"), truth)
-        images.append({"id": index + 1, "file_name": f"images/s{index}.png", "width": 320, "height": 240, "camera": "c"})
-    (tmp_path / "annotations.json").write_text(json.dumps({"images": images, "annotations": [], "categories": []}))
+    write_disc_dataset(tmp_path)
     done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
-                           "--quiet", "--json", str(tmp_path / "out.json")], capture_output=True, text=True, timeout=300)
+                           "--model", "watershed", "--quiet", "--json", str(tmp_path / "out.json")],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "watershed on 2 images: completeness" in done.stdout
     summary = json.loads((tmp_path / "out.json").read_text())["summary"]

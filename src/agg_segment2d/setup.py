@@ -6,6 +6,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={package_name: ["weights/*.pt"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -18,6 +19,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "stockpile_2d = agg_segment2d.ros.stockpile_2d_node:main",
         ],
         "agg.eval": [
             "seg2d = agg_segment2d.cli.eval_seg2d",

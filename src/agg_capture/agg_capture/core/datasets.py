@@ -10,6 +10,7 @@ Every folder also gets dataset.json: the command's seed and configuration.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
@@ -158,14 +159,38 @@ def pile_markers(scene: PileScene):
 
 
 def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Generator,
-                      palette: str = "dolomite") -> list[dict]:
+                      palette: str = "dolomite", *, ball_in_view: bool = False) -> list[dict]:
+    """One render per camera. The three marker blocks (3D scale reference) stand around the
+    pile at known distances; the blue 2.25 in. calibration ball lies at the pile's foot
+    (a static scene, for multi-view work) or, with `ball_in_view`, on the pile face each
+    photo looks at, as a photographer places it for single 2D photos (seed ch. 5)."""
     geometry = geometry_from_pile(scene, faces=RENDER_FACES, palette=palette, rng=rng)
-    # the blue 2.25 in. calibration ball lies on the ground at the pile's foot; the three
-    # marker blocks (3D scale reference) stand around the pile at known distances
-    ball = calibration_ball((1.1 * scene.config.roi_m / 2, 0.15 * scene.config.roi_m, 0.0286))
-    geometry.meshes.extend(ball.meshes)
     geometry.meshes.extend(pile_markers(scene).meshes)
-    return [render(geometry, camera, RenderStyle.random(rng), rng) for camera in cameras]
+    foot = (1.1 * scene.config.roi_m / 2, 0.15 * scene.config.roi_m, 0.0286)
+    outputs = []
+    for camera in cameras:
+        centre = _ball_spot(geometry, camera, rng) if ball_in_view else None
+        ball = calibration_ball(foot if centre is None else centre)
+        view = dataclasses.replace(geometry, meshes=[*geometry.meshes, *ball.meshes])
+        outputs.append(render(view, camera, RenderStyle.random(rng), rng))
+    return outputs
+
+
+def _ball_spot(geometry, camera: Camera, rng: np.random.Generator, radius_m: float = 0.0286):
+    """Where a ray through the lower middle of the photo meets the pile (or ground): the ball
+    rests there, on the surface facing the camera. None when the ray meets nothing."""
+    raycaster, _, _ = geometry.build()
+    u = rng.uniform(0.3, 0.7) * camera.width
+    v = rng.uniform(0.5, 0.75) * camera.height
+    ray = camera.rays()[int(v), int(u)][None]                 # origin, unit direction
+    hit = raycaster.cast_rays(o3d.core.Tensor(ray))
+    t = float(hit["t_hit"].numpy()[0])
+    if not np.isfinite(t):
+        return None
+    normal = hit["primitive_normals"].numpy()[0]
+    if normal @ ray[0, 3:] > 0:
+        normal = -normal
+    return ray[0, :3] + ray[0, 3:] * t + normal * radius_m * 1.05
 
 
 def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = ("ring", "uav", "handheld"),

@@ -75,7 +75,8 @@ def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, hei
     rng = np.random.default_rng([seed, 3])
     cameras = pile_cameras(path, rng, width=width, height=height)
     cameras = [cameras[i] for i in np.linspace(0, len(cameras) - 1, min(count, len(cameras))).round().astype(int)]
-    outputs = render_pile_views(scene, cameras, rng)
+    # single photos: the ball on the face each photo shows; a UAV orbit is one static scene
+    outputs = render_pile_views(scene, cameras, rng, ball_in_view=path != "uav")
     markers = pile_markers(scene)
     recording = RigRecording(truth={"rig": path, "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
                                     "instances": pile_truth(scene), "images": [],

@@ -11,7 +11,7 @@ import sys
 
 from agg_core.errors import AggError, ExitCode
 
-VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train")
+VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
 
 
 def _plugin_verbs() -> list:
@@ -23,11 +23,12 @@ def _plugin_verbs() -> list:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agg_core.cli import bag, diagnostics, echo, evaluate, launch, play, record, topic, train
+    from agg_core.cli import bag, diagnostics, echo, evaluate, launch, play, record, report, topic, train
 
     parser = argparse.ArgumentParser(prog="agg", description="Aggregate imaging graph: bags, topics, launch.")
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, *_plugin_verbs()):
+    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, report,
+                   *_plugin_verbs()):
         name = getattr(module, "VERB", module.__name__.rsplit(".", 1)[1])
         sub = verbs.add_parser(name, help=module.HELP, description=module.__doc__,
                                formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
@@ -135,6 +136,25 @@ def numpy_to_image(array: np.ndarray, encoding: str, header: Header | None = Non
     msg.step = width * channels * dtype.itemsize
     msg.data = np.ascontiguousarray(array).tobytes()
     return msg
+
+
+#: 8-bit encodings image_to_rgb converts, and how (None: already RGB)
+RGB_CONVERSIONS = {"rgb8": None, "bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB, "bgra8": cv2.COLOR_BGRA2RGB,
+                   "mono8": cv2.COLOR_GRAY2RGB}
+
+
+def image_to_rgb(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS, accept_mono: bool = True,
+                 why_colour: str = "") -> np.ndarray:
+    """An 8-bit RGB (H, W, 3) array from rgb8, bgr8, rgba8, bgra8 (and mono8, repeated to
+    three channels, unless `accept_mono` is false: colour methods say why in `why_colour`).
+    Anything else is refused with the encodings accepted."""
+    accepted = [e for e in RGB_CONVERSIONS if accept_mono or e != "mono8"]
+    if msg.encoding not in accepted:
+        reason = f": {why_colour}" if why_colour else ""
+        raise ConversionError(f"encoding {msg.encoding!r} not supported (need one of {', '.join(accepted)}){reason}")
+    array = image_to_numpy(msg, max_pixels=max_pixels)
+    code = RGB_CONVERSIONS[msg.encoding]
+    return cv2.cvtColor(array, code) if code is not None else np.ascontiguousarray(array)
 
 
 # PointField datatype -> numpy dtype

@@ -93,3 +93,21 @@ def message_class(type_name: str, definition: str = "") -> type:
     if found is None:
         raise TypeDefinitionError(f"type {full} was generated under {prefix} but does not import")
     return found
+
+
+def decoded_messages(path, topics=None, *, type_name: str | None = None):
+    """(topic, log time ns, message) for each message of a bag, in log-time order, decoded
+    with rclpy's deserializer; types resolved as the player does (generated from the bag's
+    schemas when not installed). `type_name` keeps the topics of that type only."""
+    from rclpy.serialization import deserialize_message
+
+    from agg_core.bag import BagReader
+
+    reader = BagReader(path)
+    chosen = {name: info for name, info in reader.topics.items()
+              if (topics is None or name in topics) and (type_name is None or info.type == type_name)}
+    classes = {name: message_class(info.type, info.message_definition) for name, info in chosen.items()}
+    if not classes:
+        return
+    for message in reader.messages(topics=list(classes)):
+        yield message.topic, message.log_time_ns, deserialize_message(message.data, classes[message.topic])

@@ -132,16 +132,11 @@ class RecordedBag:
 def read_bag_messages(path: Path, topics: Iterable[str] | None = None) -> RecordedBag:
     """Decode every message of a bag with rclpy's deserializer (types resolved like the
     player does, generated from the bag's schemas when not installed)."""
-    from rclpy.serialization import deserialize_message
+    from agg_core.ros.types import decoded_messages
 
-    from agg_core.ros.types import message_class
-
-    reader = BagReader(path)
-    classes = {name: message_class(info.type, info.message_definition) for name, info in reader.topics.items()}
     recorded = RecordedBag(Path(path))
-    for message in reader.messages(topics=topics):
-        decoded = deserialize_message(message.data, classes[message.topic])
-        recorded.messages.setdefault(message.topic, []).append((message.log_time_ns, decoded))
+    for topic, log_time_ns, decoded in decoded_messages(path, None if topics is None else list(topics)):
+        recorded.messages.setdefault(topic, []).append((log_time_ns, decoded))
     return recorded
 
 

@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import os
 import sys
-import threading
 import time
-from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -27,7 +25,7 @@ from agg_core.ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
     ConversionError,
     camera_info_to_intrinsics,
-    image_to_numpy,
+    image_to_rgb,
     numpy_to_image,
     stamp_to_ns,
 )
@@ -35,9 +33,9 @@ from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.worker import BoundedWorker, WorkItem
 from agg_core.sync import StampPairer
 from agg_segment2d.core.colour import ColourSegmentationConfig
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -45,8 +43,6 @@ from sensor_msgs.msg import CameraInfo, Image
 from agg_msgs.msg import ParticleVolume, VolumeCorrection
 from agg_recon3d.core.three_view import SYSTEMATIC_CORRECTION, BallCalibration, ThreeViewConfig, ThreeViewError
 from agg_recon3d.core.three_view_rig import ThreeViewRig, triplet_overlay
-
-COLOUR_ENCODINGS = {"rgb8": None, "bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB, "bgra8": cv2.COLOR_BGRA2RGB}
 
 
 @dataclass(frozen=True)
@@ -114,10 +110,6 @@ class ThreeViewNode(Node):
                             ("timeout_s", p.timeout_s)):
             if not value > 0:
                 raise UsageError(f"parameter {name}={value}: must be positive")
-        if p.queue_depth < 1:
-            raise UsageError(f"parameter queue_depth={p.queue_depth}: must be at least 1")
-        if p.drop_policy not in ("oldest", "newest"):
-            raise UsageError(f"parameter drop_policy={p.drop_policy!r}: choose oldest or newest")
         if p.threshold not in ("midpoint", "adaptive", "otsu", "hysteresis"):
             raise UsageError(f"parameter threshold={p.threshold!r}: choose midpoint, adaptive, otsu or hysteresis")
         config = ThreeViewConfig(ball_diameter_m=p.ball_diameter_m, specific_gravity=p.specific_gravity,
@@ -144,14 +136,10 @@ class ThreeViewNode(Node):
             except (OSError, ValueError, KeyError) as error:
                 self.diagnostics.diagnose("calibration_file", f"{p.calibration_file} unreadable ({error}); "
                                           "waiting for a calibration triplet", inputs=0)
-        # Measuring takes longer than a frame period on a slow machine: callbacks only pair
-        # frames and queue complete triplets; one worker measures. A full queue drops a
-        # triplet by policy (counted and diagnosed) instead of growing without bound.
-        self.queue: deque = deque()
-        self.queue_ready = threading.Condition()
-        self.stopping = False
-        self.worker = threading.Thread(target=self._work, name="three_view_worker", daemon=True)
-        self.worker.start()
+        # measuring takes longer than a frame period on a slow machine: callbacks only pair
+        # frames; one worker measures complete triplets behind a bounded queue
+        self.worker = BoundedWorker("three_view_worker", self._measure, self.diagnostics, depth=p.queue_depth,
+                                    policy=p.drop_policy, what="triplet", why_slow="measuring is slower than the rig")
 
         qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         prefix = p.camera_prefix.rstrip("/")
@@ -176,12 +164,8 @@ class ThreeViewNode(Node):
         self.camera_info[view] = message
 
     def _rgb(self, view: str, message: Image) -> np.ndarray:
-        if message.encoding not in COLOUR_ENCODINGS:
-            raise ConversionError(f"encoding {message.encoding!r} is not a colour image "
-                                  f"(need one of {', '.join(COLOUR_ENCODINGS)}): colour segmentation needs colour")
-        array = image_to_numpy(message, max_pixels=self.parameters.max_image_pixels)
-        code = COLOUR_ENCODINGS[message.encoding]
-        rgb = cv2.cvtColor(array, code) if code is not None else np.ascontiguousarray(array)
+        rgb = image_to_rgb(message, max_pixels=self.parameters.max_image_pixels, accept_mono=False,
+                           why_colour="colour segmentation needs colour")
         info = self.camera_info.get(view)
         if info is not None:
             intrinsics = camera_info_to_intrinsics(info)
@@ -221,41 +205,14 @@ class ThreeViewNode(Node):
             self._enqueue(group)
 
     def _enqueue(self, group) -> None:
-        with self.queue_ready:
-            if len(self.queue) >= self.parameters.queue_depth:
-                dropped = self.queue.popleft() if self.parameters.drop_policy == "oldest" else group
-                if dropped is not group:
-                    self.queue.append(group)
-                self.diagnostics.diagnose("triplet", f"triplet at {dropped.stamp_ns} ns dropped: measuring is slower than "
-                                          f"the rig (queue of {self.parameters.queue_depth} full, drop "
-                                          f"{self.parameters.drop_policy})", dropped=True, inputs=len(dropped.frames),
-                                          stamp_ns=dropped.stamp_ns)
-            else:
-                self.queue.append(group)
-            self.queue_ready.notify()
-
-    def _work(self) -> None:
-        while True:
-            with self.queue_ready:
-                while not self.queue and not self.stopping:
-                    self.queue_ready.wait()
-                if self.stopping:
-                    return
-                group = self.queue.popleft()
-            try:
-                self._measure(group)
-            except Exception as error:  # noqa: BLE001 - one bad triplet must not stop the worker
-                self.diagnostics.diagnose("triplet", f"triplet at {group.stamp_ns} ns failed: {error!r}",
-                                          level=DiagnosticStatus.ERROR, inputs=len(group.frames))
+        self.worker.submit(WorkItem(group, group.stamp_ns, len(group.frames)))
 
     def destroy_node(self) -> None:
-        with self.queue_ready:
-            self.stopping = True
-            self.queue_ready.notify_all()
-        self.worker.join(timeout=5.0)
+        self.worker.stop()
         super().destroy_node()
 
-    def _measure(self, group) -> None:
+    def _measure(self, item: WorkItem) -> None:
+        group = item.payload
         images = {view: group.frames[view][1][0] for view in self.pairer.streams}
         header = group.frames[self.pairer.streams[0]][1][1]
         try:

@@ -18,12 +18,13 @@ from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 
 HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
-MODELS = ("watershed", "maskrcnn")
+MODELS = ("unet", "maskrcnn", "watershed")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_dataset_arguments(parser, made_by="agg sim images", models=MODELS, unit="images")
-    parser.add_argument("--weights", type=Path, help="maskrcnn: weights from `agg train seg2d`")
+    parser.add_argument("--weights", type=Path, help="unet/maskrcnn: weights from `agg train seg2d` "
+                        "(default: the committed ones)")
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
 
 
@@ -33,18 +34,11 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from agg_segment2d.core.evaluation import evaluate_images, summarise_images
-    from agg_segment2d.core.watershed import WatershedSegmenter
+    from agg_segment2d.models.registry import make_segmenter
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
-    if args.model == "maskrcnn":
-        if args.weights is None or not args.weights.is_file():
-            raise UsageError(f"--model maskrcnn needs --weights FILE (from `agg train seg2d`), got {args.weights}")
-        from agg_segment2d.models.segmenter import MaskRCNNSegmenter
-
-        segmenter = MaskRCNNSegmenter(args.weights, score_threshold=args.score_threshold)
-    else:
-        segmenter = WatershedSegmenter()
+    segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
     print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")

@@ -19,6 +19,9 @@ __all__ = ["ImageScores", "evaluate_images", "summarise_images"]
 
 #: labels at or above this are scale references (ball 1000, marker blocks 1001-1003), not rocks
 REFERENCE_LABELS = 1000
+#: truth fragments smaller than this are not in the dataset's COCO annotations (a sliver of a
+#: rock between others): they are not ground truth here either
+MIN_TRUTH_PX = 30
 
 
 @dataclass
@@ -50,7 +53,8 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
         rgb = cv2.cvtColor(cv2.imread(str(dataset / image["file_name"])), cv2.COLOR_BGR2RGB)
         truth = cv2.imread(str(dataset / image["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
         truth = np.where((truth > 0) & (truth < REFERENCE_LABELS), truth, 0).astype(np.int64)
-        predicted = segmenter.segment(rgb)
+        truth = np.where(np.bincount(truth.ravel())[truth] >= MIN_TRUTH_PX, truth, 0)
+        predicted = segmenter.segment(rgb).rocks()         # the ball is no rock
         iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
         scores = score_instances(iou)
         ap = coco_mask_ap(predicted.masks(), list(predicted.scores), [truth == i for i in truth_ids])

@@ -3,22 +3,39 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-__all__ = ["InstanceSegmenter", "Instances"]
+__all__ = ["BALL", "ROCK", "InstanceSegmenter", "Instances"]
+
+ROCK, BALL = 1, 2
 
 
 @dataclass
 class Instances:
     labels: np.ndarray           # (H, W) int32: 0 no instance, 1..N
     scores: np.ndarray           # (N,) confidence of instance i + 1
+    classes: np.ndarray = field(default=None)   # (N,) 1 rock, 2 calibration ball; None: all rocks
+
+    def __post_init__(self):
+        if self.classes is None:
+            self.classes = np.ones(len(self.scores), np.int64)
 
     @property
     def count(self) -> int:
         return len(self.scores)
+
+    def of_class(self, wanted: int) -> Instances:
+        """The instances of one class, renumbered 1..M in their order."""
+        keep = np.flatnonzero(self.classes == wanted)
+        lookup = np.zeros(self.count + 1, np.int32)
+        lookup[keep + 1] = np.arange(1, len(keep) + 1)
+        return Instances(lookup[self.labels], self.scores[keep], self.classes[keep])
+
+    def rocks(self) -> Instances:
+        return self.of_class(ROCK)
 
     def masks(self) -> list[np.ndarray]:
         return [self.labels == i for i in range(1, self.count + 1)]

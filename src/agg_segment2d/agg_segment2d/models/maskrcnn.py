@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 import torch
 from torchvision.models.detection import MaskRCNN
+from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import resnet_fpn_backbone
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
@@ -32,11 +33,17 @@ class MaskRCNNConfig:
     max_size: int = 768
     detections_per_image: int = 300     # stockpile photos hold a few hundred rocks
     score_threshold: float = 0.05       # kept for evaluation; the node applies the seed's 0.7
+    # stockpile photos are full of rocks 10-30 px across: torchvision's default smallest
+    # anchor (32 px) would leave them without a positive anchor, so each level starts lower
+    anchor_sizes: tuple[int, ...] = (16, 32, 64, 128, 256)
 
 
 def build_model(config: MaskRCNNConfig = MaskRCNNConfig(), *, seed: int = 0) -> MaskRCNN:
     torch.manual_seed(seed)
-    backbone = resnet_fpn_backbone(backbone_name=config.backbone, weights=None, trainable_layers=5)
+    # torchvision's default frozen batch norm is an identity on random weights; training from
+    # scratch needs a real normalisation, and group norm does not depend on the batch of 2
+    backbone = resnet_fpn_backbone(backbone_name=config.backbone, weights=None, trainable_layers=5,
+                                   norm_layer=lambda channels: torch.nn.GroupNorm(32, channels))
     # narrow the FPN: rebuild it with fewer output channels
     from torchvision.ops.feature_pyramid_network import FeaturePyramidNetwork, LastLevelMaxPool
 
@@ -49,7 +56,9 @@ def build_model(config: MaskRCNNConfig = MaskRCNNConfig(), *, seed: int = 0) -> 
     box_predictor = FastRCNNPredictor(config.box_head_width, len(CLASSES))
     mask_head = MaskRCNNHeads(config.fpn_channels, [config.mask_head_channels] * 4, 1)
     mask_predictor = MaskRCNNPredictor(config.mask_head_channels, config.mask_head_channels, len(CLASSES))
+    anchors = AnchorGenerator(tuple((size,) for size in config.anchor_sizes), ((0.5, 1.0, 2.0),) * len(config.anchor_sizes))
     return MaskRCNN(backbone, num_classes=None, min_size=config.min_size, max_size=config.max_size,
+                    rpn_anchor_generator=anchors,
                     box_roi_pool=box_roi_pool, box_head=box_head, box_predictor=box_predictor,
                     mask_roi_pool=mask_roi_pool, mask_head=mask_head, mask_predictor=mask_predictor,
                     box_detections_per_img=config.detections_per_image, box_score_thresh=config.score_threshold)
@@ -63,7 +72,8 @@ def save_model(path, model: MaskRCNN, config: MaskRCNNConfig, metadata: dict | N
 
 def load_model(path, *, device: str = "cpu") -> tuple[MaskRCNN, MaskRCNNConfig, dict]:
     checkpoint = torch.load(path, map_location=device, weights_only=True)
-    config = MaskRCNNConfig(**checkpoint["config"])
+    settings = checkpoint["config"]
+    config = MaskRCNNConfig(**{**settings, "anchor_sizes": tuple(settings.get("anchor_sizes", MaskRCNNConfig.anchor_sizes))})
     model = build_model(config)
     model.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in checkpoint["state_dict"].items()})
     return model.to(device).eval(), config, checkpoint.get("metadata", {})

@@ -37,14 +37,15 @@ class MaskRCNNSegmenter:
     @torch.no_grad()
     def segment(self, rgb: np.ndarray) -> Instances:
         height, width = rgb.shape[:2]
-        candidates = []      # (score, cut by a tile edge, full-size mask)
+        candidates = []      # (score, cut by a tile edge, full-size mask, class)
         for y in tile_origins(height, self.tile_px, self.overlap_px):
             for x in tile_origins(width, self.tile_px, self.overlap_px):
                 tile = rgb[y:y + self.tile_px, x:x + self.tile_px]
                 tensor = torch.from_numpy(np.ascontiguousarray(tile).transpose(2, 0, 1)).float().div(255).to(self.device)
                 output = self.model([tensor])[0]
-                keep = (output["scores"] >= self.score_threshold) & (output["labels"] == 1)
-                for score, mask in zip(output["scores"][keep].cpu().numpy(), output["masks"][keep, 0].cpu().numpy()):
+                keep = output["scores"] >= self.score_threshold
+                for score, mask, kind in zip(output["scores"][keep].cpu().numpy(), output["masks"][keep, 0].cpu().numpy(),
+                                             output["labels"][keep].cpu().numpy()):
                     binary = mask >= self.mask_threshold
                     if not binary.any():
                         continue
@@ -54,15 +55,16 @@ class MaskRCNNSegmenter:
                            (xs.max() == tw - 1 and x + tw < width) or (ys.max() == th - 1 and y + th < height))
                     full = np.zeros((height, width), bool)
                     full[y:y + th, x:x + tw] = binary
-                    candidates.append((float(score), bool(cut), full))
+                    candidates.append((float(score), bool(cut), full, int(kind)))
         # whole before cut, then by score; a candidate overlapping a kept one is a duplicate
         candidates.sort(key=lambda c: (c[1], -c[0]))
         labels = np.zeros((height, width), np.int32)
-        scores = []
-        for score, _cut, mask in candidates:
+        scores, classes = [], []
+        for score, _cut, mask, kind in candidates:
             overlap = np.logical_and(mask, labels > 0).sum()
             if overlap > self.merge_iou * mask.sum():
                 continue
             labels[mask & (labels == 0)] = len(scores) + 1
             scores.append(score)
-        return Instances(labels, np.asarray(scores, float))
+            classes.append(kind)
+        return Instances(labels, np.asarray(scores, float), np.asarray(classes, np.int64))

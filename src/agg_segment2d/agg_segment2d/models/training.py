@@ -1,7 +1,8 @@
-"""Training of the stockpile Mask R-CNN on `agg sim images` datasets: random crops, flips
-and photometric randomisation (brightness, contrast, saturation, hue, gamma, blur, noise)
-so a model trained on renders meets real photos with less surprise. Seeded, resumable
-from the checkpoint beside the output, progress shown, CUDA used when present."""
+"""Training of the stockpile-photo models (Mask R-CNN, distance U-Net) on `agg sim images`
+datasets: random rescale, crop and flip, and photometric randomisation (gamma, brightness,
+contrast, saturation, colour cast, blur, noise) so a model trained on renders meets real
+photos with less surprise. Seeded, resumable from the checkpoint beside the output
+(`OUT.ckpt`, every epoch), progress shown, CUDA used when present."""
 
 from __future__ import annotations
 
@@ -14,27 +15,32 @@ import cv2
 import numpy as np
 import torch
 
-from agg_segment2d.models.maskrcnn import MaskRCNNConfig, build_model, save_model
+__all__ = ["ARCHITECTURES", "StockpileCrops", "TrainConfig", "train"]
 
-__all__ = ["StockpileDataset", "TrainConfig", "train"]
-
-REFERENCE_LABELS = 1000       # the ball; 1001-1003 marker blocks (ignored)
+BALL_LABEL = 1000             # the ball; 1001-1003 marker blocks (not rocks, not trained on)
+ARCHITECTURES = ("unet", "maskrcnn")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
+    architecture: str = "unet"
     epochs: int = 24
     batch_size: int = 2
     learning_rate: float = 0.01
     momentum: float = 0.9
     weight_decay: float = 1e-4
     crop_px: int = 512
+    crops_per_image: int = 1       # samples drawn from each image per epoch
+    scale_range: tuple[float, float] = (0.75, 1.35)
     min_instance_px: int = 20
     seed: int = 0
     limit_images: int | None = None
+    warmup_steps: int = 300
 
 
-class StockpileDataset(torch.utils.data.Dataset):
+class StockpileCrops(torch.utils.data.Dataset):
+    """Augmented (RGB uint8, instance labels) crops of a dataset's photos."""
+
     def __init__(self, folder: Path, config: TrainConfig):
         self.folder = Path(folder)
         coco = json.loads((self.folder / "annotations.json").read_text())
@@ -42,36 +48,34 @@ class StockpileDataset(torch.utils.data.Dataset):
         self.config = config
 
     def __len__(self) -> int:
-        return len(self.images)
+        return len(self.images) * self.config.crops_per_image
 
-    def __getitem__(self, index: int):
+    def sample(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng([self.config.seed, index, int(torch.initial_seed()) % 2**31])
-        entry = self.images[index]
+        entry = self.images[index % len(self.images)]
         rgb = cv2.cvtColor(cv2.imread(str(self.folder / entry["file_name"])), cv2.COLOR_BGR2RGB)
         labels = cv2.imread(str(self.folder / entry["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
+        scale = rng.uniform(*self.config.scale_range)
+        if abs(scale - 1) > 0.02:
+            size = (max(8, round(rgb.shape[1] * scale)), max(8, round(rgb.shape[0] * scale)))
+            rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+            labels = cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST)
         labels = labels.astype(np.int64)
-        crop = min(self.config.crop_px, rgb.shape[0], rgb.shape[1])
-        y = int(rng.integers(0, rgb.shape[0] - crop + 1))
-        x = int(rng.integers(0, rgb.shape[1] - crop + 1))
-        rgb, labels = rgb[y:y + crop, x:x + crop], labels[y:y + crop, x:x + crop]
+        crop_y, crop_x = min(self.config.crop_px, rgb.shape[0]), min(self.config.crop_px, rgb.shape[1])
+        y = int(rng.integers(0, rgb.shape[0] - crop_y + 1))
+        x = int(rng.integers(0, rgb.shape[1] - crop_x + 1))
+        rgb, labels = rgb[y:y + crop_y, x:x + crop_x], labels[y:y + crop_y, x:x + crop_x]
         if rng.uniform() < 0.5:
             rgb, labels = rgb[:, ::-1], labels[:, ::-1]
-        image = _photometric(rgb, rng)
-        masks, classes, boxes = [], [], []
-        for instance in np.unique(labels):
-            if instance <= 0 or instance > REFERENCE_LABELS:
-                continue
-            mask = labels == instance
-            if mask.sum() < self.config.min_instance_px:
-                continue
-            ys, xs = np.nonzero(mask)
-            boxes.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
-            masks.append(mask)
-            classes.append(2 if instance == REFERENCE_LABELS else 1)
-        target = {"boxes": torch.tensor(np.array(boxes, np.float32).reshape(-1, 4)),
-                  "labels": torch.tensor(np.array(classes, np.int64)),
-                  "masks": torch.tensor(np.array(masks, np.uint8).reshape(-1, crop, crop))}
-        return torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float() / 255.0, target
+        pad_y, pad_x = self.config.crop_px - crop_y, self.config.crop_px - crop_x
+        if pad_y or pad_x:     # a rescaled photo smaller than the crop: pad (background) to batch
+            rgb = np.pad(rgb, ((0, pad_y), (0, pad_x), (0, 0)))
+            labels = np.pad(labels, ((0, pad_y), (0, pad_x)))
+        return _photometric(rgb, rng), np.ascontiguousarray(labels)
+
+    def __getitem__(self, index: int):
+        image, labels = self.sample(index)
+        return torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float() / 255.0, labels
 
 
 def _photometric(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -87,25 +91,111 @@ def _photometric(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return (np.clip(image, 0, 1) * 255).astype(np.uint8)
 
 
-def _collate(batch):
-    return tuple(zip(*batch))
+def maskrcnn_targets(labels: np.ndarray, min_instance_px: int) -> dict:
+    masks, classes, boxes = [], [], []
+    for instance in np.unique(labels):
+        if instance <= 0 or instance > BALL_LABEL:
+            continue
+        mask = labels == instance
+        if mask.sum() < min_instance_px:
+            continue
+        ys, xs = np.nonzero(mask)
+        boxes.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        masks.append(mask)
+        classes.append(2 if instance == BALL_LABEL else 1)
+    return {"boxes": torch.tensor(np.array(boxes, np.float32).reshape(-1, 4)),
+            "labels": torch.tensor(np.array(classes, np.int64)),
+            "masks": torch.tensor(np.array(masks, np.uint8).reshape(-1, *labels.shape))}
 
 
-def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config: MaskRCNNConfig = MaskRCNNConfig(),
+class _MaskRCNNTask:
+    def __init__(self, config: TrainConfig, model_config):
+        from agg_segment2d.models.maskrcnn import MaskRCNNConfig, build_model
+
+        self.model_config = model_config or MaskRCNNConfig()
+        self.model = build_model(self.model_config, seed=config.seed)
+        self.min_instance_px = config.min_instance_px
+
+    def collate(self, batch):
+        images, labels = zip(*batch)
+        return list(images), [maskrcnn_targets(label, self.min_instance_px) for label in labels]
+
+    def loss(self, images, targets, device):
+        images = [i.to(device) for i in images]
+        targets = [{k: v.to(device) for k, v in t.items()} for t in targets]
+        return sum(self.model(images, targets).values())
+
+    def save(self, out, metadata):
+        from agg_segment2d.models.maskrcnn import save_model
+
+        save_model(out, self.model, self.model_config, metadata)
+
+
+class _UNetTask:
+    def __init__(self, config: TrainConfig, model_config):
+        from agg_segment2d.models.unet import UNetConfig, build_unet
+
+        self.model_config = model_config or UNetConfig()
+        self.model = build_unet(self.model_config, seed=config.seed)
+
+    def collate(self, batch):
+        from agg_segment2d.models.unet import instance_targets
+
+        images, labels = zip(*batch)
+        targets = [instance_targets(label, BALL_LABEL) for label in labels]
+        return (torch.stack(images), *(torch.from_numpy(np.stack(t)) for t in zip(*targets)))
+
+    def loss(self, images, classes, boundary, distance, device):
+        from agg_segment2d.models.unet import CLASSES
+
+        images, classes = images.to(device), classes.to(device)
+        boundary, distance = boundary.to(device), distance.to(device)
+        outputs = self.model(images)
+        functional = torch.nn.functional
+        class_loss = functional.cross_entropy(outputs[:, : len(CLASSES)], classes)
+        # boundaries are a few percent of the pixels and decide every split between rocks
+        boundary_loss = functional.binary_cross_entropy_with_logits(
+            outputs[:, len(CLASSES)], boundary, pos_weight=torch.tensor(4.0, device=device))
+        inside = (classes > 0).float()
+        distance_loss = (functional.binary_cross_entropy_with_logits(outputs[:, len(CLASSES) + 1], distance,
+                                                                     reduction="none") * inside).sum() / inside.sum().clamp(min=1)
+        return class_loss + boundary_loss + distance_loss
+
+    def save(self, out, metadata):
+        from agg_segment2d.models.unet import save_unet
+
+        save_unet(out, self.model, self.model_config, metadata)
+
+
+def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config=None,
           *, progress: bool = True, log=print) -> dict:
-    """Train, checkpointing every epoch to `<out>.ckpt` and resuming from it; the final
-    weights go to `out` (float16) with how they were made."""
+    """Train `config.architecture`, checkpointing every epoch to `<out>.ckpt` and resuming
+    from it; the final weights go to `out` (float16) with how they were made."""
     from tqdm import tqdm
 
+    if config.architecture not in ARCHITECTURES:
+        raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)
     checkpoint_path = out.with_suffix(out.suffix + ".ckpt")
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
-    model = build_model(model_config, seed=config.seed).to(device)
+    task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config)
+    model = task.model.to(device)
     parameters = [p for p in model.parameters() if p.requires_grad]
-    optimiser = torch.optim.SGD(parameters, lr=config.learning_rate, momentum=config.momentum,
-                                weight_decay=config.weight_decay)
-    schedule = torch.optim.lr_scheduler.MultiStepLR(optimiser, [int(config.epochs * 0.75)], 0.1)
+    if config.architecture == "unet":
+        optimiser = torch.optim.AdamW(parameters, lr=config.learning_rate, weight_decay=config.weight_decay)
+    else:
+        optimiser = torch.optim.SGD(parameters, lr=config.learning_rate, momentum=config.momentum,
+                                    weight_decay=config.weight_decay)
+    data = StockpileCrops(dataset, config)
+    generator = torch.Generator().manual_seed(config.seed)
+    loader = torch.utils.data.DataLoader(data, batch_size=config.batch_size, shuffle=True, collate_fn=task.collate,
+                                         generator=generator, drop_last=len(data) > config.batch_size)
+    # one per-step schedule: linear warm-up (from random initialisation the first steps blow
+    # up at the full rate), then a tenfold drop for the last quarter of the epochs
+    decay_step = int(0.75 * config.epochs * len(loader))
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimiser, lambda step: min(1.0, (step + 1) / config.warmup_steps) * (0.1 if step >= decay_step else 1.0))
     start_epoch, history = 0, []
     if checkpoint_path.is_file():
         state = torch.load(checkpoint_path, map_location=device, weights_only=False)
@@ -114,29 +204,25 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
         schedule.load_state_dict(state["schedule"])
         start_epoch, history = state["epoch"], state["history"]
         log(f"resuming from {checkpoint_path} after epoch {start_epoch}")
-    data = StockpileDataset(dataset, config)
-    generator = torch.Generator().manual_seed(config.seed)
-    loader = torch.utils.data.DataLoader(data, batch_size=config.batch_size, shuffle=True, collate_fn=_collate,
-                                         generator=generator)
     for epoch in range(start_epoch, config.epochs):
         torch.manual_seed(config.seed + epoch)
         model.train()
         started, losses = time.monotonic(), []
-        for images, targets in tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not progress, unit="batch"):
-            images = [i.to(device) for i in images]
-            targets = [{k: v.to(device) for k, v in t.items()} for t in targets]
-            loss = sum(model(images, targets).values())
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not progress, unit="batch")
+        for batch in bar:
+            loss = task.loss(*batch, device)
             optimiser.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(parameters, 10.0)
             optimiser.step()
+            schedule.step()
             losses.append(float(loss.detach()))
-        schedule.step()
+            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}")
         history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)) if losses else float("nan"),
                         "seconds": time.monotonic() - started})
         torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
                     "epoch": epoch + 1, "history": history}, checkpoint_path)
         log(f"epoch {epoch + 1}: loss {history[-1]['loss']:.3f} ({history[-1]['seconds']:.0f} s, {device})")
     metadata = {"dataset": str(dataset), "train": asdict(config), "history": history, "device": device}
-    save_model(out, model, model_config, metadata)
+    task.save(out, metadata)
     return metadata

@@ -1,0 +1,154 @@
+"""A bottom-up instance model for dense aggregate photos: a compact U-Net predicts, per
+pixel, the class (background, rock, calibration ball), the boundary between touching
+instances and the distance to the instance's edge normalised to its centre; instances are
+the watershed of that distance seeded at the confident centres.
+
+Why a second architecture beside the seed's Mask R-CNN: in a stockpile photo the rocks
+touch on every side and most are small, which is the setting (dense touching cells) where
+distance/boundary models trained from scratch converge in far fewer steps than a
+proposal-based detector, and it is fully convolutional, so a whole 1024 x 768 photo runs
+in one pass on a CPU. Both sit behind the same segmenter interface and evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.ndimage
+import skimage.segmentation
+import torch
+from torch import nn
+
+from agg_segment2d.core.instances import Instances
+
+__all__ = ["UNetConfig", "UNetSegmenter", "build_unet", "decode_instances", "instance_targets", "load_unet",
+           "save_unet"]
+
+CLASSES = ("background", "rock", "calibration_ball")
+OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
+
+
+@dataclass(frozen=True)
+class UNetConfig:
+    widths: tuple[int, ...] = (16, 32, 64, 96, 128)   # per level; len - 1 downsamplings
+    seed_distance: float = 0.45     # centre seeds: normalised distance above this ...
+    boundary_threshold: float = 0.5  # ... off predicted boundaries
+    min_area_px: int = 12           # instances smaller than this are dropped
+
+
+def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:
+    layers = []
+    for index in range(convolutions):
+        layers += [nn.Conv2d(inputs if index == 0 else outputs, outputs, 3, padding=1, bias=False),
+                   nn.BatchNorm2d(outputs), nn.ReLU(inplace=True)]
+    return nn.Sequential(*layers)
+
+
+class UNet(nn.Module):
+    """Widths kept narrow at full resolution, where a CPU spends most of its time; one
+    convolution per decoder level."""
+
+    def __init__(self, config: UNetConfig):
+        super().__init__()
+        widths, depth = config.widths, len(config.widths) - 1
+        self.down = nn.ModuleList([_block(3, widths[0])] +
+                                  [_block(widths[i], widths[i + 1]) for i in range(depth)])
+        self.up = nn.ModuleList([nn.ConvTranspose2d(widths[i + 1], widths[i], 2, stride=2)
+                                 for i in reversed(range(depth))])
+        self.merge = nn.ModuleList([_block(2 * widths[i], widths[i], 1) for i in reversed(range(depth))])
+        self.head = nn.Conv2d(widths[0], OUTPUTS, 1)
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        skips, x = [], image
+        for level, block in enumerate(self.down):
+            x = block(x if level == 0 else nn.functional.max_pool2d(x, 2))
+            skips.append(x)
+        skips.pop()
+        for up, merge in zip(self.up, self.merge):
+            x = merge(torch.cat([up(x), skips.pop()], dim=1))
+        return self.head(x)
+
+
+def build_unet(config: UNetConfig = UNetConfig(), *, seed: int = 0) -> UNet:
+    torch.manual_seed(seed)
+    return UNet(config)
+
+
+def instance_targets(labels: np.ndarray, ball_label: int = 1000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-pixel training targets from an instance label image (0 background, rocks
+    1..999, the ball `ball_label`, anything above it background): class (0/1/2),
+    boundary (1 on the edge pixels of every instance) and the distance to the instance's
+    edge divided by that instance's largest distance (1 at its centre)."""
+    labels = np.where(labels > ball_label, 0, labels)
+    classes = np.where(labels == ball_label, 2, (labels > 0).astype(np.int64)).astype(np.int64)
+    boundary = skimage.segmentation.find_boundaries(labels, mode="inner") & (labels > 0)
+    inside = (labels > 0) & ~boundary
+    distance = scipy.ndimage.distance_transform_edt(inside)
+    ids = np.unique(labels[labels > 0])
+    if len(ids):
+        peaks = scipy.ndimage.maximum(distance, labels, ids)
+        lookup = np.zeros(int(labels.max()) + 1)
+        lookup[0] = 1.0
+        lookup[ids] = np.maximum(peaks, 1.0)
+        distance = distance / lookup[labels]
+    return classes, boundary.astype(np.float32), distance.astype(np.float32)
+
+
+def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
+    """Instances from the network's (OUTPUTS, H, W) logits: seeds where the distance is high
+    and no boundary is predicted, grown by watershed over the distance inside the
+    foreground; class by the larger mean probability, score = mean foreground probability."""
+    logits = outputs[: len(CLASSES)]
+    probabilities = np.exp(logits - logits.max(axis=0))
+    probabilities /= probabilities.sum(axis=0)
+    foreground_probability = 1.0 - probabilities[0]
+    foreground = foreground_probability > 0.5
+    boundary = 1 / (1 + np.exp(-outputs[len(CLASSES)]))
+    distance = 1 / (1 + np.exp(-outputs[len(CLASSES) + 1]))
+    seeds, _ = scipy.ndimage.label(foreground & (distance > config.seed_distance) & (boundary < config.boundary_threshold))
+    labels = skimage.segmentation.watershed(-distance, seeds, mask=foreground)
+    ids = np.unique(labels[labels > 0])
+    if not len(ids):
+        return Instances(np.zeros(labels.shape, np.int32), np.zeros(0), np.zeros(0, np.int64))
+    areas = scipy.ndimage.sum(np.ones_like(distance), labels, ids)
+    scores = scipy.ndimage.mean(foreground_probability, labels, ids)
+    ball_share = scipy.ndimage.mean(probabilities[2], labels, ids) / np.maximum(scores, 1e-6)
+    keep = areas >= config.min_area_px
+    lookup = np.zeros(int(labels.max()) + 1, np.int32)
+    lookup[ids[keep]] = np.arange(1, int(keep.sum()) + 1)
+    classes = np.where(ball_share[keep] > 0.5, 2, 1).astype(np.int64)
+    return Instances(lookup[labels], np.asarray(scores[keep], float), classes)
+
+
+class UNetSegmenter:
+    name = "unet"
+
+    def __init__(self, weights, *, device: str | None = None, config: UNetConfig | None = None):
+        self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        self.model, stored, self.metadata = load_unet(weights, device=self.device)
+        self.config = config or stored
+
+    @torch.no_grad()
+    def segment(self, rgb: np.ndarray) -> Instances:
+        height, width = rgb.shape[:2]
+        multiple = 2 ** (len(self.config.widths) - 1)
+        pad_y, pad_x = -height % multiple, -width % multiple
+        image = np.pad(rgb, ((0, pad_y), (0, pad_x), (0, 0)), mode="reflect")
+        tensor = torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float().div(255).to(self.device)
+        outputs = self.model(tensor[None])[0, :, :height, :width].cpu().numpy()
+        return decode_instances(outputs, self.config)
+
+
+def save_unet(path, model: UNet, config: UNetConfig, metadata: dict | None = None) -> None:
+    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    torch.save({"architecture": "unet", "config": asdict(config), "state_dict": state, "metadata": metadata or {}}, path)
+
+
+def load_unet(path, *, device: str = "cpu") -> tuple[UNet, UNetConfig, dict]:
+    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    settings = checkpoint["config"]
+    config = UNetConfig(**{**settings, "widths": tuple(settings["widths"])})
+    model = build_unet(config)
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in checkpoint["state_dict"].items()})
+    return model.to(device).eval(), config, checkpoint.get("metadata", {})

@@ -1,0 +1,250 @@
+"""stockpile_2d: every rock in a stockpile photo, its size, shape, volume and weight, and the
+gradation of the photos seen so far (seed ch. 5).
+
+Subscribes <camera>/image_raw (rgb8, bgr8, rgba8, bgra8 or mono8) and <camera>/camera_info
+(undistortion; with `distance_m`, a scale when the image holds no ball). Per image publishes
+  instances         agg_msgs/Instance2DArray: masks, scores, 2D morphology, ellipsoid volume
+                    and mass, the scale and where it came from
+  labels            sensor_msgs/Image mono16: one instance id per pixel (0: none)
+  overlay           sensor_msgs/Image rgb8: outlines (rocks, the ball) and the scale
+  image_gradation   agg_msgs/GradationReport per metric for this image
+  gradation         agg_msgs/GradationReport per metric accumulated over the run
+(metrics: equivalent_diameter_m and flat_elongated_ratio by count, mass_kg by mass).
+An image without a ball and without a scale parameter is still segmented, with NaN sizes,
+scale_source "none" and a diagnostic; it never gets an invented scale.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+import skimage.segmentation
+from agg_core.errors import UsageError
+from agg_core.gradation import summarise_metric
+from agg_core.ros.agg_convert import gradation_to_msg, mask_to_msg, morphology2d_to_msg
+from agg_core.ros.convert import (
+    DEFAULT_MAX_IMAGE_PIXELS,
+    ConversionError,
+    camera_info_to_intrinsics,
+    image_to_rgb,
+    numpy_to_image,
+    stamp_to_ns,
+)
+from agg_core.ros.diagnostics import NodeDiagnostics
+from agg_core.ros.node import run_node
+from agg_core.ros.params import declare_dataclass_parameters
+from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.worker import BoundedWorker, WorkItem
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image, RegionOfInterest
+
+from agg_msgs.msg import GradationReport, Instance2D, Instance2DArray
+from agg_segment2d.core.overlay import draw_outlines, label_text
+from agg_segment2d.core.stockpile_photo import (
+    BALL_DIAMETER_M,
+    SCALE_NONE,
+    PhotoAnalysis,
+    PhotoConfig,
+    RunGradation,
+    analyse_photo,
+    rock_values,
+)
+from agg_segment2d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
+
+
+@dataclass(frozen=True)
+class Stockpile2DParameters:
+    camera: str = "camera"
+    model: str = DEFAULT_MODEL
+    weights: str = ""
+    score_threshold: float = 0.7
+    tile_px: int = 768
+    ball_diameter_m: float = BALL_DIAMETER_M
+    fer_3d: float = 2.0
+    specific_gravity: float = 2.65
+    scale_m_per_px: float = 0.0
+    distance_m: float = 0.0
+    exclude_border: bool = True
+    sample_id: str = "run"
+    max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    sensor_qos: bool = False
+    queue_depth: int = 2
+    drop_policy: str = "oldest"
+
+
+_DESCRIPTIONS = {
+    "camera": "topics are <camera>/image_raw and <camera>/camera_info",
+    "model": f"segmenter: {', '.join(SEGMENTERS)}",
+    "weights": "weights file of the model (empty: the committed weights)",
+    "score_threshold": "maskrcnn: confidence kept (seed: 0.7)",
+    "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles",
+    "ball_diameter_m": "calibration ball diameter (m); the seed's stockpile ball is 2.25 in. = 0.05715 m",
+    "fer_3d": "assumed 3D flat and elongated ratio c/a for the ellipsoid volume (seed: ~2 for riprap)",
+    "specific_gravity": "Gs for the mass (mass = volume x Gs x 1000 kg/m^3)",
+    "scale_m_per_px": "scale used when an image holds no ball (0: none; results flagged scale_source=parameter)",
+    "distance_m": "camera-to-pile distance: with CameraInfo, a scale when there is no ball (flagged camera_distance)",
+    "exclude_border": "leave rocks cut by the image border out of the gradations",
+    "sample_id": "sample name in the run's gradation reports",
+    "max_image_pixels": "larger images are refused with a diagnostic",
+    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+    "queue_depth": "images waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
+    "drop_policy": "which image a full queue drops: oldest or newest",
+}
+
+#: instance outline colours: rocks cycle through these, the ball is blue
+_PALETTE = [(255, 80, 80), (80, 220, 80), (255, 200, 40), (230, 80, 230), (60, 220, 220), (255, 140, 0)]
+
+
+class Stockpile2DNode(Node):
+    def __init__(self) -> None:
+        super().__init__("stockpile_2d")
+        p = declare_dataclass_parameters(self, Stockpile2DParameters, _DESCRIPTIONS)
+        for name in ("ball_diameter_m", "specific_gravity"):
+            if not getattr(p, name) > 0:
+                raise UsageError(f"parameter {name}={getattr(p, name)}: must be positive")
+        if not p.fer_3d >= 1:
+            raise UsageError(f"parameter fer_3d={p.fer_3d}: must be at least 1 (c/a with c >= a)")
+        if p.scale_m_per_px < 0 or p.distance_m < 0:
+            raise UsageError("parameters scale_m_per_px and distance_m must not be negative")
+        self.parameters = p
+        self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px)
+        self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
+                                  specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
+                                  scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
+        self.run_gradation = RunGradation()
+        self.camera_info: CameraInfo | None = None
+        self.diagnostics = NodeDiagnostics(self)
+        self.worker = BoundedWorker("stockpile_2d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
+                                    policy=p.drop_policy, what="image", why_slow="segmenting is slower than the camera")
+        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        base = p.camera.rstrip("/")
+        self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
+        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
+        self.instances_publisher = self.create_publisher(Instance2DArray, "instances", RESULT_QOS)
+        self.labels_publisher = self.create_publisher(Image, "labels", RESULT_QOS)
+        self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
+        self.image_gradation_publisher = self.create_publisher(GradationReport, "image_gradation", RESULT_QOS)
+        self.gradation_publisher = self.create_publisher(GradationReport, "gradation", RESULT_QOS)
+        self.get_logger().info(f"stockpile photos on {base}/image_raw: model {p.model}, ball "
+                               f"{p.ball_diameter_m * 1000:.1f} mm, 3D FER {p.fer_3d}, Gs {p.specific_gravity}")
+
+    def on_camera_info(self, message: CameraInfo) -> None:
+        try:
+            camera_info_to_intrinsics(message)
+        except ConversionError as error:
+            self.diagnostics.diagnose("camera_info", f"ignored: {error}", inputs=0)
+            return
+        self.camera_info = message
+
+    def on_image(self, message: Image) -> None:
+        self.diagnostics.count("received")
+        stamp = stamp_to_ns(message.header.stamp)
+        try:
+            rgb = image_to_rgb(message, max_pixels=self.parameters.max_image_pixels)
+        except ConversionError as error:
+            self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
+            return
+        focal_px = 0.0
+        if self.camera_info is not None:
+            intrinsics = camera_info_to_intrinsics(self.camera_info)
+            if (intrinsics.width, intrinsics.height) == (rgb.shape[1], rgb.shape[0]):
+                focal_px = float(np.sqrt(intrinsics.k[0, 0] * intrinsics.k[1, 1]))
+                if np.any(intrinsics.distortion):
+                    rgb = cv2.undistort(rgb, intrinsics.k, intrinsics.distortion)
+        self.worker.submit(WorkItem((rgb, message.header, focal_px), stamp))
+
+    def destroy_node(self) -> None:
+        self.worker.stop()
+        super().destroy_node()
+
+    def _segment(self, item: WorkItem) -> None:
+        rgb, header, focal_px = item.payload
+        config = replace(self.config, focal_px=focal_px)
+        analysis = analyse_photo(rgb, self.segmenter, config)
+        self.diagnostics.count("answered")
+        if analysis.scale.source != "ball":
+            self.diagnostics.diagnose("image_raw", f"image at {item.stamp_ns} ns: {analysis.scale.detail}",
+                                      inputs=0, stamp_ns=item.stamp_ns)
+        for problem in analysis.problems:
+            self.diagnostics.diagnose("image_raw", f"image at {item.stamp_ns} ns, {problem}", inputs=0)
+        self.instances_publisher.publish(self._instances_message(analysis, header, rgb.shape))
+        self.labels_publisher.publish(numpy_to_image(np.minimum(analysis.instances.labels, 65535).astype(np.uint16),
+                                                     "mono16", header))
+        self.overlay_publisher.publish(numpy_to_image(self._overlay(rgb, analysis), "rgb8", header))
+        if analysis.gradations:
+            self.run_gradation.add(analysis, exclude_border=config.exclude_border,
+                                   specific_gravity=config.specific_gravity)
+            values = rock_values(analysis.rocks, exclude_border=config.exclude_border,
+                                 specific_gravity=config.specific_gravity)
+            for name, photo in analysis.gradations.items():
+                summary = summarise_metric(name, photo.size_unit, values[name])
+                self.image_gradation_publisher.publish(gradation_to_msg(
+                    photo, [summary], sample_id=f"{self.parameters.sample_id}/{item.stamp_ns}", header=header))
+            summaries = self.run_gradation.summaries()
+            for name, run in self.run_gradation.gradations.items():
+                self.gradation_publisher.publish(gradation_to_msg(run, [summaries[name]],
+                                                                  sample_id=self.parameters.sample_id, header=header))
+        measured = [r for r in analysis.rocks if r.morphology is not None]
+        d50 = np.median([r.morphology.equivalent_diameter_m for r in measured]) if measured else float("nan")
+        self.get_logger().info(f"image at {item.stamp_ns} ns: {len(analysis.rocks)} rocks, scale "
+                               f"{analysis.scale.source}, median ESD {d50 * 1000:.0f} mm")
+
+    def _instances_message(self, analysis: PhotoAnalysis, header, shape) -> Instance2DArray:
+        message = Instance2DArray(header=header, image_height=int(shape[0]), image_width=int(shape[1]))
+        message.scale_m_per_px = float(analysis.scale.m_per_px)
+        message.scale_source = analysis.scale.source
+        message.ball_diameter_px = float(analysis.ball.diameter_px) if analysis.ball is not None else 0.0
+        nan = float("nan")
+        for rock in analysis.rocks:
+            x, y, w, h = rock.bbox_xywh
+            instance = Instance2D(header=header, id=rock.instance, score=float(rock.score), label="rock",
+                                  bbox=RegionOfInterest(x_offset=x, y_offset=y, width=w, height=h),
+                                  touches_border=rock.touches_border)
+            instance.mask = mask_to_msg(rock.mask(analysis.instances.labels), shape=shape[:2],
+                                        offset=(rock.window[0].start, rock.window[1].start))
+            instance.morphology = morphology2d_to_msg(rock.morphology)
+            instance.morphology.scale_m_per_px = float(analysis.scale.m_per_px)
+            ellipsoid = rock.ellipsoid
+            instance.ellipsoid_volume_m3 = float(ellipsoid.volume_m3) if ellipsoid else nan
+            instance.estimated_mass_kg = float(ellipsoid.mass_kg(self.config.specific_gravity)) if ellipsoid else nan
+            instance.fer_3d_rejected = bool(ellipsoid.fer_rejected) if ellipsoid else False
+            message.instances.append(instance)
+        if analysis.ball is not None:
+            ys, xs = np.nonzero(analysis.ball.mask)
+            ball = Instance2D(header=header, id=len(analysis.rocks) + 1, score=1.0, label="calibration_ball",
+                              bbox=RegionOfInterest(x_offset=int(xs.min()), y_offset=int(ys.min()),
+                                                    width=int(np.ptp(xs) + 1), height=int(np.ptp(ys) + 1)))
+            ball.mask = mask_to_msg(analysis.ball.mask)
+            ball.morphology = morphology2d_to_msg(None)
+            ball.ellipsoid_volume_m3 = ball.estimated_mass_kg = nan
+            message.instances.append(ball)
+        return message
+
+    def _overlay(self, rgb: np.ndarray, analysis: PhotoAnalysis) -> np.ndarray:
+        # all outlines at once: pixels on a label boundary, coloured by their rock
+        labels = analysis.instances.labels
+        edges = skimage.segmentation.find_boundaries(labels, mode="inner") & (labels > 0)
+        palette = np.array([(0, 0, 0), *_PALETTE], np.uint8)
+        colours = palette[1 + labels % len(_PALETTE)]
+        border = np.zeros(analysis.instances.count + 1, bool)
+        border[[r.instance for r in analysis.rocks if r.touches_border]] = True
+        colours[border[labels]] = (128, 128, 128)
+        overlay = np.ascontiguousarray(rgb).copy()
+        overlay[edges] = colours[edges]
+        if analysis.ball is not None:
+            overlay = draw_outlines(overlay, [(analysis.ball.mask, (0, 90, 255))], thickness=2)
+        scale = (f"{analysis.scale.m_per_px * 1000:.3f} mm/px ({analysis.scale.source})"
+                 if analysis.scale.source != SCALE_NONE else "no scale")
+        return label_text(overlay, [f"{len(analysis.rocks)} rocks, {scale}"])
+
+
+def main(args=None) -> int:
+    return run_node(Stockpile2DNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,181 @@
+"""Stockpile photos without ROS: the ball scale (or a flagged one), per-rock morphology and
+ellipsoid volume, border exclusion, gradations per photo and per run, the distance U-Net's
+targets and decoding, its tiny training and resume, and the gradation report."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from agg_core.morphology2d import ellipsoid_from_silhouette
+from agg_segment2d.core.instances import BALL, ROCK, Instances
+from agg_segment2d.core.stockpile_photo import (
+    SCALE_BALL,
+    SCALE_CAMERA_DISTANCE,
+    SCALE_NONE,
+    SCALE_PARAMETER,
+    PhotoConfig,
+    RunGradation,
+    analyse_photo,
+    find_ball,
+)
+from agg_segment2d.models.unet import UNetConfig, UNetSegmenter, decode_instances, instance_targets
+
+BALL_PX = 40          # ball diameter in the synthetic photo
+
+
+class FixedSegmenter:
+    """A segmenter returning given instances: the measurement logic tested on its own."""
+
+    name = "fixed"
+
+    def __init__(self, instances: Instances):
+        self.instances = instances
+
+    def segment(self, rgb):
+        return self.instances
+
+
+def _photo(ball: bool = True):
+    """Grey ground, two ellipse rocks (one cut by the right border) and a blue ball."""
+    rgb = np.full((300, 400, 3), 120, np.uint8)
+    labels = np.zeros((300, 400), np.int32)
+    cv2.ellipse(labels, (120, 150), (60, 30), 0, 0, 360, 1, -1)           # L_max 120 px, L_min 60 px
+    cv2.ellipse(labels, (390, 80), (40, 25), 0, 0, 360, 2, -1)            # cut by the border
+    rgb[labels == 1] = (170, 160, 150)
+    rgb[labels == 2] = (160, 150, 140)
+    classes = [ROCK, ROCK]
+    if ball:
+        cv2.circle(labels, (280, 220), BALL_PX // 2, 3, -1)
+        rgb[labels == 3] = (30, 70, 200)
+        classes.append(BALL)
+    return rgb, Instances(labels, np.ones(len(classes)), np.array(classes))
+
+
+def test_the_ball_gives_the_scale_and_rocks_their_size_volume_and_mass():
+    rgb, instances = _photo()
+    config = PhotoConfig(ball_diameter_m=0.05715, fer_3d=2.0, specific_gravity=2.65)
+    analysis = analyse_photo(rgb, FixedSegmenter(instances), config)
+    assert analysis.scale.source == SCALE_BALL and analysis.ball.source == "model"
+    assert analysis.scale.m_per_px == pytest.approx(0.05715 / BALL_PX, rel=0.04)
+    rock = next(r for r in analysis.rocks if not r.touches_border)
+    m_per_px = analysis.scale.m_per_px
+    assert rock.morphology.feret_max_m == pytest.approx(121 * m_per_px, rel=0.03)
+    assert rock.morphology.feret_min_m == pytest.approx(61 * m_per_px, rel=0.05)
+    expected = ellipsoid_from_silhouette(rock.morphology.feret_max_m, rock.morphology.feret_min_m, 2.0)
+    assert rock.ellipsoid.volume_m3 == pytest.approx(expected.volume_m3)
+    assert not rock.ellipsoid.fer_rejected                      # 2D FER 2.0 is not above the 3D FER
+    # the border rock is measured but left out of the statistics
+    assert [r.touches_border for r in analysis.rocks] == [False, True]
+    esd = analysis.gradations["equivalent_diameter_m"]
+    assert esd.sample_size == 1 and esd.rejected == 1 and esd.filters == ["touches_border=false"]
+    mass = analysis.gradations["mass_kg"]
+    assert mass.weighting == "mass" and mass.weights.sum() == pytest.approx(expected.volume_m3 * 2650)
+
+
+def test_without_a_ball_the_scale_comes_from_a_parameter_or_the_camera_or_is_absent():
+    rgb, instances = _photo(ball=False)
+    segmenter = FixedSegmenter(instances)
+    none = analyse_photo(rgb, segmenter, PhotoConfig())
+    assert none.scale.source == SCALE_NONE and none.scale.m_per_px == 0 and "no calibration ball" in none.scale.detail
+    assert all(r.morphology is None for r in none.rocks) and none.gradations == {}
+    given = analyse_photo(rgb, segmenter, PhotoConfig(scale_m_per_px=0.001))
+    assert given.scale.source == SCALE_PARAMETER and given.scale.m_per_px == 0.001
+    camera = analyse_photo(rgb, segmenter, PhotoConfig(focal_px=800.0, distance_m=2.0))
+    assert camera.scale.source == SCALE_CAMERA_DISTANCE and camera.scale.m_per_px == pytest.approx(2.0 / 800)
+
+
+def test_the_colour_fallback_finds_a_round_blue_ball_but_not_a_blue_block_or_the_sky():
+    rgb, instances = _photo()
+    rocks_only = Instances(np.where(instances.labels == 3, 0, instances.labels), np.ones(2), np.array([ROCK, ROCK]))
+    rgb[:30] = (90, 140, 230)                                    # blue sky along the top border
+    rgb[240:280, 40:80] = (30, 60, 200)                          # a blue marker block: square
+    ball, why = find_ball(rgb, rocks_only)
+    assert ball is not None and ball.source == "colour", why
+    assert ball.diameter_px == pytest.approx(BALL_PX, rel=0.05)
+    cy, cx = np.argwhere(ball.mask).mean(axis=0)
+    assert (cx, cy) == pytest.approx((280, 220), abs=1.5)
+    rgb[labels_of(instances) == 3] = 120                         # paint the ball out: the block is no ball
+    ball, why = find_ball(rgb, rocks_only)
+    assert ball is None and "not round" in why
+
+
+def labels_of(instances: Instances) -> np.ndarray:
+    return instances.labels
+
+
+def test_run_gradation_accumulates_photos():
+    rgb, instances = _photo()
+    run = RunGradation()
+    for _ in range(3):
+        analysis = analyse_photo(rgb, FixedSegmenter(instances))
+        run.add(analysis, exclude_border=True, specific_gravity=2.65)
+    assert run.photos == 3 and run.gradations["equivalent_diameter_m"].sample_size == 3
+    summary = run.summaries()["equivalent_diameter_m"]
+    assert summary.count == 3 and summary.std == pytest.approx(0, abs=1e-12)
+
+
+def test_instances_decode_back_from_perfect_unet_outputs():
+    rng = np.random.default_rng(2)
+    labels = np.zeros((200, 260), np.int32)
+    for label in range(1, 30):                                       # touching, overlapping discs
+        cv2.circle(labels, tuple(int(v) for v in rng.integers(10, 250, 2)), int(rng.integers(8, 25)), label, -1)
+    cv2.circle(labels, (40, 170), 12, 1000, -1)                      # the ball
+    labels = labels.astype(np.int64)
+    classes, boundary, distance = instance_targets(labels)
+    assert set(np.unique(classes)) == {0, 1, 2} and distance.max() == pytest.approx(1.0)
+
+    def logit(p):
+        p = np.clip(p, 1e-4, 1 - 1e-4)
+        return np.log(p / (1 - p))
+
+    outputs = np.concatenate([np.stack([(classes == k) * 8.0 - 4 for k in range(3)]), logit(boundary)[None],
+                              logit(distance)[None]])
+    decoded = decode_instances(outputs, UNetConfig())
+    assert (decoded.classes == BALL).sum() == 1
+    from agg_core.instance_metrics import label_iou_matrix, score_instances
+
+    truth = np.where(labels == 1000, 0, labels)
+    scores = score_instances(label_iou_matrix(decoded.rocks().labels, truth)[0])
+    assert scores.completeness > 0.85 and scores.precision > 0.85
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    from test_seg2d_baseline import write_disc_dataset
+
+    return write_disc_dataset(tmp_path_factory.mktemp("images"), ball=True)
+
+
+def test_unet_training_is_seeded_resumes_and_segments(tiny_dataset, tmp_path):
+    from agg_segment2d.models.training import TrainConfig, train
+
+    config = TrainConfig(architecture="unet", epochs=1, batch_size=2, learning_rate=2e-3, crop_px=128,
+                         crops_per_image=2, warmup_steps=2)
+    first = train(tiny_dataset, tmp_path / "a.pt", config, progress=False, log=lambda _: None)
+    again = train(tiny_dataset, tmp_path / "b.pt", config, progress=False, log=lambda _: None)
+    assert again["history"][0]["loss"] == pytest.approx(first["history"][0]["loss"], rel=1e-5)
+    lines = []
+    resumed = train(tiny_dataset, tmp_path / "a.pt", TrainConfig(**{**config.__dict__, "epochs": 2}), progress=False,
+                    log=lines.append)
+    assert any("after epoch 1" in line for line in lines) and [h["epoch"] for h in resumed["history"]] == [1, 2]
+    assert (tmp_path / "a.pt").stat().st_size < 50e6
+    segmenter = UNetSegmenter(tmp_path / "a.pt")
+    image = np.full((237, 301, 3), 90, np.uint8)                     # not a multiple of 16: padded inside
+    instances = segmenter.segment(image)
+    assert instances.labels.shape == (237, 301) and instances.labels.max() == instances.count
+
+
+def test_report_writes_pngs_and_a_page(tmp_path):
+    from agg_core.gradation import gradation, log_bin_edges
+    from agg_core.report import Curve, write_report
+
+    sizes = np.random.default_rng(0).lognormal(np.log(0.15), 0.3, 200)
+    g = gradation(sizes, log_bin_edges(0.01, 1.0), size_metric="equivalent_diameter_m", size_unit="m")
+    curve = Curve(g.size_metric, g.size_unit, g.weighting, g.bin_edges, g.counts, g.percent_passing, g.sample_size,
+                  sample_id="run", truth=sizes * 1.02)
+    page = write_report(tmp_path, "test", [curve], inches=True, pictures={"overlay.png": cv2.imencode(
+        ".png", np.zeros((8, 8, 3), np.uint8))[1].tobytes()})
+    text = page.read_text()
+    assert "ESD (in.)" in text and "data:image/png;base64," in text and (tmp_path / "overlay.png").is_file()
+    assert (tmp_path / "run_equivalent_diameter_m.png").read_bytes()[:4] == b"\x89PNG"
