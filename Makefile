@@ -20,6 +20,11 @@ demo: setup
 	@$(AGG) bag info out/demo/recorded
 	@echo "== measured against the ground truth of bags/sim_conveyor"
 	@$(PY) tools/demo_conveyor_report.py out/demo/recorded bags/sim_conveyor/ground_truth.json
+	@echo "== agg launch graphs/stockpile_2d.yaml (stockpile photos -> stockpile_2d -> recorder; the run's size summaries echoed)"
+	@rm -rf out/stockpile_2d
+	@$(DEMO_ENV) $(AGG) launch graphs/stockpile_2d.yaml
+	@echo "== gradation report of the recorded results (histograms and percent passing, truth dashed)"
+	@$(AGG) report out/stockpile_2d/results --out out/demo/stockpile_2d_report --truth bags/sim_stockpile_photos/ground_truth.json
 
 test: setup
 	@$(PY) -m pytest -q -ra

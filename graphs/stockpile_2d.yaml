@@ -26,7 +26,7 @@ nodes:
                /diagnostics]
       compression: zstd
   - name: gradation
-    command: [agg, echo, /stockpile/gradation, --field, percent_passing, --timeout, "180"]
+    command: [agg, echo, /stockpile/gradation, --field, summaries, --timeout, "180"]
   - name: photo_player
     package: agg_capture
     executable: bag_player

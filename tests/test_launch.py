@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import psutil
 import pytest
@@ -133,3 +135,11 @@ def test_malformed_graph_files(harness, tmp_path, content, reason):
     assert reason in output
     assert "Traceback" not in output
     assert len(output.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("graph", sorted((Path(__file__).resolve().parents[1] / "graphs").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_graph_validates(graph):
+    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "launch", "--check", str(graph)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr

@@ -118,8 +118,10 @@ def test_run_gradation_accumulates_photos():
 def test_instances_decode_back_from_perfect_unet_outputs():
     rng = np.random.default_rng(2)
     labels = np.zeros((200, 260), np.int32)
-    for label in range(1, 30):                                       # touching, overlapping discs
-        cv2.circle(labels, tuple(int(v) for v in rng.integers(10, 250, 2)), int(rng.integers(8, 25)), label, -1)
+    # rocks on a jittered grid, neighbours touching and overlapping a little, as in a pile
+    for label, (y, x) in enumerate(((y, x) for y in range(25, 200, 34) for x in range(25, 260, 34)), start=1):
+        centre = (int(x + rng.integers(-4, 5)), int(y + rng.integers(-4, 5)))
+        cv2.circle(labels, centre, int(rng.integers(15, 20)), label, -1)
     cv2.circle(labels, (40, 170), 12, 1000, -1)                      # the ball
     labels = labels.astype(np.int64)
     classes, boundary, distance = instance_targets(labels)
@@ -137,7 +139,7 @@ def test_instances_decode_back_from_perfect_unet_outputs():
 
     truth = np.where(labels == 1000, 0, labels)
     scores = score_instances(label_iou_matrix(decoded.rocks().labels, truth)[0])
-    assert scores.completeness > 0.85 and scores.precision > 0.85
+    assert scores.completeness > 0.95 and scores.precision > 0.9
 
 
 @pytest.fixture(scope="module")

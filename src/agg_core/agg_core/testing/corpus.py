@@ -31,8 +31,8 @@ def bad_images(good: Image) -> list[tuple[str, Image, str]]:
     row = good.width * 3
     variant("step_too_small", "smaller than width", step=row - 1)
     variant("data_too_short", "expected step*height", data=bytes(good.data)[: row * good.height // 2])
-    variant("unknown_encoding", "not a colour image", encoding="weird8")
-    variant("mono_encoding", "not a colour image", encoding="mono8", step=good.width,
+    variant("unknown_encoding", "not supported", encoding="weird8")
+    variant("mono_encoding", "not supported", encoding="mono8", step=good.width,
             data=bytes(good.width * good.height))
     variant("zero_size", "zero size", width=0, height=0, step=0, data=b"")
     variant("absurd_size", "exceeds the cap", width=200_000, height=200_000, step=600_000, data=b"")

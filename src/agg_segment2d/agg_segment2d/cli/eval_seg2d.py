@@ -49,6 +49,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.model} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
           f"{100 * summary['precision']:.1f}%, mask AP {100 * summary['ap']:.1f}, AP50 {100 * summary['ap50']:.1f}, "
           f"|D50 error| {summary['d50_abs_error_pct']:.1f}%")
+    print(f"  calibration ball: found in {summary['ball_found']} of {summary['ball_measurable']} photos with it fully in "
+          f"view, {summary['ball_false']} false, |diameter error| {summary['ball_abs_diameter_error_pct']:.1f}%")
+    paths = sorted({r.camera.split("_")[0] for r in results if r.camera})
+    if len(paths) > 1:
+        for path in paths:
+            part = summarise_images([r for r in results if r.camera.split("_")[0] == path])
+            print(f"  {path:10s} {part['images']:3d} images: completeness {100 * part['completeness']:.1f}%, precision "
+                  f"{100 * part['precision']:.1f}%, AP {100 * part['ap']:.1f}, AP50 {100 * part['ap50']:.1f}")
     if args.json:
         dump_json(args.json, {"model": args.model, "summary": summary, "images": [asdict(r) for r in results]})
     return 0

@@ -14,11 +14,13 @@ import numpy as np
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
 
 from agg_segment2d.core.instances import InstanceSegmenter
+from agg_segment2d.core.stockpile_photo import find_ball
 
 __all__ = ["ImageScores", "evaluate_images", "summarise_images"]
 
 #: labels at or above this are scale references (ball 1000, marker blocks 1001-1003), not rocks
 REFERENCE_LABELS = 1000
+BALL_LABEL = 1000
 #: truth fragments smaller than this are not in the dataset's COCO annotations (a sliver of a
 #: rock between others): they are not ground truth here either
 MIN_TRUTH_PX = 30
@@ -35,6 +37,8 @@ class ImageScores:
     ap: float
     ap50: float
     d50_error_pct: float             # predicted vs true median ESD of instances clear of the border
+    ball: str = "absent"             # absent | found | missed | false (found where there is none)
+    ball_diameter_error_pct: float = float("nan")   # against the true mask's enclosing circle
 
 
 def _esd_clear_of_border(labels: np.ndarray) -> np.ndarray:
@@ -42,6 +46,22 @@ def _esd_clear_of_border(labels: np.ndarray) -> np.ndarray:
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     areas = np.bincount(labels.ravel())
     return np.array([2 * np.sqrt(areas[i] / np.pi) for i in ids if i not in border])
+
+
+def _score_ball(rgb: np.ndarray, instances, true_ball: np.ndarray) -> tuple[str, float]:
+    """The scale reference: is the ball found where it is (fully in view, 20 px or more),
+    and how far is its diameter from the true mask's enclosing circle."""
+    detection, _ = find_ball(rgb, instances)
+    on_border = true_ball[0].any() or true_ball[-1].any() or true_ball[:, 0].any() or true_ball[:, -1].any()
+    measurable = true_ball.sum() >= 20 and not on_border
+    if detection is None:
+        return ("missed" if measurable else "absent"), float("nan")
+    if not (detection.mask & true_ball).any():
+        return "false", float("nan")
+    if not measurable:
+        return "absent", float("nan")
+    (_, _), radius = cv2.minEnclosingCircle(cv2.findNonZero(true_ball.astype(np.uint8)))
+    return "found", float(100 * (detection.diameter_px / (2 * radius + 1) - 1))
 
 
 def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int | None = None,
@@ -52,9 +72,12 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
     for image in coco["images"][:limit]:
         rgb = cv2.cvtColor(cv2.imread(str(dataset / image["file_name"])), cv2.COLOR_BGR2RGB)
         truth = cv2.imread(str(dataset / image["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
+        true_ball = truth == BALL_LABEL
         truth = np.where((truth > 0) & (truth < REFERENCE_LABELS), truth, 0).astype(np.int64)
         truth = np.where(np.bincount(truth.ravel())[truth] >= MIN_TRUTH_PX, truth, 0)
-        predicted = segmenter.segment(rgb).rocks()         # the ball is no rock
+        instances = segmenter.segment(rgb)
+        predicted = instances.rocks()                      # the ball is no rock
+        ball, ball_error = _score_ball(rgb, instances, true_ball)
         iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
         scores = score_instances(iou)
         ap = coco_mask_ap(predicted.masks(), list(predicted.scores), [truth == i for i in truth_ids])
@@ -62,7 +85,8 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
         d50 = (100 * (np.median(predicted_esd) / np.median(true_esd) - 1)
                if len(true_esd) and len(predicted_esd) else float("nan"))
         results.append(ImageScores(image["file_name"], image.get("camera", ""), scores.ground_truth, scores.predicted,
-                                   scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50)))
+                                   scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50), ball,
+                                   ball_error))
         progress(1)
     return results
 
@@ -74,4 +98,10 @@ def summarise_images(results: list[ImageScores]) -> dict[str, float]:
     return {"images": len(results), "completeness": mean("completeness"), "precision": mean("precision"),
             "ap": mean("ap"), "ap50": mean("ap50"),
             "d50_abs_error_pct": float(np.mean([abs(r.d50_error_pct) for r in results if np.isfinite(r.d50_error_pct)]))
-            if results else float("nan")}
+            if results else float("nan"),
+            "ball_found": sum(r.ball == "found" for r in results),
+            "ball_measurable": sum(r.ball in ("found", "missed") for r in results),
+            "ball_false": sum(r.ball == "false" for r in results),
+            "ball_abs_diameter_error_pct": float(np.mean(errors)) if (errors := [abs(r.ball_diameter_error_pct)
+                                                                                 for r in results if r.ball == "found"])
+            else float("nan")}

@@ -12,10 +12,11 @@ in one pass on a CPU. Both sit behind the same segmenter interface and evaluatio
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import scipy.ndimage
+import skimage.morphology
 import skimage.segmentation
 import torch
 from torch import nn
@@ -32,8 +33,9 @@ OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance log
 @dataclass(frozen=True)
 class UNetConfig:
     widths: tuple[int, ...] = (16, 32, 64, 96, 128)   # per level; len - 1 downsamplings
-    seed_distance: float = 0.45     # centre seeds: normalised distance above this ...
-    boundary_threshold: float = 0.5  # ... off predicted boundaries
+    seed_h: float = 0.06            # centre seeds: maxima of the distance at least this prominent ...
+    boundary_threshold: float = 0.5  # ... off pixels with a boundary probability above this (1: all)
+    distance_smoothing_px: float = 0.0   # Gaussian sigma on the distance before seeding
     min_area_px: int = 12           # instances smaller than this are dropped
 
 
@@ -96,17 +98,23 @@ def instance_targets(labels: np.ndarray, ball_label: int = 1000) -> tuple[np.nda
 
 
 def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
-    """Instances from the network's (OUTPUTS, H, W) logits: seeds where the distance is high
-    and no boundary is predicted, grown by watershed over the distance inside the
-    foreground; class by the larger mean probability, score = mean foreground probability."""
+    """Instances from the network's (OUTPUTS, H, W) logits: seeds at the distance's maxima
+    (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
+    watershed over the distance inside the foreground; class by the larger mean
+    probability, score = mean foreground probability."""
     logits = outputs[: len(CLASSES)]
     probabilities = np.exp(logits - logits.max(axis=0))
     probabilities /= probabilities.sum(axis=0)
     foreground_probability = 1.0 - probabilities[0]
     foreground = foreground_probability > 0.5
     boundary = 1 / (1 + np.exp(-outputs[len(CLASSES)]))
-    distance = 1 / (1 + np.exp(-outputs[len(CLASSES) + 1]))
-    seeds, _ = scipy.ndimage.label(foreground & (distance > config.seed_distance) & (boundary < config.boundary_threshold))
+    distance = (1 / (1 + np.exp(-outputs[len(CLASSES) + 1]))).astype(np.float32)
+    if config.distance_smoothing_px > 0:
+        distance = scipy.ndimage.gaussian_filter(distance, config.distance_smoothing_px)
+    inside = foreground & (boundary <= config.boundary_threshold)
+    # float32, not 8 bits: quantising makes plateaus that merge neighbouring seeds
+    peaks = skimage.morphology.h_maxima(np.where(inside, distance, 0).astype(np.float32), config.seed_h).astype(bool) & inside
+    seeds, _ = scipy.ndimage.label(peaks)
     labels = skimage.segmentation.watershed(-distance, seeds, mask=foreground)
     ids = np.unique(labels[labels > 0])
     if not len(ids):
@@ -121,22 +129,40 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     return Instances(lookup[labels], np.asarray(scores[keep], float), classes)
 
 
+def fuse_for_inference(model: UNet) -> UNet:
+    """Fold every batch norm into the convolution before it and store activations channels
+    last: the same outputs (to float rounding), about a third faster on a CPU."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    model.eval()
+    for module in model.modules():
+        if isinstance(module, nn.Sequential):
+            layers = list(module)
+            for index in range(len(layers) - 1):
+                if isinstance(layers[index], nn.Conv2d) and isinstance(layers[index + 1], nn.BatchNorm2d):
+                    module[index] = fuse_conv_bn_eval(layers[index], layers[index + 1])
+                    module[index + 1] = nn.Identity()
+    return model.to(memory_format=torch.channels_last)
+
+
 class UNetSegmenter:
     name = "unet"
 
     def __init__(self, weights, *, device: str | None = None, config: UNetConfig | None = None):
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-        self.model, stored, self.metadata = load_unet(weights, device=self.device)
+        model, stored, self.metadata = load_unet(weights, device=self.device)
+        self.model = fuse_for_inference(model)
         self.config = config or stored
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def segment(self, rgb: np.ndarray) -> Instances:
         height, width = rgb.shape[:2]
         multiple = 2 ** (len(self.config.widths) - 1)
         pad_y, pad_x = -height % multiple, -width % multiple
         image = np.pad(rgb, ((0, pad_y), (0, pad_x), (0, 0)), mode="reflect")
         tensor = torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float().div(255).to(self.device)
-        outputs = self.model(tensor[None])[0, :, :height, :width].cpu().numpy()
+        outputs = self.model(tensor[None].contiguous(memory_format=torch.channels_last))
+        outputs = outputs[0, :, :height, :width].float().cpu().numpy()
         return decode_instances(outputs, self.config)
 
 
@@ -147,7 +173,9 @@ def save_unet(path, model: UNet, config: UNetConfig, metadata: dict | None = Non
 
 def load_unet(path, *, device: str = "cpu") -> tuple[UNet, UNetConfig, dict]:
     checkpoint = torch.load(path, map_location=device, weights_only=True)
-    settings = checkpoint["config"]
+    # decoding settings of older files are dropped (defaults apply); the widths must match
+    known = {f.name for f in fields(UNetConfig)}
+    settings = {k: v for k, v in checkpoint["config"].items() if k in known}
     config = UNetConfig(**{**settings, "widths": tuple(settings["widths"])})
     model = build_unet(config)
     model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in checkpoint["state_dict"].items()})

@@ -189,9 +189,10 @@ class Stockpile2DNode(Node):
                 self.gradation_publisher.publish(gradation_to_msg(run, [summaries[name]],
                                                                   sample_id=self.parameters.sample_id, header=header))
         measured = [r for r in analysis.rocks if r.morphology is not None]
-        d50 = np.median([r.morphology.equivalent_diameter_m for r in measured]) if measured else float("nan")
+        size = (f"median ESD {np.median([r.morphology.equivalent_diameter_m for r in measured]) * 1000:.0f} mm"
+                if measured else "no sizes")
         self.get_logger().info(f"image at {item.stamp_ns} ns: {len(analysis.rocks)} rocks, scale "
-                               f"{analysis.scale.source}, median ESD {d50 * 1000:.0f} mm")
+                               f"{analysis.scale.source}, {size}")
 
     def _instances_message(self, analysis: PhotoAnalysis, header, shape) -> Instance2DArray:
         message = Instance2DArray(header=header, image_height=int(shape[0]), image_width=int(shape[1]))

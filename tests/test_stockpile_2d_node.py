@@ -1,0 +1,138 @@
+"""The stockpile_2d node replayed: the bundled stockpile-photo bag (every photo answered,
+the ball found, gradations accumulated, the report written from the results), and a bag
+of bad images between good ones."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from agg_core.bag import BagWriter, message_definition
+from agg_core.bag.qos import RELIABLE_VOLATILE
+from agg_core.ros.agg_convert import msg_to_mask
+from agg_core.ros.convert import ns_to_stamp, stamp_to_ns
+from agg_core.testing import read_bag_messages
+
+REPO = Path(__file__).resolve().parents[1]
+PHOTO_BAG = REPO / "bags" / "sim_stockpile_photos"
+WEIGHTS = {"weights": __import__("os").environ["AGG_TEST_UNET"]} if "AGG_TEST_UNET" in __import__("os").environ else {}
+OUTPUTS = ["/stockpile/instances", "/stockpile/labels", "/stockpile/overlay", "/stockpile/gradation",
+           "/stockpile/image_gradation", "/diagnostics"]
+
+
+def _graph(**parameters):
+    return {"name": "stockpile_2d_test", "nodes": [{
+        "name": "stockpile_2d", "package": "agg_segment2d", "executable": "stockpile_2d", "namespace": "stockpile",
+        "parameters": {"camera": "/camera", "queue_depth": 16, **WEIGHTS, **parameters}}]}
+
+
+def _statuses(recorded):
+    return [status for array in recorded.of("/diagnostics") for status in array.status]
+
+
+def _counters(recorded) -> dict:
+    last = [s for s in _statuses(recorded) if s.name.endswith(": counters")][-1]
+    return {kv.key: int(kv.value) for kv in last.values}
+
+
+def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_path):
+    images = read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw")
+    recorded = harness.replay(PHOTO_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile photos on", settle_s=10.0)
+    arrays = recorded.of("/stockpile/instances")
+    assert [stamp_to_ns(a.header.stamp) for a in arrays] == [stamp_to_ns(i.header.stamp) for i in images]
+    assert recorded.count("/stockpile/labels") == recorded.count("/stockpile/overlay") == len(images)
+    for array, labels in zip(arrays, recorded.of("/stockpile/labels")):
+        assert labels.encoding == "mono16" and (labels.height, labels.width) == (array.image_height, array.image_width)
+        rocks = [i for i in array.instances if i.label == "rock"]
+        assert len(rocks) >= 10
+        if array.scale_source == "ball":
+            assert array.ball_diameter_px > 0 and array.scale_m_per_px > 0
+            esd = np.array([r.morphology.equivalent_diameter_m for r in rocks])
+            assert np.all((esd > 0.005) & (esd < 1.0))             # riprap-sized, in metres
+            assert all(r.estimated_mass_kg > 0 for r in rocks)
+        else:
+            assert array.scale_source == "none" and array.scale_m_per_px == 0
+        mask = msg_to_mask(rocks[0].mask)
+        assert mask.shape == (array.image_height, array.image_width) and mask.any()
+    with_ball = [a for a in arrays if a.scale_source == "ball"]
+    assert len(with_ball) >= len(arrays) // 2, [a.scale_source for a in arrays]
+    runs = [g for g in recorded.of("/stockpile/gradation") if g.size_metric == "equivalent_diameter_m"]
+    assert len(runs) == len(with_ball) and runs[-1].sample_size > runs[0].sample_size
+    assert runs[-1].percent_passing[-1] == pytest.approx(100.0) and runs[-1].filters_applied == ["touches_border=false"]
+    counters = _counters(recorded)
+    assert counters["received"] == len(images) == counters["answered"]
+    assert counters["diagnosed"] == counters["dropped"] == 0
+    # the report from the recorded results
+    code, output = harness.run_agg("report", str(recorded.path), "--out", str(tmp_path / "report"),
+                                   "--truth", str(PHOTO_BAG / "ground_truth.json"))
+    assert code == 0, output
+    page = (tmp_path / "report" / "index.html").read_text()
+    assert "ESD (mm)" in page and "ground truth" in page
+    assert (tmp_path / "report" / "run_equivalent_diameter_m.png").is_file()
+    assert (tmp_path / "report" / "stockpile_overlay.png").is_file()
+
+
+def _bad_images_bag(path: Path) -> Path:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Image
+
+    source = read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw")
+    good = source[0]
+    start = stamp_to_ns(good.header.stamp)
+
+    def variant(kind: str, stamp: int) -> Image:
+        header = type(good.header)(stamp=ns_to_stamp(stamp), frame_id=good.header.frame_id)
+        w, h = good.width, good.height
+        rgb = np.frombuffer(bytes(good.data), np.uint8).reshape(h, w, 3)
+        if kind == "good":
+            return Image(header=header, height=h, width=w, encoding="rgb8", step=w * 3, data=rgb.tobytes())
+        if kind == "bgr8":
+            return Image(header=header, height=h, width=w, encoding="bgr8", step=w * 3, data=rgb[..., ::-1].tobytes())
+        if kind == "mono8":
+            grey = rgb.mean(axis=2).astype(np.uint8)
+            return Image(header=header, height=h, width=w, encoding="mono8", step=w, data=grey.tobytes())
+        if kind == "16UC1":
+            return Image(header=header, height=h, width=w, encoding="16UC1", step=w * 2, data=bytes(w * h * 2))
+        if kind == "step":
+            return Image(header=header, height=h, width=w, encoding="rgb8", step=w, data=rgb.tobytes())
+        if kind == "empty":
+            return Image(header=header, height=0, width=0, encoding="rgb8", step=0, data=b"")
+        if kind == "huge":
+            return Image(header=header, height=4000, width=4000, encoding="mono8", step=4000, data=bytes(16_000_000))
+        if kind == "no ball":
+            plain = np.full_like(rgb, 128)
+            plain[100:200, 100:220] = (180, 170, 160)
+            return Image(header=header, height=h, width=w, encoding="rgb8", step=w * 3, data=plain.tobytes())
+        raise ValueError(kind)
+
+    plan = ["good", "16UC1", "step", "empty", "huge", "bgr8", "no ball", "mono8"]
+    with BagWriter(path) as writer:
+        writer.add_topic("/camera/image_raw", "sensor_msgs/msg/Image", message_definition("sensor_msgs/msg/Image"),
+                         [RELIABLE_VOLATILE])
+        for number, kind in enumerate(plan):
+            stamp = start + number * 500_000_000
+            writer.write("/camera/image_raw", stamp, serialize_message(variant(kind, stamp)))
+    return path
+
+
+def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
+    bag = _bad_images_bag(tmp_path / "bad_images")
+    recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_image_pixels=4_000_000), ready_line="stockpile photos on",
+                              settle_s=10.0)
+    start = stamp_to_ns(read_bag_messages(bag).of("/camera/image_raw")[0].header.stamp)
+    arrays = recorded.of("/stockpile/instances")
+    answered = [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays]
+    assert answered == [0, 5, 6, 7]                       # good, bgr8, no ball, mono8
+    problems = [s.message for s in _statuses(recorded) if not s.name.endswith(": counters")]
+    text = "\n".join(problems)
+    assert any("16UC1" in m and "not supported" in m and "mono8" in m for m in problems), text
+    assert any("step" in m for m in problems), text
+    assert any("zero size" in m for m in problems), text
+    assert any("exceeds the cap" in m for m in problems), text
+    assert any("no calibration ball" in m and "no scale" in m for m in problems), text
+    no_ball = arrays[2]
+    assert no_ball.scale_source == "none" and no_ball.scale_m_per_px == 0
+    assert all(np.isnan(i.morphology.equivalent_diameter_m) for i in no_ball.instances)
+    counters = _counters(recorded)
+    assert counters["received"] == 8 and counters["answered"] == 4 and counters["diagnosed"] == 4
