@@ -110,7 +110,9 @@ def main() -> int:
                 next_due += period
                 while time.monotonic() < next_due:
                     cli.spin_for(min(0.02, max(next_due - time.monotonic(), 0)))
-                if baseline is None and time.monotonic() - start >= warmup:
+                # warm once the node has measured a few rocks too: on a loaded machine the
+                # first measurements (and their allocations) can come after the warm-up time
+                if baseline is None and time.monotonic() - start >= warmup and len(results) >= 5:
                     baseline = resident_kib(node_process.pid)
                 rss.append(resident_kib(node_process.pid))
             cli.spin_for(6.0)                                 # the queue drains, the counters update
