@@ -15,6 +15,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from agg_core.ros.convert import image_to_rgb
 from agg_core.testing import read_bag_messages
 from agg_segment2d.core.stockpile_photo import analyse_photo
 from agg_segment2d.models.registry import SEGMENTERS, default_weights, make_segmenter
@@ -28,8 +29,7 @@ def main() -> None:
     parser.add_argument("--height", type=int, default=768)
     parser.add_argument("--passes", type=int, default=2)
     args = parser.parse_args()
-    photos = [cv2.resize(np.frombuffer(bytes(m.data), np.uint8).reshape(m.height, m.width, 3), (args.width, args.height),
-                         interpolation=cv2.INTER_LINEAR)
+    photos = [cv2.resize(image_to_rgb(m), (args.width, args.height), interpolation=cv2.INTER_LINEAR)
               for m in read_bag_messages(BAG, ["/camera/image_raw"]).of("/camera/image_raw")]
     print(f"== stockpile photos: {len(photos)} photos at {args.width}x{args.height}, {args.passes} passes")
     for model in SEGMENTERS:

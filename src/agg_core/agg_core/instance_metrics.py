@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["InstanceScores", "aabb_iou_matrix", "coco_mask_ap", "finite_mean",
+__all__ = ["InstanceScores", "aabb_iou_matrix", "coco_mask_ap", "finite_mean", "iou_average_precision",
            "label_iou_matrix", "match_instances", "score_instances"]
 
 
@@ -133,8 +133,45 @@ def coco_mask_ap(predicted_masks: list[np.ndarray], scores: list[float], truth_m
         evaluation.params.maxDets = [1, 10, max(100, len(predicted_masks))]
         evaluation.evaluate()
         evaluation.accumulate()
-        evaluation.summarize()
-    return {"ap": float(max(evaluation.stats[0], 0.0)), "ap50": float(max(evaluation.stats[1], 0.0))}
+    # read the precision table at our own detection limit: COCOeval.summarize() asks for
+    # maxDets=100 in places and reports -1 (no such limit) for photos of over 100 rocks
+    precision = evaluation.eval["precision"][:, :, 0, 0, -1]          # IoU thresholds x recall
+
+    def mean_precision(rows):
+        valid = rows[rows > -1]
+        return float(valid.mean()) if valid.size else 0.0
+
+    return {"ap": mean_precision(precision), "ap50": mean_precision(precision[0])}
+
+
+def iou_average_precision(iou: np.ndarray, scores: np.ndarray) -> dict[str, float]:
+    """COCO's AP (IoU 0.50:0.95) and AP50 from a (predicted x truth) IoU matrix and the
+    predictions' scores, for instances pycocotools cannot hold (point sets): per threshold,
+    predictions by descending score take the best still unmatched truth at IoU >= t, and
+    the precision envelope is read at COCO's 101 recall points."""
+    iou = np.asarray(iou, float).reshape(len(scores), -1)
+    truth_count = iou.shape[1]
+    if truth_count == 0:
+        return {"ap": float("nan"), "ap50": float("nan")}
+    order = np.argsort(-np.asarray(scores, float), kind="stable")
+    recall_points = np.linspace(0, 1, 101)
+    values = []
+    for threshold in np.linspace(0.5, 0.95, 10):
+        taken = np.zeros(truth_count, bool)
+        hits = np.zeros(len(order), bool)
+        for rank, index in enumerate(order):
+            candidates = np.where(taken, -1.0, iou[index])
+            best = int(np.argmax(candidates)) if truth_count else 0
+            if candidates[best] >= threshold:
+                taken[best] = hits[rank] = True
+        true_positives = np.cumsum(hits)
+        recall = true_positives / truth_count
+        precision = true_positives / np.arange(1, len(order) + 1)
+        envelope = np.maximum.accumulate(precision[::-1])[::-1] if len(order) else precision
+        at = np.searchsorted(recall, recall_points, side="left")
+        values.append(np.where(at < len(envelope), envelope[np.minimum(at, len(envelope) - 1)], 0.0).mean()
+                      if len(order) else 0.0)
+    return {"ap": float(np.mean(values)), "ap50": float(values[0])}
 
 
 def finite_mean(records, name: str) -> float:

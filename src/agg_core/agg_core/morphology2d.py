@@ -21,7 +21,8 @@ import numpy as np
 
 from agg_core.errors import AggError
 
-__all__ = ["Ellipsoid", "Morphology2D", "MorphologyError2D", "ellipsoid_from_silhouette", "feret_diameters",
+__all__ = ["Ellipsoid", "Morphology2D", "MorphologyError2D", "ellipsoid_from_silhouette", "enclosing_circle",
+           "feret_diameters",
            "morphology_of_mask"]
 
 
@@ -51,6 +52,17 @@ def _pixel_corners(mask: np.ndarray) -> np.ndarray:
     centres = np.concatenate([c.reshape(-1, 2) for c in contours]).astype(float)
     offsets = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
     return (centres[:, None, :] + offsets[None]).reshape(-1, 2)
+
+
+def enclosing_circle(mask: np.ndarray) -> tuple[float, float]:
+    """(disc fill, diameter in px) of a mask's minimum enclosing circle: the pixel centres'
+    circle widened by half a pixel; disc fill = area / that circle's area (1 for a disc).
+    Calibration balls are told from rocks by it, and a ball partly hidden keeps its outline."""
+    points = cv2.findNonZero(np.asarray(mask, np.uint8))
+    if points is None:
+        return 0.0, 0.0
+    (_, _), radius = cv2.minEnclosingCircle(points)
+    return float(np.count_nonzero(mask) / (np.pi * (radius + 0.5) ** 2)), float(2 * radius + 1)
 
 
 def feret_diameters(points: np.ndarray) -> tuple[float, float, float]:

@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weights", type=Path, help="unet/maskrcnn: weights from `agg train seg2d` "
                         "(default: the committed ones)")
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
+    parser.add_argument("--seed-h", type=float, help="unet: prominence of the distance maxima that seed rocks "
+                        "(default: the weights' setting; tune it on a validation split, not the test split)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,12 +35,18 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from agg_segment2d.core.evaluation import evaluate_images, summarise_images
+    from agg_segment2d.core.evaluation import evaluate_images, summarise_by_size, summarise_images
     from agg_segment2d.models.registry import make_segmenter
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold)
+    if args.seed_h is not None:
+        if args.model != "unet":
+            raise UsageError("--seed-h applies to --model unet only")
+        from dataclasses import replace
+
+        segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
     print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")
@@ -57,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
             part = summarise_images([r for r in results if r.camera.split("_")[0] == path])
             print(f"  {path:10s} {part['images']:3d} images: completeness {100 * part['completeness']:.1f}%, precision "
                   f"{100 * part['precision']:.1f}%, AP {100 * part['ap']:.1f}, AP50 {100 * part['ap50']:.1f}")
+    by_size = summarise_by_size(results)
+    print("  by truth size: " + "; ".join(
+        f"{row['min_px']}-{'' if row['max_px'] == float('inf') else int(row['max_px'])} px: {row['rocks']} rocks, "
+        f"{100 * row['matched']:.0f}% matched, IoU {row['matched_iou']:.2f}" for row in by_size if row["rocks"]))
     if args.json:
-        dump_json(args.json, {"model": args.model, "summary": summary, "images": [asdict(r) for r in results]})
+        dump_json(args.json, {"model": args.model, "summary": summary, "by_size": by_size, "images": [asdict(r) for r in results]})
     return 0

@@ -23,6 +23,7 @@ import numpy as np
 import ruptures
 import skimage.filters
 from agg_core.errors import AggError
+from agg_core.morphology2d import enclosing_circle
 
 __all__ = ["ColourSegmentation", "ColourSegmentationConfig", "ColourSegmentationError", "Region",
            "representative_colours", "segment_colour"]
@@ -244,9 +245,7 @@ def segment_colour(rgb: np.ndarray, config: ColourSegmentationConfig = ColourSeg
         keep[label] = len(regions) + 1
         touches = x < margin or y < margin or x + bw > w - margin or y + bh > h - margin
         component = labels[y:y + bh, x:x + bw] == label
-        contours, _ = cv2.findContours(component.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        (_, _), radius = cv2.minEnclosingCircle(np.concatenate(contours))
-        disc_fill = area / (np.pi * (radius + 0.5) ** 2)
+        disc_fill, _ = enclosing_circle(component)
         lightness = float(lab[y:y + bh, x:x + bw, 0][component].mean())
         regions.append(Region(len(regions) + 1, area, (x, y, bw, bh), bool(touches), float(disc_fill), lightness))
     labels = keep[labels]

@@ -12,9 +12,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
+from agg_core.morphology2d import enclosing_circle
 
 from agg_segment2d.core.instances import InstanceSegmenter
-from agg_segment2d.core.stockpile_photo import find_ball
+from agg_segment2d.core.stockpile_photo import find_ball, touches_border
 
 __all__ = ["ImageScores", "evaluate_images", "summarise_images"]
 
@@ -39,6 +40,8 @@ class ImageScores:
     d50_error_pct: float             # predicted vs true median ESD of instances clear of the border
     ball: str = "absent"             # absent | found | missed | false (found where there is none)
     ball_diameter_error_pct: float = float("nan")   # against the true mask's enclosing circle
+    truth_areas_px: list = None       # per truth rock: its area ...
+    truth_best_iou: list = None       # ... and the best IoU of a predicted instance with it
 
 
 def _esd_clear_of_border(labels: np.ndarray) -> np.ndarray:
@@ -52,16 +55,14 @@ def _score_ball(rgb: np.ndarray, instances, true_ball: np.ndarray) -> tuple[str,
     """The scale reference: is the ball found where it is (fully in view, 20 px or more),
     and how far is its diameter from the true mask's enclosing circle."""
     detection, _ = find_ball(rgb, instances)
-    on_border = true_ball[0].any() or true_ball[-1].any() or true_ball[:, 0].any() or true_ball[:, -1].any()
-    measurable = true_ball.sum() >= 20 and not on_border
+    measurable = true_ball.sum() >= 20 and not touches_border(true_ball)
     if detection is None:
         return ("missed" if measurable else "absent"), float("nan")
     if not (detection.mask & true_ball).any():
         return "false", float("nan")
     if not measurable:
         return "absent", float("nan")
-    (_, _), radius = cv2.minEnclosingCircle(cv2.findNonZero(true_ball.astype(np.uint8)))
-    return "found", float(100 * (detection.diameter_px / (2 * radius + 1) - 1))
+    return "found", float(100 * (detection.diameter_px / enclosing_circle(true_ball)[1] - 1))
 
 
 def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int | None = None,
@@ -80,15 +81,36 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
         ball, ball_error = _score_ball(rgb, instances, true_ball)
         iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
         scores = score_instances(iou)
+        areas = np.bincount(truth.ravel())
+        best = iou.max(axis=0) if iou.shape[0] else np.zeros(len(truth_ids))
         ap = coco_mask_ap(predicted.masks(), list(predicted.scores), [truth == i for i in truth_ids])
         true_esd, predicted_esd = _esd_clear_of_border(truth), _esd_clear_of_border(predicted.labels)
         d50 = (100 * (np.median(predicted_esd) / np.median(true_esd) - 1)
                if len(true_esd) and len(predicted_esd) else float("nan"))
         results.append(ImageScores(image["file_name"], image.get("camera", ""), scores.ground_truth, scores.predicted,
                                    scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50), ball,
-                                   ball_error))
+                                   ball_error, [int(areas[t]) for t in truth_ids], [float(b) for b in best]))
         progress(1)
     return results
+
+
+#: truth rock sizes (px) for the breakdown: where the metrics are lost
+SIZE_BINS_PX = (30, 100, 300, 1000, 3000)
+
+
+def summarise_by_size(results: list[ImageScores]) -> list[dict]:
+    """Per truth-size bin: rocks, the share matched at IoU >= 0.5 and their mean IoU. (The
+    best IoU is taken here, not the one-to-one match, so this reads as an upper bound.)"""
+    areas = np.concatenate([np.asarray(r.truth_areas_px or [], float) for r in results] or [np.zeros(0)])
+    best = np.concatenate([np.asarray(r.truth_best_iou or [], float) for r in results] or [np.zeros(0)])
+    rows = []
+    for low, high in zip(SIZE_BINS_PX, (*SIZE_BINS_PX[1:], np.inf)):
+        chosen = best[(areas >= low) & (areas < high)]
+        matched = chosen[chosen >= 0.5]
+        rows.append({"min_px": low, "max_px": float(high), "rocks": int(len(chosen)),
+                     "matched": float(len(matched) / len(chosen)) if len(chosen) else float("nan"),
+                     "matched_iou": float(matched.mean()) if len(matched) else float("nan")})
+    return rows
 
 
 def summarise_images(results: list[ImageScores]) -> dict[str, float]:

@@ -13,13 +13,22 @@ import cv2
 import numpy as np
 import scipy.ndimage
 import skimage.filters
+import skimage.segmentation
 from agg_core.gradation import Gradation, MetricSummary, gradation, log_bin_edges, summarise_metric
-from agg_core.morphology2d import Ellipsoid, Morphology2D, MorphologyError2D, ellipsoid_from_silhouette, morphology_of_mask
+from agg_core.morphology2d import (
+    Ellipsoid,
+    Morphology2D,
+    MorphologyError2D,
+    ellipsoid_from_silhouette,
+    enclosing_circle,
+    morphology_of_mask,
+)
 
 from agg_segment2d.core.instances import BALL, Instances, InstanceSegmenter
 
 __all__ = ["BALL_DIAMETER_M", "BallDetection", "PhotoAnalysis", "PhotoConfig", "RockMeasurement", "RunGradation",
-           "Scale", "analyse_photo", "rock_values", "empty_gradations", "find_ball", "photo_gradations"]
+           "Scale", "analyse_photo", "empty_gradations", "find_ball", "photo_gradations", "photo_summaries",
+           "photo_overlay", "rock_values", "touches_border"]
 
 BALL_DIAMETER_M = 2.25 * 0.0254        # the seed's stockpile calibration ball, 2.25 in.
 
@@ -84,18 +93,8 @@ class PhotoAnalysis:
     problems: list[str] = field(default_factory=list)
 
 
-def _touches_border(mask: np.ndarray) -> bool:
+def touches_border(mask: np.ndarray) -> bool:
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
-
-
-def _roundness(mask: np.ndarray) -> tuple[float, float]:
-    """(area / enclosing-circle area, diameter in px). The enclosing circle of the pixel
-    centres, widened by half a pixel, is the diameter: a ball partly hidden behind a rock
-    or dark on its shaded side keeps its outline where an area-equivalent one would shrink."""
-    points = cv2.findNonZero(mask.astype(np.uint8))
-    (_, _), radius = cv2.minEnclosingCircle(points)
-    area = float(mask.sum())
-    return area / (np.pi * (radius + 0.5) ** 2), 2 * radius + 1
 
 
 def _is_blue(rgb: np.ndarray, mask: np.ndarray) -> bool:
@@ -106,37 +105,43 @@ def _is_blue(rgb: np.ndarray, mask: np.ndarray) -> bool:
 
 def find_ball(rgb: np.ndarray, instances: Instances, config: PhotoConfig = PhotoConfig()) -> tuple[BallDetection | None, str]:
     """The calibration ball: the model's ball instances, checked for being round, blue and
-    clear of the border; without a ball class (the watershed baseline) the roundest blue
-    blob. Returns (detection or None, why none)."""
-    candidates = [instances.labels == (i + 1) for i in np.flatnonzero(instances.classes == BALL)]
-    source = "model"
-    if not candidates:
-        # strongly blue seeds grown into the ball's paler, shaded side (hysteresis on b*)
-        b_star = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)[..., 2].astype(np.float32) - 128
-        blue = skimage.filters.apply_hysteresis_threshold(-b_star, 10, 20).astype(np.uint8)
-        count, components = cv2.connectedComponents(blue)
-        areas = np.bincount(components.ravel(), minlength=count)
-        limit = 0.05 * rgb.shape[0] * rgb.shape[1]
-        candidates = [components == c for c in range(1, count) if 20 <= areas[c] <= limit]
-        source = "colour"
-    if not candidates:
+    clear of the border; when none passes (or the segmenter has no ball class, as the
+    watershed), the roundest blue blob, checked the same way. Returns (detection or None,
+    why none)."""
+    reasons = []
+    model_masks = [instances.labels == (i + 1) for i in np.flatnonzero(instances.classes == BALL)]
+    # the model's ball first; when it has none (or none passes the checks), the colour blobs
+    for source, candidates in (("model", model_masks), ("colour", None)):
+        if candidates is None:
+            candidates = _blue_blobs(rgb)
+        accepted = []
+        for mask in candidates:
+            if touches_border(mask):
+                reasons.append("cut by the image border")
+                continue
+            roundness, diameter = enclosing_circle(mask)
+            if roundness < config.min_ball_roundness:
+                reasons.append(f"not round (fill {roundness:.2f} of its circle)")
+                continue
+            if not _is_blue(rgb, mask):
+                reasons.append("not blue")
+                continue
+            accepted.append(BallDetection(mask, diameter, roundness, source))
+        if accepted:
+            return max(accepted, key=lambda b: b.roundness), ""
+    if not reasons:
         return None, "no calibration ball in the image"
-    reasons, accepted = [], []
-    for mask in candidates:
-        if _touches_border(mask):
-            reasons.append("cut by the image border")
-            continue
-        roundness, diameter = _roundness(mask)
-        if roundness < config.min_ball_roundness:
-            reasons.append(f"not round (fill {roundness:.2f} of its circle)")
-            continue
-        if not _is_blue(rgb, mask):
-            reasons.append("not blue")
-            continue
-        accepted.append(BallDetection(mask, diameter, roundness, source))
-    if not accepted:
-        return None, f"ball candidate(s) rejected: {', '.join(sorted(set(reasons)))}"
-    return max(accepted, key=lambda b: b.roundness), ""
+    return None, f"ball candidate(s) rejected: {', '.join(sorted(set(reasons)))}"
+
+
+def _blue_blobs(rgb: np.ndarray) -> list[np.ndarray]:
+    """Strongly blue seeds grown into the ball's paler, shaded side (hysteresis on b*)."""
+    b_star = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)[..., 2].astype(np.float32) - 128
+    blue = skimage.filters.apply_hysteresis_threshold(-b_star, 10, 20).astype(np.uint8)
+    count, components = cv2.connectedComponents(blue)
+    areas = np.bincount(components.ravel(), minlength=count)
+    limit = 0.05 * rgb.shape[0] * rgb.shape[1]
+    return [components == c for c in range(1, count) if 20 <= areas[c] <= limit]
 
 
 def _scale(ball: BallDetection | None, why: str, config: PhotoConfig) -> Scale:
@@ -222,7 +227,41 @@ class RunGradation:
             self.values[name].extend(values)
 
     def summaries(self) -> dict[str, MetricSummary]:
-        return {name: summarise_metric(name, self.UNITS[name], values) for name, values in self.values.items()}
+        return _summaries(self.values)
+
+
+def _summaries(values: dict[str, list[float]]) -> dict[str, MetricSummary]:
+    return {name: summarise_metric(name, RunGradation.UNITS[name], v) for name, v in values.items()}
+
+
+def photo_summaries(analysis: PhotoAnalysis, *, exclude_border: bool, specific_gravity: float) -> dict[str, MetricSummary]:
+    """D10 ... D90 of one photo's rocks (those its gradations count)."""
+    return _summaries(rock_values(analysis.rocks, exclude_border=exclude_border, specific_gravity=specific_gravity))
+
+
+#: outline colours: rocks cycle through these, rocks cut by the border are grey, the ball blue
+_PALETTE = np.array([(255, 80, 80), (80, 220, 80), (255, 200, 40), (230, 80, 230), (60, 220, 220), (255, 140, 0)],
+                    np.uint8)
+
+
+def photo_overlay(rgb: np.ndarray, analysis: PhotoAnalysis) -> np.ndarray:
+    """The photo with every rock outlined (all at once: the pixels on a label boundary,
+    coloured by their rock), the ball circled and the count and scale written."""
+    from agg_segment2d.core.overlay import draw_outlines, label_text
+
+    labels = analysis.instances.labels
+    edges = skimage.segmentation.find_boundaries(labels, mode="inner") & (labels > 0)
+    colours = _PALETTE[labels % len(_PALETTE)]
+    border = np.zeros(analysis.instances.count + 1, bool)
+    border[[r.instance for r in analysis.rocks if r.touches_border]] = True
+    colours[border[labels]] = (128, 128, 128)
+    overlay = np.ascontiguousarray(rgb).copy()
+    overlay[edges] = colours[edges]
+    if analysis.ball is not None:
+        overlay = draw_outlines(overlay, [(analysis.ball.mask, (0, 90, 255))], thickness=2)
+    scale = (f"{analysis.scale.m_per_px * 1000:.3f} mm/px ({analysis.scale.source})"
+             if analysis.scale.source != SCALE_NONE else "no scale")
+    return label_text(overlay, [f"{len(analysis.rocks)} rocks, {scale}"])
 
 
 def rock_values(rocks: list[RockMeasurement], *, exclude_border: bool, specific_gravity: float) -> dict[str, list[float]]:

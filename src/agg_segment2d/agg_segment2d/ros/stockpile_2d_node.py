@@ -21,9 +21,7 @@ from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
-import skimage.segmentation
 from agg_core.errors import UsageError
-from agg_core.gradation import summarise_metric
 from agg_core.ros.agg_convert import gradation_to_msg, mask_to_msg, morphology2d_to_msg
 from agg_core.ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
@@ -43,15 +41,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, RegionOfInterest
 
 from agg_msgs.msg import GradationReport, Instance2D, Instance2DArray
-from agg_segment2d.core.overlay import draw_outlines, label_text
 from agg_segment2d.core.stockpile_photo import (
     BALL_DIAMETER_M,
-    SCALE_NONE,
     PhotoAnalysis,
     PhotoConfig,
     RunGradation,
     analyse_photo,
-    rock_values,
+    photo_overlay,
+    photo_summaries,
 )
 from agg_segment2d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
@@ -94,10 +91,6 @@ _DESCRIPTIONS = {
     "queue_depth": "images waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which image a full queue drops: oldest or newest",
 }
-
-#: instance outline colours: rocks cycle through these, the ball is blue
-_PALETTE = [(255, 80, 80), (80, 220, 80), (255, 200, 40), (230, 80, 230), (60, 220, 220), (255, 140, 0)]
-
 
 class Stockpile2DNode(Node):
     def __init__(self) -> None:
@@ -174,16 +167,15 @@ class Stockpile2DNode(Node):
         self.instances_publisher.publish(self._instances_message(analysis, header, rgb.shape))
         self.labels_publisher.publish(numpy_to_image(np.minimum(analysis.instances.labels, 65535).astype(np.uint16),
                                                      "mono16", header))
-        self.overlay_publisher.publish(numpy_to_image(self._overlay(rgb, analysis), "rgb8", header))
+        self.overlay_publisher.publish(numpy_to_image(photo_overlay(rgb, analysis), "rgb8", header))
         if analysis.gradations:
             self.run_gradation.add(analysis, exclude_border=config.exclude_border,
                                    specific_gravity=config.specific_gravity)
-            values = rock_values(analysis.rocks, exclude_border=config.exclude_border,
-                                 specific_gravity=config.specific_gravity)
+            photo_summary = photo_summaries(analysis, exclude_border=config.exclude_border,
+                                            specific_gravity=config.specific_gravity)
             for name, photo in analysis.gradations.items():
-                summary = summarise_metric(name, photo.size_unit, values[name])
                 self.image_gradation_publisher.publish(gradation_to_msg(
-                    photo, [summary], sample_id=f"{self.parameters.sample_id}/{item.stamp_ns}", header=header))
+                    photo, [photo_summary[name]], sample_id=f"{self.parameters.sample_id}/{item.stamp_ns}", header=header))
             summaries = self.run_gradation.summaries()
             for name, run in self.run_gradation.gradations.items():
                 self.gradation_publisher.publish(gradation_to_msg(run, [summaries[name]],
@@ -224,23 +216,6 @@ class Stockpile2DNode(Node):
             ball.ellipsoid_volume_m3 = ball.estimated_mass_kg = nan
             message.instances.append(ball)
         return message
-
-    def _overlay(self, rgb: np.ndarray, analysis: PhotoAnalysis) -> np.ndarray:
-        # all outlines at once: pixels on a label boundary, coloured by their rock
-        labels = analysis.instances.labels
-        edges = skimage.segmentation.find_boundaries(labels, mode="inner") & (labels > 0)
-        palette = np.array([(0, 0, 0), *_PALETTE], np.uint8)
-        colours = palette[1 + labels % len(_PALETTE)]
-        border = np.zeros(analysis.instances.count + 1, bool)
-        border[[r.instance for r in analysis.rocks if r.touches_border]] = True
-        colours[border[labels]] = (128, 128, 128)
-        overlay = np.ascontiguousarray(rgb).copy()
-        overlay[edges] = colours[edges]
-        if analysis.ball is not None:
-            overlay = draw_outlines(overlay, [(analysis.ball.mask, (0, 90, 255))], thickness=2)
-        scale = (f"{analysis.scale.m_per_px * 1000:.3f} mm/px ({analysis.scale.source})"
-                 if analysis.scale.source != SCALE_NONE else "no scale")
-        return label_text(overlay, [f"{len(analysis.rocks)} rocks, {scale}"])
 
 
 def main(args=None) -> int:
