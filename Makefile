@@ -25,6 +25,11 @@ demo: setup
 	@$(DEMO_ENV) $(AGG) launch graphs/stockpile_2d.yaml
 	@echo "== gradation report of the recorded results (histograms and percent passing, truth dashed)"
 	@$(AGG) report out/stockpile_2d/results --out out/demo/stockpile_2d_report --truth bags/sim_stockpile_photos/ground_truth.json
+	@echo "== agg launch graphs/stockpile_seg3d.yaml (LiDAR stockpile scan -> stockpile_seg3d -> recorder)"
+	@rm -rf out/stockpile_seg3d
+	@$(DEMO_ENV) $(AGG) launch graphs/stockpile_seg3d.yaml
+	@echo "== the segmented scan against the bag's per-point truth"
+	@$(PY) tools/demo_seg3d_report.py out/stockpile_seg3d/results bags/sim_lidar_stockpile
 
 test: setup
 	@$(PY) -m pytest -q -ra
@@ -37,6 +42,7 @@ bench: setup
 	@$(PY) tools/bench_world.py
 	@$(PY) tools/bench_three_view.py
 	@$(PY) tools/bench_seg2d.py
+	@$(PY) tools/bench_seg3d.py
 	@echo "== sustained load, 10 minutes each (three_view at 10 Hz of 1.2 MP triplets; recorder at 10 Hz of 200k-point clouds)"
 	@$(PY) tools/load_three_view.py --duration 600
 	@$(PY) tools/load_recorder.py --duration 600

@@ -41,7 +41,8 @@ def test_eval_seg3d_on_a_tiny_dataset(tmp_path):
         xyz, truth = _two_rocks_on_ground(index)
         np.savez_compressed(tmp_path / f"scene_{index:04d}.npz", xyz=xyz.astype(np.float32), instance_id=truth)
     done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg3d", "--dataset", str(tmp_path),
-                           "--quiet", "--json", str(tmp_path / "out.json")], capture_output=True, text=True, timeout=300)
+                           "--model", "geometric", "--quiet", "--json", str(tmp_path / "out.json")],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "geometric on 2 piles: completeness" in done.stdout
     summary = json.loads((tmp_path / "out.json").read_text())["summary"]

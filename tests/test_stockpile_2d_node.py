@@ -27,15 +27,6 @@ def _graph(**parameters):
         "parameters": {"camera": "/camera", "queue_depth": 16, **WEIGHTS, **parameters}}]}
 
 
-def _statuses(recorded):
-    return [status for array in recorded.of("/diagnostics") for status in array.status]
-
-
-def _counters(recorded) -> dict:
-    last = [s for s in _statuses(recorded) if s.name.endswith(": counters")][-1]
-    return {kv.key: int(kv.value) for kv in last.values}
-
-
 def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_path):
     images = read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw")
     recorded = harness.replay(PHOTO_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile photos on", settle_s=10.0)
@@ -60,7 +51,7 @@ def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_p
     runs = [g for g in recorded.of("/stockpile/gradation") if g.size_metric == "equivalent_diameter_m"]
     assert len(runs) == len(with_ball) and runs[-1].sample_size > runs[0].sample_size
     assert runs[-1].percent_passing[-1] == pytest.approx(100.0) and runs[-1].filters_applied == ["touches_border=false"]
-    counters = _counters(recorded)
+    counters = recorded.counters()
     assert counters["received"] == len(images) == counters["answered"]
     assert counters["diagnosed"] == counters["dropped"] == 0
     # the report from the recorded results
@@ -124,7 +115,7 @@ def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     arrays = recorded.of("/stockpile/instances")
     answered = [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays]
     assert answered == [0, 5, 6, 7]                       # good, bgr8, no ball, mono8
-    problems = [s.message for s in _statuses(recorded) if not s.name.endswith(": counters")]
+    problems = [s.message for s in recorded.statuses() if not s.name.endswith(": counters")]
     text = "\n".join(problems)
     assert any("16UC1" in m and "not supported" in m and "mono8" in m for m in problems), text
     assert any("step" in m for m in problems), text
@@ -134,5 +125,5 @@ def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     no_ball = arrays[2]
     assert no_ball.scale_source == "none" and no_ball.scale_m_per_px == 0
     assert all(np.isnan(i.morphology.equivalent_diameter_m) for i in no_ball.instances)
-    counters = _counters(recorded)
+    counters = recorded.counters()
     assert counters["received"] == 8 and counters["answered"] == 4 and counters["diagnosed"] == 4

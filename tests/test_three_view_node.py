@@ -19,15 +19,6 @@ GRAPH = {"name": "three_view_test", "nodes": [{"name": "three_view", "package": 
                                                "namespace": "conveyor", "parameters": {"timeout_s": 1.0}}]}
 
 
-def _statuses(recorded):
-    return [status for array in recorded.of("/diagnostics") for status in array.status]
-
-
-def _counters(recorded) -> dict:
-    last = [s for s in _statuses(recorded) if s.name.endswith(": counters")][-1]
-    return {kv.key: int(kv.value) for kv in last.values}
-
-
 def test_conveyor_bag_replays_with_every_rock_measured(harness):
     truth = json.loads((CONVEYOR_BAG / "ground_truth.json").read_text())
     recorded = harness.replay(CONVEYOR_BAG, OUTPUTS, graph=GRAPH, ready_line="three-view rig on", settle_s=4.0)
@@ -44,8 +35,8 @@ def test_conveyor_bag_replays_with_every_rock_measured(harness):
         assert volume.cuboid_volume_m3 > volume.volume_m3
         assert volume.header.frame_id == "belt"
     assert recorded.count("/conveyor/overlay") == len(truth["triplets"])
-    assert [s.message for s in _statuses(recorded) if not s.name.endswith(": counters")] == []
-    counters = _counters(recorded)
+    assert [s.message for s in recorded.statuses() if not s.name.endswith(": counters")] == []
+    counters = recorded.counters()
     assert counters["received"] == 3 * len(truth["triplets"]) == counters["answered"]
     assert counters["diagnosed"] == counters["dropped"] == 0
 
@@ -102,7 +93,7 @@ def test_bad_triplets_are_diagnosed_and_the_next_good_one_is_measured(harness, t
     start = stamp_to_ns(read_bag_messages(bag).of("/conveyor/top/image_raw")[0].header.stamp)
     volumes = recorded.of("/conveyor/particle_volume")
     assert [(stamp_to_ns(v.header.stamp) - start) // 500_000_000 for v in volumes] == [4, 6]
-    problems = [(s.name.rsplit(": ", 1)[-1], s.message) for s in _statuses(recorded) if not s.name.endswith(": counters")]
+    problems = [(s.name.rsplit(": ", 1)[-1], s.message) for s in recorded.statuses() if not s.name.endswith(": counters")]
     text = "\n".join(f"{name} {message}" for name, message in problems)
     assert any("no calibration ball" in m for _, m in problems), text
     assert any(n == "top/image_raw" and "mono8" in m for n, m in problems), text
@@ -110,7 +101,7 @@ def test_bad_triplets_are_diagnosed_and_the_next_good_one_is_measured(harness, t
     assert any(n == "front/image_raw" and "front missing or too late" in m for n, m in problems), text
     assert any(n == "side/image_raw" and "zero size" in m for n, m in problems), text
     assert any(n == "top/camera_info" and "focal length" in m for n, m in problems), text
-    counters = _counters(recorded)
+    counters = recorded.counters()
     # every image is answered or diagnosed: 7 triplets, one missing its front view
     images = 3 * 7 - 1
     assert counters["received"] == images

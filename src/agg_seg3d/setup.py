@@ -6,6 +6,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={package_name: ["weights/*.pt"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -18,9 +19,13 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "stockpile_seg3d = agg_seg3d.ros.stockpile_seg3d_node:main",
         ],
         "agg.eval": [
             "seg3d = agg_seg3d.cli.eval_seg3d",
+        ],
+        "agg.train": [
+            "seg3d = agg_seg3d.cli.train_seg3d",
         ],
     },
 )

@@ -128,6 +128,15 @@ class RecordedBag:
     def count(self, topic: str) -> int:
         return len(self.messages.get(topic, []))
 
+    def statuses(self, topic: str = "/diagnostics") -> list[Any]:
+        """Every DiagnosticStatus recorded on `topic`, in order."""
+        return [status for array in self.of(topic) for status in array.status]
+
+    def counters(self, topic: str = "/diagnostics") -> dict[str, int]:
+        """The last `<node>: counters` status (received, answered, diagnosed, dropped, ...)."""
+        last = [s for s in self.statuses(topic) if s.name.endswith(": counters")][-1]
+        return {kv.key: int(kv.value) for kv in last.values}
+
 
 def read_bag_messages(path: Path, topics: Iterable[str] | None = None) -> RecordedBag:
     """Decode every message of a bag with rclpy's deserializer (types resolved like the

@@ -34,7 +34,8 @@ class GeometricConfig:
 
 
 def remove_ground(xyz: np.ndarray, distance_m: float, *, seed: int = 0) -> np.ndarray:
-    """Mask of the points above the dominant (ground) plane, RANSAC by Open3D."""
+    """Mask of the points above the dominant (ground) plane, RANSAC by Open3D; all points
+    when the dominant plane is not under the cloud."""
     if len(xyz) < 3:
         return np.ones(len(xyz), bool)
     o3d.utility.random.seed(seed)
@@ -45,6 +46,10 @@ def remove_ground(xyz: np.ndarray, distance_m: float, *, seed: int = 0) -> np.nd
     if normal[2] < 0:
         normal, d = -normal, -d
     height = (np.asarray(xyz) @ normal + d) / np.linalg.norm(normal)
+    # the ground is under the pile: a plane with many points beneath it is a rock face (a
+    # cloud whose ground is already gone), not the ground
+    if np.mean(height < -distance_m) > 0.1:
+        return np.ones(len(xyz), bool)
     return height > distance_m
 
 

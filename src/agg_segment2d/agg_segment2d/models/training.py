@@ -7,13 +7,13 @@ photos with less surprise. Seeded, resumable from the checkpoint beside the outp
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
+from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
 
 __all__ = ["ARCHITECTURES", "StockpileCrops", "TrainConfig", "train"]
 
@@ -169,14 +169,13 @@ class _UNetTask:
 
 def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config=None,
           *, progress: bool = True, log=print) -> dict:
-    """Train `config.architecture`, checkpointing every epoch to `<out>.ckpt` and resuming
-    from it; the final weights go to `out` (float16) with how they were made."""
-    from tqdm import tqdm
-
+    """Train `config.architecture` (agg_core's loop: checkpoint every epoch to `<out>.ckpt`,
+    resumed from; warm-up then a drop for the last quarter); the final weights go to `out`
+    (float16) with how they were made."""
     if config.architecture not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)
-    checkpoint_path = out.with_suffix(out.suffix + ".ckpt")
+    checkpoint_path = checkpoint_path_for(out)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
     task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config)
@@ -191,38 +190,10 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
     generator = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch_size, shuffle=True, collate_fn=task.collate,
                                          generator=generator, drop_last=len(data) > config.batch_size)
-    # one per-step schedule: linear warm-up (from random initialisation the first steps blow
-    # up at the full rate), then a tenfold drop for the last quarter of the epochs
-    decay_step = int(0.75 * config.epochs * len(loader))
-    schedule = torch.optim.lr_scheduler.LambdaLR(
-        optimiser, lambda step: min(1.0, (step + 1) / config.warmup_steps) * (0.1 if step >= decay_step else 1.0))
-    start_epoch, history = 0, []
-    if checkpoint_path.is_file():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimiser"])
-        schedule.load_state_dict(state["schedule"])
-        start_epoch, history = state["epoch"], state["history"]
-        log(f"resuming from {checkpoint_path} after epoch {start_epoch}")
-    for epoch in range(start_epoch, config.epochs):
-        torch.manual_seed(config.seed + epoch)
-        model.train()
-        started, losses = time.monotonic(), []
-        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not progress, unit="batch")
-        for batch in bar:
-            loss = task.loss(*batch, device)
-            optimiser.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(parameters, 10.0)
-            optimiser.step()
-            schedule.step()
-            losses.append(float(loss.detach()))
-            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}")
-        history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)) if losses else float("nan"),
-                        "seconds": time.monotonic() - started})
-        torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
-                    "epoch": epoch + 1, "history": history}, checkpoint_path)
-        log(f"epoch {epoch + 1}: loss {history[-1]['loss']:.3f} ({history[-1]['seconds']:.0f} s, {device})")
+    schedule = warmup_then_drop(optimiser, warmup_steps=config.warmup_steps, total_steps=config.epochs * len(loader))
+    history = run_epochs(model, optimiser, schedule, lambda epoch: loader, lambda batch, step: task.loss(*batch, device),
+                         epochs=config.epochs, checkpoint_path=checkpoint_path, seed=config.seed, device=device,
+                         progress=progress, log=log)
     metadata = {"dataset": str(dataset), "train": asdict(config), "history": history, "device": device}
     task.save(out, metadata)
     return metadata

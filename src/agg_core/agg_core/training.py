@@ -1,0 +1,68 @@
+"""The training loop every model here shares: seeded epochs, a per-step learning-rate
+schedule (linear warm-up, then a tenfold drop for the last quarter), gradient clipping, a
+checkpoint beside the output after every epoch (`OUT.ckpt`) that a rerun resumes from, and
+a progress bar. Models bring their own data and loss. torch is imported by the callers."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+__all__ = ["checkpoint_path_for", "run_epochs", "warmup_then_drop"]
+
+
+def checkpoint_path_for(out: Path) -> Path:
+    out = Path(out)
+    return out.with_suffix(out.suffix + ".ckpt")
+
+
+def warmup_then_drop(optimiser, *, warmup_steps: int, total_steps: int, drop_at: float = 0.75):
+    """Linear warm-up (from random initialisation the first steps blow up at the full rate),
+    then a tenfold drop after `drop_at` of the steps."""
+    drop_step = int(drop_at * total_steps)
+    return torch.optim.lr_scheduler.LambdaLR(
+        optimiser, lambda step: min(1.0, (step + 1) / max(warmup_steps, 1)) * (0.1 if step >= drop_step else 1.0))
+
+
+def run_epochs(model: torch.nn.Module, optimiser, schedule, batches: Callable[[int], Iterable],
+               loss_of: Callable[[object, int], torch.Tensor], *, epochs: int, checkpoint_path: Path, seed: int,
+               device: str, progress: bool = True, log=print, max_grad_norm: float = 10.0) -> list[dict]:
+    """Train for `epochs`, `batches(epoch)` giving that epoch's batches and `loss_of(batch,
+    step)` the loss; resumes from `checkpoint_path` when it exists. Returns the history."""
+    from tqdm import tqdm
+
+    parameters = [p for p in model.parameters() if p.requires_grad]
+    start_epoch, history, step = 0, [], 0
+    if Path(checkpoint_path).is_file():
+        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        schedule.load_state_dict(state["schedule"])
+        start_epoch, history = state["epoch"], state["history"]
+        step = state.get("step", schedule.last_epoch)
+        log(f"resuming from {checkpoint_path} after epoch {start_epoch}")
+    for epoch in range(start_epoch, epochs):
+        torch.manual_seed(seed + epoch)
+        model.train()
+        started, losses = time.monotonic(), []
+        bar = tqdm(batches(epoch), desc=f"epoch {epoch + 1}/{epochs}", disable=not progress, unit="batch")
+        for batch in bar:
+            loss = loss_of(batch, step)
+            optimiser.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(parameters, max_grad_norm)
+            optimiser.step()
+            schedule.step()
+            step += 1
+            losses.append(float(loss.detach()))
+            bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}")
+        history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)) if losses else float("nan"),
+                        "seconds": time.monotonic() - started})
+        torch.save({"model": model.state_dict(), "optimiser": optimiser.state_dict(), "schedule": schedule.state_dict(),
+                    "epoch": epoch + 1, "history": history, "step": step}, checkpoint_path)
+        log(f"epoch {epoch + 1}: loss {history[-1]['loss']:.3f} ({history[-1]['seconds']:.0f} s, {device})")
+    return history

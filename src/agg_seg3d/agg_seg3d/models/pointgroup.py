@@ -1,0 +1,334 @@
+"""PointGroup for stockpile clouds (seed ch. 8; Jiang et al., CVPR 2020), customised as the
+seed does: coordinates only (rock colour varies too much to help), a sparse-convolution
+U-Net backbone, a per-point offset towards the instance centre, breadth-first clustering
+within a radius on the shifted (Q) and the original (P) coordinates, a ScoreNet (a second,
+small sparse U-Net over each proposal) ranking the proposals, and 3D non-maximum
+suppression.
+
+One change from the seed: it removed PointGroup's semantic branch because its clouds held
+only rocks; our scans (and users' LiDAR scans) keep the ground, so a one-logit rock/ground
+branch stays. The network works on voxels (`voxel_m`); points take their voxel's label.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+import torch
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from torch import nn
+
+from agg_seg3d.models.sparse import SparseDown, SparseResBlock, SparseUp, SubMConv3d, VoxelHierarchy, voxelise
+
+__all__ = ["PointGroupConfig", "PointGroupNet", "PointGroupSegmenter", "VoxelScene", "build_pointgroup",
+           "cluster_by_radius", "load_pointgroup", "non_maximum_suppression", "proposal_iou_targets", "save_pointgroup"]
+
+#: settings of the network itself, kept in the weights file; the others only decode its
+#: output, their defaults are the values chosen on the validation piles (README)
+ARCHITECTURE_FIELDS = ("voxel_m", "widths", "score_widths")
+INPUT_FEATURES = 4          # 1, and where the voxel's points lie inside it (x, y, z in voxel units)
+
+
+@dataclass(frozen=True)
+class PointGroupConfig:
+    voxel_m: float = 0.015
+    widths: tuple[int, ...] = (16, 32, 48, 64, 96)     # per U-Net level (voxels 1.5, 3, 6, 12, 24 cm)
+    score_widths: tuple[int, ...] = (16, 32)
+    # decoding: defaults chosen on the validation piles (data/piles_val; README)
+    cluster_radius_m: float = 0.02                     # breadth-first clustering radius (P and Q)
+    min_cluster_voxels: int = 8
+    min_shifted_neighbours: int = 5                    # > 1: core points only grow Q clusters (DBSCAN)
+    extra_shifted_radii_m: tuple[float, ...] = (0.015, 0.03)   # more Q proposals (ScoreNet + NMS choose)
+    max_original_cluster_voxels: int = 4000            # larger P clusters are many rocks joined
+    foreground_threshold: float = 0.5
+    score_threshold: float = 0.09
+    nms_iou: float = 0.3
+    min_instance_points: int = 30
+    body_radius_m: float = 0.0                         # > 0: keep each rock's largest connected part
+    fill_radius_m: float = 0.04                        # > 0: unassigned rock voxels join the nearest rock (Q)
+
+
+DECODING_FIELDS = tuple(f.name for f in fields(PointGroupConfig) if f.name not in ARCHITECTURE_FIELDS)
+
+
+@dataclass
+class VoxelScene:
+    """A cloud voxelised for the network: voxel coordinates and features, the mean point
+    of each voxel, and every point's voxel."""
+    coords: np.ndarray            # (V, 4) batch, i, j, k
+    features: np.ndarray          # (V, INPUT_FEATURES) float32
+    position: np.ndarray          # (V, 3) mean of the voxel's points, m
+    point_voxel: np.ndarray       # (N,) voxel of each point
+
+    @classmethod
+    def from_points(cls, xyz: np.ndarray, voxel_m: float) -> VoxelScene:
+        xyz = np.asarray(xyz, np.float64)
+        coords, point_voxel = voxelise(xyz, voxel_m)
+        count = np.bincount(point_voxel, minlength=len(coords)).astype(np.float64)
+        position = np.stack([np.bincount(point_voxel, xyz[:, axis], len(coords)) for axis in range(3)], 1) / count[:, None]
+        inside = position / voxel_m - coords[:, 1:] - 0.5
+        features = np.c_[np.ones(len(coords)), inside].astype(np.float32)
+        return cls(coords, features, position, point_voxel)
+
+    def voxel_labels(self, point_labels: np.ndarray) -> np.ndarray:
+        """Majority point label of each voxel."""
+        point_labels = np.asarray(point_labels, np.int64)
+        width = int(point_labels.max()) + 1 if len(point_labels) else 1
+        pairs, counts = np.unique(self.point_voxel * width + point_labels, return_counts=True)
+        voxel, label = pairs // width, pairs % width
+        order = np.lexsort((-counts, voxel))
+        first = np.r_[True, voxel[order][1:] != voxel[order][:-1]]
+        labels = np.zeros(len(self.coords), np.int64)
+        labels[voxel[order][first]] = label[order][first]
+        return labels
+
+
+class ScoreNet(nn.Module):
+    """A small sparse U-Net over each proposal's voxels (proposal = batch index), max-pooled
+    to one objectness logit per proposal."""
+
+    def __init__(self, in_channels: int, widths: tuple[int, ...]):
+        super().__init__()
+        self.stem = SubMConv3d(in_channels + 3, widths[0])
+        self.encoders = nn.ModuleList([SparseResBlock(w, w) for w in widths])
+        self.downs = nn.ModuleList([SparseDown(widths[i], widths[i + 1]) for i in range(len(widths) - 1)])
+        self.ups = nn.ModuleList([SparseUp(widths[i + 1], widths[i]) for i in range(len(widths) - 1)])
+        self.decoders = nn.ModuleList([SparseResBlock(2 * widths[i], widths[i]) for i in range(len(widths) - 1)])
+        self.norm = nn.BatchNorm1d(widths[0])
+        self.head = nn.Linear(widths[0], 1)
+
+    def forward(self, features: torch.Tensor, hierarchy: VoxelHierarchy, proposal: torch.Tensor, count: int):
+        x = _unet(self, self.stem(features, hierarchy.neighbours[0], hierarchy.neighbours_inverse[0]), hierarchy)
+        x = torch.relu(self.norm(x))
+        pooled = x.new_full((count, x.shape[1]), -1e4).scatter_reduce(
+            0, proposal[:, None].expand_as(x), x, reduce="amax", include_self=True)
+        return self.head(pooled).squeeze(1)
+
+
+def _unet(net, x: torch.Tensor, hierarchy: VoxelHierarchy) -> torch.Tensor:
+    h = hierarchy
+    skips = []
+    for level, encoder in enumerate(net.encoders):
+        x = encoder(x, h.neighbours[level], h.neighbours_inverse[level])
+        if level < len(net.downs):
+            skips.append(x)
+            x = net.downs[level](x, h.children[level], h.children_inverse[level])
+    for level in reversed(range(len(net.ups))):
+        x = net.ups[level](x, h.spread_index[level], h.spread_inverse[level])
+        x = net.decoders[level](torch.cat([skips[level], x], 1), h.neighbours[level], h.neighbours_inverse[level])
+    return x
+
+
+class PointGroupNet(nn.Module):
+    def __init__(self, config: PointGroupConfig):
+        super().__init__()
+        widths = config.widths
+        self.config = config
+        self.stem = SubMConv3d(INPUT_FEATURES, widths[0])
+        self.encoders = nn.ModuleList([SparseResBlock(w, w) for w in widths])
+        self.downs = nn.ModuleList([SparseDown(widths[i], widths[i + 1]) for i in range(len(widths) - 1)])
+        self.ups = nn.ModuleList([SparseUp(widths[i + 1], widths[i]) for i in range(len(widths) - 1)])
+        self.decoders = nn.ModuleList([SparseResBlock(2 * widths[i], widths[i]) for i in range(len(widths) - 1)])
+        self.norm = nn.BatchNorm1d(widths[0])
+        self.foreground = nn.Sequential(nn.Linear(widths[0], widths[0]), nn.BatchNorm1d(widths[0]), nn.ReLU(),
+                                        nn.Linear(widths[0], 1))
+        self.offset = nn.Sequential(nn.Linear(widths[0], widths[0]), nn.BatchNorm1d(widths[0]), nn.ReLU(),
+                                    nn.Linear(widths[0], 3))
+        self.score_net = ScoreNet(widths[0], config.score_widths)
+
+    def forward(self, features: torch.Tensor, hierarchy: VoxelHierarchy):
+        """(voxel features, rock logit (V,), offset to the instance centre (V, 3) in m)."""
+        x = _unet(self, self.stem(features, hierarchy.neighbours[0], hierarchy.neighbours_inverse[0]), hierarchy)
+        x = torch.relu(self.norm(x))
+        return x, self.foreground(x).squeeze(1), self.offset(x)
+
+    def score(self, voxel_features: torch.Tensor, scene: VoxelScene, proposals: list[np.ndarray]) -> torch.Tensor:
+        """Objectness logit of each proposal (an array of voxel indices)."""
+        members = np.concatenate(proposals)
+        proposal = np.repeat(np.arange(len(proposals)), [len(p) for p in proposals])
+        coords = np.c_[proposal, scene.coords[members, 1:]]
+        centres = np.stack([scene.position[p].mean(axis=0) for p in proposals])
+        relative = (scene.position[members] - centres[proposal]) / 0.1
+        hierarchy = VoxelHierarchy(coords, len(self.config.score_widths))
+        features = torch.cat([voxel_features[torch.from_numpy(members)],
+                              torch.from_numpy(relative.astype(np.float32)).to(voxel_features.device)], 1)
+        return self.score_net(features, hierarchy, torch.from_numpy(proposal).to(voxel_features.device), len(proposals))
+
+
+def build_pointgroup(config: PointGroupConfig = PointGroupConfig(), *, seed: int = 0) -> PointGroupNet:
+    torch.manual_seed(seed)
+    return PointGroupNet(config)
+
+
+def hierarchy_for(scene: VoxelScene, config: PointGroupConfig) -> VoxelHierarchy:
+    return VoxelHierarchy(scene.coords, len(config.widths))
+
+
+def cluster_by_radius(points: np.ndarray, radius: float, min_size: int, max_size: int | None = None, *,
+                      min_neighbours: int = 1) -> list[np.ndarray]:
+    """Breadth-first clustering: the connected components of the graph joining points closer
+    than `radius` (PointGroup's BFS), kept when min_size..max_size long. With
+    `min_neighbours` > 1 only points with that many neighbours within the radius grow a
+    cluster (DBSCAN's core points; the rest join their nearest core point or none): in a
+    pile the shifted points of touching rocks are joined by thin bridges of badly shifted
+    ones, which a plain BFS follows. scipy's KD-tree and connected components do the work."""
+    if len(points) < max(min_size, 1):
+        return []
+    tree = cKDTree(points)
+    core = np.arange(len(points))
+    if min_neighbours > 1:
+        core = np.nonzero(tree.query_ball_point(points, radius, return_length=True) >= min_neighbours)[0]
+        if len(core) == 0:
+            return []
+    core_tree = cKDTree(points[core]) if len(core) < len(points) else tree
+    pairs = core_tree.query_pairs(radius, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(len(core), len(core)))
+    count, core_component = connected_components(graph, directed=False)
+    component = np.full(len(points), -1)
+    component[core] = core_component
+    if len(core) < len(points):
+        rest = np.setdiff1d(np.arange(len(points)), core, assume_unique=True)
+        distance, nearest = core_tree.query(points[rest], distance_upper_bound=radius)
+        reached = np.isfinite(distance)
+        component[rest[reached]] = core_component[nearest[reached]]
+    members = np.nonzero(component >= 0)[0]
+    order = members[np.argsort(component[members], kind="stable")]
+    groups = np.split(order, np.cumsum(np.bincount(component[members], minlength=count))[:-1])
+    return [g for g in groups if len(g) >= min_size and (max_size is None or len(g) <= max_size)]
+
+
+def propose(position: np.ndarray, offset: np.ndarray, rock: np.ndarray, config: PointGroupConfig) -> list[np.ndarray]:
+    """Proposals (voxel index arrays) from the rock voxels clustered on Q = P + offset and on P."""
+    candidates = np.nonzero(rock)[0]
+    shifted = []
+    for radius in (config.cluster_radius_m, *config.extra_shifted_radii_m):
+        shifted += cluster_by_radius(position[candidates] + offset[candidates], radius, config.min_cluster_voxels,
+                                     min_neighbours=config.min_shifted_neighbours)
+    original = cluster_by_radius(position[candidates], config.cluster_radius_m, config.min_cluster_voxels,
+                                 config.max_original_cluster_voxels)
+    return [candidates[g] for g in shifted + original]
+
+
+def _incidence(proposals: list[np.ndarray], voxels: int) -> csr_matrix:
+    rows = np.repeat(np.arange(len(proposals)), [len(p) for p in proposals])
+    return csr_matrix((np.ones(len(rows), np.float32), (rows, np.concatenate(proposals))), shape=(len(proposals), voxels))
+
+
+def proposal_iou_targets(proposals: list[np.ndarray], voxel_instance: np.ndarray) -> np.ndarray:
+    """Each proposal's voxel IoU with the ground-truth instance it overlaps most."""
+    if not proposals:
+        return np.zeros(0)
+    ids, truth = np.unique(voxel_instance, return_inverse=True)
+    truth_matrix = csr_matrix((np.ones(len(truth), np.float32), (truth, np.arange(len(truth)))),
+                              shape=(len(ids), len(truth)))
+    truth_matrix = truth_matrix[ids > 0]
+    if truth_matrix.shape[0] == 0:
+        return np.zeros(len(proposals))
+    incidence = _incidence(proposals, len(voxel_instance))
+    intersection = (incidence @ truth_matrix.T).toarray()
+    sizes = np.asarray(incidence.sum(axis=1)).ravel()[:, None]
+    truth_sizes = np.asarray(truth_matrix.sum(axis=1)).ravel()[None, :]
+    return (intersection / np.maximum(sizes + truth_sizes - intersection, 1)).max(axis=1)
+
+
+def non_maximum_suppression(proposals: list[np.ndarray], scores: np.ndarray, voxels: int, iou: float) -> list[int]:
+    """Greedy 3D NMS on voxel-set IoU: highest score first, drop proposals overlapping a kept one."""
+    if not proposals:
+        return []
+    incidence = _incidence(proposals, voxels)
+    intersection = (incidence @ incidence.T).toarray()
+    sizes = np.diag(intersection)
+    overlap = intersection / np.maximum(sizes[:, None] + sizes[None, :] - intersection, 1)
+    kept: list[int] = []
+    suppressed = np.zeros(len(proposals), bool)
+    for index in np.argsort(-scores, kind="stable"):
+        if suppressed[index]:
+            continue
+        kept.append(int(index))
+        suppressed |= overlap[index] > iou
+    return kept
+
+
+class PointGroupSegmenter:
+    """`segment(xyz) -> labels` (0 ground or unassigned, 1..N rocks), the interface of the
+    geometric baseline; `instances(xyz)` also gives the scores."""
+
+    name = "pointgroup"
+
+    def __init__(self, weights, *, device: str | None = None, **decoding):
+        """decoding: PointGroupConfig decoding fields to override (None: keep)."""
+        self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        self.model, config, self.metadata = load_pointgroup(weights, device=self.device)
+        unknown = set(decoding) - set(DECODING_FIELDS)
+        if unknown:
+            raise ValueError(f"not decoding settings: {', '.join(sorted(unknown))} (choose {', '.join(DECODING_FIELDS)})")
+        self.config = replace(config, **{k: v for k, v in decoding.items() if v is not None})
+        self.model.config = self.config
+
+    @torch.inference_mode()
+    def instances(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(per-point labels, score of each label 1..N)."""
+        config = self.config
+        xyz = np.asarray(xyz, np.float64)
+        labels = np.zeros(len(xyz), np.int64)
+        if len(xyz) < config.min_instance_points:
+            return labels, np.zeros(0)
+        scene = VoxelScene.from_points(xyz, config.voxel_m)
+        features, rock_logit, offset = self.model(torch.from_numpy(scene.features).to(self.device),
+                                                  hierarchy_for(scene, config))
+        rock = torch.sigmoid(rock_logit).cpu().numpy() > config.foreground_threshold
+        offset_np = offset.double().cpu().numpy()
+        proposals = propose(scene.position, offset_np, rock, config)
+        if not proposals:
+            return labels, np.zeros(0)
+        scores = torch.sigmoid(self.model.score(features, scene, proposals)).cpu().numpy()
+        kept = [i for i in non_maximum_suppression(proposals, scores, len(scene.coords), config.nms_iou)
+                if scores[i] >= config.score_threshold]
+        voxel_label = np.zeros(len(scene.coords), np.int64)
+        kept_scores = []
+        points_per_voxel = np.bincount(scene.point_voxel, minlength=len(scene.coords))
+        for index in kept:        # highest score first: a voxel keeps the best proposal holding it
+            free = proposals[index][voxel_label[proposals[index]] == 0]
+            if config.body_radius_m > 0 and len(free) > 1:
+                # stray voxels (badly shifted ones clustered with another rock's centre) would
+                # stretch the rock's box; its body is the largest connected part
+                parts = cluster_by_radius(scene.position[free], config.body_radius_m, 1)
+                free = free[max(parts, key=len)] if parts else free
+            if points_per_voxel[free].sum() < config.min_instance_points:
+                continue
+            kept_scores.append(scores[index])
+            voxel_label[free] = len(kept_scores)
+        if config.fill_radius_m > 0 and kept_scores:
+            # rock voxels no kept proposal holds join the rock whose shifted voxels are
+            # nearest to their own shifted position, when one is that close
+            shifted = scene.position + offset_np
+            assigned, orphans = np.nonzero(voxel_label > 0)[0], np.nonzero(rock & (voxel_label == 0))[0]
+            if len(orphans):
+                distance, nearest = cKDTree(shifted[assigned]).query(shifted[orphans],
+                                                                     distance_upper_bound=config.fill_radius_m)
+                close = np.isfinite(distance)
+                voxel_label[orphans[close]] = voxel_label[assigned[nearest[close]]]
+        return voxel_label[scene.point_voxel], np.asarray(kept_scores, np.float64)
+
+    def segment(self, xyz: np.ndarray) -> np.ndarray:
+        return self.instances(xyz)[0]
+
+
+def save_pointgroup(path, model: PointGroupNet, config: PointGroupConfig, metadata: dict | None = None) -> None:
+    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    torch.save({"architecture": "pointgroup", "config": asdict(config), "state_dict": state,
+                "metadata": metadata or {}}, path)
+
+
+def load_pointgroup(path, *, device: str = "cpu") -> tuple[PointGroupNet, PointGroupConfig, dict]:
+    """The network and its config: architecture from the file, decoding from the defaults."""
+    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    settings = checkpoint["config"]
+    config = PointGroupConfig(voxel_m=float(settings["voxel_m"]), widths=tuple(settings["widths"]),
+                              score_widths=tuple(settings["score_widths"]))
+    model = build_pointgroup(config)
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in checkpoint["state_dict"].items()})
+    return model.to(device).eval(), config, checkpoint.get("metadata", {})

@@ -1,0 +1,131 @@
+"""The stockpile PointGroup's parts without ROS: the plain-torch sparse convolutions against
+torch's dense ones, their hand-written backward against autograd's, clustering, NMS, the
+score targets, a tiny training run that resumes, and `agg eval seg3d` on its weights."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from agg_seg3d.models.pointgroup import VoxelScene, cluster_by_radius, non_maximum_suppression, proposal_iou_targets
+from agg_seg3d.models.sparse import SparseDown, SparseUp, SubMConv3d, VoxelHierarchy, _gather_rows
+from agg_seg3d.models.training import TrainConfig, augment_scan
+from test_seg3d_baseline import _two_rocks_on_ground
+
+
+def _random_voxels(seed=0, count=300, side=8):
+    rng = np.random.default_rng(seed)
+    return np.unique(np.c_[np.zeros(count, np.int64), rng.integers(0, side, (count, 3))], axis=0)
+
+
+def _dense(coords, features, side):
+    grid = torch.zeros(1, features.shape[1], side, side, side, dtype=features.dtype)
+    grid[0, :, coords[:, 1], coords[:, 2], coords[:, 3]] = features.T
+    return grid
+
+
+def test_submanifold_convolution_equals_dense_convolution_at_the_occupied_voxels():
+    torch.manual_seed(0)
+    coords = _random_voxels()
+    hierarchy = VoxelHierarchy(coords, 2)
+    features = torch.randn(len(coords), 3, dtype=torch.float64)
+    conv = SubMConv3d(3, 5).double()
+    sparse = conv(features, hierarchy.neighbours[0], hierarchy.neighbours_inverse[0])
+    # weight rows are (offset, in channel) with offsets in (dx, dy, dz) order, -1..1 each
+    kernel = conv.weight.detach().view(3, 3, 3, 3, 5).permute(4, 3, 0, 1, 2)
+    dense = torch.nn.functional.conv3d(_dense(coords, features, 8), kernel, padding=1)
+    expected = dense[0, :, coords[:, 1], coords[:, 2], coords[:, 3]].T
+    assert torch.allclose(sparse, expected, atol=1e-10)
+
+
+def test_down_and_up_equal_dense_strided_and_transposed_convolutions():
+    torch.manual_seed(1)
+    coords = _random_voxels(1)
+    hierarchy = VoxelHierarchy(coords, 2)
+    coarse = hierarchy.coords[1]
+    features = torch.randn(len(coords), 2, dtype=torch.float64)
+    down = SparseDown(2, 4).double().eval()
+    sparse = down(features, hierarchy.children[0], hierarchy.children_inverse[0])
+    kernel = down.weight.detach().view(2, 2, 2, 2, 4).permute(4, 3, 0, 1, 2)
+    activated = torch.relu(down.norm(features))                 # BN (eval: identity stats) and ReLU come first
+    dense = torch.nn.functional.conv3d(_dense(coords, activated, 8), kernel, stride=2)
+    assert torch.allclose(sparse, dense[0, :, coarse[:, 1], coarse[:, 2], coarse[:, 3]].T, atol=1e-10)
+    up = SparseUp(4, 3).double().eval()
+    coarse_features = torch.randn(len(coarse), 4, dtype=torch.float64)
+    sparse_up = up(coarse_features, hierarchy.spread_index[0], hierarchy.spread_inverse[0])
+    transposed = up.weight.detach().view(4, 2, 2, 2, 3).permute(0, 4, 1, 2, 3)
+    dense_up = torch.nn.functional.conv_transpose3d(_dense(coarse, torch.relu(up.norm(coarse_features)), 4),
+                                                    transposed, stride=2)
+    assert torch.allclose(sparse_up, dense_up[0, :, coords[:, 1], coords[:, 2], coords[:, 3]].T, atol=1e-10)
+
+
+def test_gather_backward_equals_autograd():
+    hierarchy = VoxelHierarchy(_random_voxels(2, 400, 9), 3)
+    for level in range(2):
+        for index, inverse, rows in ((hierarchy.neighbours[level], hierarchy.neighbours_inverse[level], hierarchy.size(level)),
+                                     (hierarchy.children[level], hierarchy.children_inverse[level], hierarchy.size(level)),
+                                     (hierarchy.spread_index[level], hierarchy.spread_inverse[level],
+                                      8 * hierarchy.size(level + 1))):
+            x = torch.randn(rows, 4, dtype=torch.float64, requires_grad=True)
+            weights = torch.randn(*index.shape, 4, dtype=torch.float64)
+            (_gather_rows(x, index, inverse) * weights).sum().backward()
+            ours, x.grad = x.grad.clone(), None
+            (torch.cat([x, x.new_zeros(1, 4)])[index] * weights).sum().backward()
+            assert torch.allclose(ours, x.grad)
+
+
+def test_clustering_nms_and_score_targets():
+    rng = np.random.default_rng(0)
+    blobs = np.concatenate([rng.normal(0, 0.005, (50, 3)), rng.normal(0.2, 0.005, (40, 3)), [[1.0, 1.0, 1.0]]])
+    clusters = cluster_by_radius(blobs, 0.03, min_size=5)
+    assert sorted(len(c) for c in clusters) == [40, 50]
+    assert cluster_by_radius(blobs, 0.03, min_size=5, max_size=45)[0].size == 40
+    truth = np.r_[np.ones(50, np.int64), np.full(40, 2), 0]
+    proposals = [np.arange(50), np.arange(45), np.arange(50, 90), np.arange(0, 90)]
+    iou = proposal_iou_targets(proposals, truth)
+    assert iou == pytest.approx([1.0, 0.9, 1.0, 50 / 90])
+    kept = non_maximum_suppression(proposals, np.array([0.9, 0.95, 0.8, 0.1]), len(truth), 0.3)
+    assert kept == [1, 2]             # the 45-voxel one outranks its near-duplicate; the merged one overlaps both
+
+
+def test_voxel_scene_labels_and_augmentation_are_deterministic():
+    xyz, truth = _two_rocks_on_ground()
+    scene = VoxelScene.from_points(xyz, 0.015)
+    labels = scene.voxel_labels(truth)
+    assert set(np.unique(labels)) == {0, 1, 2}
+    assert np.all(np.abs(scene.features[:, 1:]) <= 0.5 + 1e-6)
+    config = TrainConfig()
+    first = augment_scan(xyz.copy(), truth, config, np.random.default_rng([0, 1, 2]))
+    again = augment_scan(xyz.copy(), truth, config, np.random.default_rng([0, 1, 2]))
+    assert np.array_equal(first[0], again[0]) and np.array_equal(first[1], again[1])
+
+
+def test_tiny_training_resumes_and_its_weights_evaluate(tmp_path):
+    data = tmp_path / "piles"
+    data.mkdir()
+    for index in range(2):
+        xyz, truth = _two_rocks_on_ground(index)
+        np.savez_compressed(data / f"scene_{index:04d}.npz", xyz=xyz.astype(np.float32), instance_id=truth)
+    weights = tmp_path / "pg.pt"
+    command = [sys.executable, "-m", "agg_core.cli.main", "train", "seg3d", "--dataset", str(data), "--out",
+               str(weights), "--widths", "8,16", "--warmup", "2", "--quiet"]
+    first = subprocess.run(command + ["--epochs", "2"], capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert weights.is_file() and weights.with_suffix(".pt.ckpt").is_file()
+    second = subprocess.run(command + ["--epochs", "3"], capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr
+    assert "resuming from" in second.stdout + second.stderr and "3 epochs" in second.stdout
+    metadata = torch.load(weights, weights_only=True)["metadata"]
+    assert [h["epoch"] for h in metadata["history"]] == [1, 2, 3]
+    assert metadata["scenes"] == 2
+    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg3d", "--dataset", str(data),
+                           "--model", "pointgroup", "--weights", str(weights), "--quiet", "--json",
+                           str(tmp_path / "eval.json")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "pointgroup on 2 piles" in done.stdout
+    summary = json.loads((tmp_path / "eval.json").read_text())["summary"]
+    assert 0.0 <= summary["point_ap50"] <= 1.0 and summary["seconds"] > 0

@@ -1,0 +1,121 @@
+"""The stockpile_seg3d node replayed: the bundled LiDAR stockpile bag (the merged scan
+answered, rocks found against the bag's per-point truth, a labelled cloud for viewing), and
+a bag of bad clouds between good ones."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from agg_core.bag import BagWriter, message_definition
+from agg_core.bag.qos import RELIABLE_VOLATILE
+from agg_core.instance_metrics import label_iou_matrix, score_instances
+from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, stamp_to_ns
+from agg_core.testing import read_bag_messages
+
+REPO = Path(__file__).resolve().parents[1]
+LIDAR_BAG = REPO / "bags" / "sim_lidar_stockpile"
+MERGED = "/lidar/merged/points"
+OUTPUTS = ["/seg3d/instances", "/seg3d/labelled_cloud", "/diagnostics"]
+WEIGHTS = {"weights": os.environ["AGG_TEST_POINTGROUP"]} if "AGG_TEST_POINTGROUP" in os.environ else {}
+
+
+def _graph(**parameters):
+    return {"name": "stockpile_seg3d_test", "nodes": [{
+        "name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
+        "parameters": {"cloud_topic": MERGED, "queue_depth": 16, **WEIGHTS, **parameters}}]}
+
+
+def test_lidar_bag_replays_with_the_rocks_segmented(harness):
+    scan = read_bag_messages(LIDAR_BAG, [MERGED]).of(MERGED)[0]
+    truth = pointcloud2_to_structured(scan)["instance"].astype(np.int64)
+    recorded = harness.replay(LIDAR_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile clouds on", settle_s=15.0)
+    arrays = recorded.of("/seg3d/instances")
+    assert len(arrays) == 1 and stamp_to_ns(arrays[0].header.stamp) == stamp_to_ns(scan.header.stamp)
+    array = arrays[0]
+    assert array.header.frame_id == scan.header.frame_id and array.source_point_count == scan.width
+    predicted = np.zeros(len(truth), np.int64)
+    for instance in array.instances:
+        indices = np.asarray(instance.point_indices, np.int64)
+        assert instance.points.width == len(indices) and instance.label == "rock" and 0 <= instance.score <= 1
+        assert min(instance.bbox.size_m.x, instance.bbox.size_m.y, instance.bbox.size_m.z) >= 0
+        predicted[indices] = instance.id
+    scores = score_instances(label_iou_matrix(predicted, truth)[0])
+    assert scores.completeness >= 0.6 and scores.precision >= 0.7, scores
+    labelled = pointcloud2_to_structured(recorded.of("/seg3d/labelled_cloud")[0])
+    assert labelled.dtype.names == ("x", "y", "z", "instance_id") and len(labelled) == scan.width
+    assert set(np.unique(labelled["instance_id"])) == {0} | {i.id for i in array.instances}
+    counters = recorded.counters()
+    assert counters["received"] == counters["answered"] == 1 and counters["diagnosed"] == 0
+
+
+def _bad_clouds_bag(path: Path) -> Path:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    good = read_bag_messages(LIDAR_BAG, [MERGED]).of(MERGED)[0]
+    start = stamp_to_ns(good.header.stamp)
+    data = bytes(good.data)
+
+    def variant(kind: str, stamp: int) -> PointCloud2:
+        header = type(good.header)(stamp=ns_to_stamp(stamp), frame_id=good.header.frame_id)
+        cloud = PointCloud2(header=header, height=1, width=good.width, fields=list(good.fields), is_bigendian=False,
+                            point_step=good.point_step, row_step=good.row_step, data=data, is_dense=True)
+        if kind == "good":
+            return cloud
+        if kind == "nan points":
+            points = np.frombuffer(data, np.uint8).reshape(good.width, good.point_step).copy()
+            points[::7, 0:4] = np.frombuffer(np.float32(np.nan).tobytes(), np.uint8)
+            points[1::11, 4:8] = np.frombuffer(np.float32(np.inf).tobytes(), np.uint8)
+            cloud.data, cloud.is_dense = points.tobytes(), False
+            return cloud
+        if kind == "empty":
+            cloud.width, cloud.row_step, cloud.data = 0, 0, b""
+            return cloud
+        if kind == "no z":
+            cloud.fields = [f for f in good.fields if f.name != "z"]
+            return cloud
+        if kind == "int x":
+            cloud.fields = [PointField(name=f.name, offset=f.offset, datatype=PointField.INT32 if f.name == "x"
+                                       else f.datatype, count=f.count) for f in good.fields]
+            return cloud
+        if kind == "point step":
+            cloud.point_step = 12          # shorter than its fields
+            cloud.row_step = 12 * good.width
+            return cloud
+        if kind == "huge":
+            cloud.width, cloud.row_step = 3_000_000, 3_000_000 * good.point_step
+            return cloud
+        raise ValueError(kind)
+
+    plan = ["good", "empty", "no z", "int x", "point step", "huge", "nan points"]
+    with BagWriter(path) as writer:
+        writer.add_topic(MERGED, "sensor_msgs/msg/PointCloud2", message_definition("sensor_msgs/msg/PointCloud2"),
+                         [RELIABLE_VOLATILE])
+        for number, kind in enumerate(plan):
+            stamp = start + number * 500_000_000
+            writer.write(MERGED, stamp, serialize_message(variant(kind, stamp)))
+    return path
+
+
+def test_bad_clouds_are_diagnosed_and_good_ones_answered(harness, tmp_path):
+    bag = _bad_clouds_bag(tmp_path / "bad_clouds")
+    recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_points=1_000_000), ready_line="stockpile clouds on",
+                              settle_s=15.0)
+    start = stamp_to_ns(read_bag_messages(bag).of(MERGED)[0].header.stamp)
+    arrays = recorded.of("/seg3d/instances")
+    assert [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays] == [0, 6]
+    assert len(arrays[1].instances) > 0                  # the cloud with NaN and inf points still segmented
+    problems = [s.message for s in recorded.statuses() if not s.name.endswith(": counters")]
+    text = "\n".join(problems)
+    assert any("empty cloud" in m for m in problems), text
+    assert any("no field(s) z" in m for m in problems), text
+    assert any("'x' is int32" in m for m in problems), text
+    assert any("beyond point_step" in m for m in problems), text
+    assert any("exceeds the cap" in m for m in problems), text
+    assert any("not finite" in m for m in problems), text
+    labelled = pointcloud2_to_structured(recorded.of("/seg3d/labelled_cloud")[1])
+    assert np.isfinite(np.stack([labelled[a] for a in "xyz"])).all()
+    counters = recorded.counters()
+    assert counters["received"] == 7 and counters["answered"] == 2 and counters["diagnosed"] == 5
