@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import fpsample
 import numpy as np
 import open3d as o3d
+from agg_core.directions import fibonacci_directions
 from scipy.spatial.transform import Rotation
 
 from agg_capture.core.particles import Particle
@@ -50,10 +51,7 @@ class ShapePair:
 
 def sensor_positions(count: int, radius: float) -> np.ndarray:
     """Evenly spread points on a sphere (Fibonacci lattice), (count, 3)."""
-    index = np.arange(count) + 0.5
-    polar = np.arccos(1 - 2 * index / count)
-    azimuth = np.pi * (1 + 5**0.5) * index
-    return radius * np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=1)
+    return radius * fibonacci_directions(count)
 
 
 def disk_rays(sensor: np.ndarray, centre: np.ndarray, disk_radius: float, spacing: float) -> np.ndarray:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+from agg_core.directions import fibonacci_directions
 from agg_core.errors import AggError
 from agg_core.morphology3d import Morphology3D, is_closed, morphology_of_mesh
 from agg_core.units import INCH_M
@@ -112,16 +113,9 @@ def _sample_fer(category: SizeCategory, rng: np.random.Generator) -> float:
     return category.fer_median
 
 
-def _fibonacci_directions(count: int) -> np.ndarray:
-    index = np.arange(count) + 0.5
-    polar = np.arccos(1 - 2 * index / count)
-    azimuth = np.pi * (1 + 5**0.5) * index
-    return np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=1)
-
-
 def _polytope(semi_axes: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Convex rock body: ellipsoid tangent half-spaces plus fracture cuts."""
-    tangents = _fibonacci_directions(_TANGENT_PLANES)
+    tangents = fibonacci_directions(_TANGENT_PLANES)
     tangents = tangents @ _random_rotation(rng).T
     cuts = rng.normal(size=(int(rng.integers(6, 15)), 3))
     normals = np.vstack([tangents, cuts / np.linalg.norm(cuts, axis=1, keepdims=True)])

@@ -29,8 +29,6 @@ from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
 from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
 from agg_core.ros.worker import BoundedWorker, WorkItem
-from agg_seg3d.core.stockpile_cloud import CloudConfig, CloudSegmentation, segment_cloud
-from agg_seg3d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -38,6 +36,8 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2
 
 from agg_msgs.msg import Instance3D, Instance3DArray, OrientedBox
+from agg_seg3d.core.stockpile_cloud import CloudConfig, CloudSegmentation, segment_cloud
+from agg_seg3d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
 
 @dataclass(frozen=True)
