@@ -31,5 +31,6 @@ nodes:
     parameters:
       bag: bags/sim_conveyor
       wait_for_subscribers_s: 60.0
+      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
     on_exit: shutdown
     shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops

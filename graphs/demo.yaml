@@ -35,6 +35,7 @@ nodes:
       bag: bags/sim_conveyor
       rate: 2.0
       wait_for_subscribers_s: 60.0
+      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
       min_subscribers: 2               # three_view and the recorder
     on_exit: shutdown
     shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops

@@ -33,5 +33,6 @@ nodes:
     parameters:
       bag: bags/sim_stockpile_photos
       wait_for_subscribers_s: 60.0
+      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
     on_exit: shutdown
     shutdown_delay_s: 8.0            # the last photos are segmented before the graph stops

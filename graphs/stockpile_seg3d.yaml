@@ -30,5 +30,6 @@ nodes:
       bag: bags/sim_lidar_stockpile
       topics: [/lidar/merged/points]
       wait_for_subscribers_s: 60.0
+      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
     on_exit: shutdown
     shutdown_delay_s: 15.0           # the scan is segmented before the graph stops

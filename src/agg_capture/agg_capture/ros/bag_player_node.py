@@ -24,6 +24,7 @@ class BagPlayerParameters:
     duration_s: float = -1.0               # negative: the whole bag
     wait_for_subscribers_s: float = 10.0
     min_subscribers: int = 1
+    delay_s: float = 0.0
     linger_s: float = 30.0
 
 
@@ -36,6 +37,7 @@ _DESCRIPTIONS = {
     "duration_s": "play only this many seconds (negative: all)",
     "wait_for_subscribers_s": "max wait for every topic to have min_subscribers",
     "min_subscribers": "matched subscribers each topic waits for (e.g. a node and a recorder)",
+    "delay_s": "then wait this long before playing (a recorder of the nodes' outputs discovers them)",
     "linger_s": "max wait for reliable subscribers to acknowledge everything",
 }
 
@@ -52,7 +54,7 @@ class BagPlayerNode(Node):
         options = PlayOptions(rate=p.rate, loop=p.loop, topics=p.topics or None, start_offset_s=p.start_s,
                               duration_s=None if p.duration_s < 0 else p.duration_s,
                               wait_for_subscribers_s=p.wait_for_subscribers_s, min_subscribers=p.min_subscribers,
-                              linger_s=p.linger_s)
+                              linger_s=p.linger_s, delay_s=p.delay_s)
         return BagPlayer(self, BagReader(p.bag), options)
 
 

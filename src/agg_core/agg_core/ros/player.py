@@ -39,6 +39,8 @@ class PlayOptions:
     wait_for_subscribers_s: float = 10.0   # max wait for every topic to have min_subscribers
     min_subscribers: int = 1               # matched subscribers each topic waits for
     linger_s: float = 30.0                 # max wait for reliable subscribers to acknowledge
+    delay_s: float = 0.0                   # after the subscribers matched, wait this long: recorders
+                                           # of downstream nodes' outputs discover those publishers
     remap: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
 
     def __post_init__(self) -> None:
@@ -48,6 +50,8 @@ class PlayOptions:
             raise UsageError(f"--start must not be negative, got {self.start_offset_s}")
         if self.min_subscribers < 0:
             raise UsageError(f"--subscribers must not be negative, got {self.min_subscribers}")
+        if self.delay_s < 0:
+            raise UsageError(f"--delay must not be negative, got {self.delay_s}")
         if self.duration_s is not None and self.duration_s < 0:
             raise UsageError(f"--duration must not be negative, got {self.duration_s}")
 
@@ -146,6 +150,9 @@ class BagPlayer:
             self.log(f"fewer than {self.options.min_subscribers} subscriber(s) after "
                      f"{self.options.wait_for_subscribers_s:g} s on "
                      f"{', '.join(stats.unmatched_topics)}; playing anyway")
+        deadline = time.monotonic() + self.options.delay_s
+        while time.monotonic() < deadline and not self.stop_requested:
+            time.sleep(0.01)
         first_ns = last_ns = None
         begin_ns, _ = self.reader.time_bounds_ns()
         stats.bag_start_ns = begin_ns

@@ -141,14 +141,15 @@ class ThreeViewNode(Node):
         self.worker = BoundedWorker("three_view_worker", self._measure, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="triplet", why_slow="measuring is slower than the rig")
 
+        # outputs first: whoever sees our subscriptions (a player) finds the outputs announced
+        self.volume_publisher = self.create_publisher(ParticleVolume, "particle_volume", RESULT_QOS)
+        self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
         qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         prefix = p.camera_prefix.rstrip("/")
         for view in view_axes:
             base = f"{prefix}/{view}" if prefix else view
             self.create_subscription(Image, f"{base}/image_raw", lambda m, v=view: self.on_image(v, m), qos)
             self.create_subscription(CameraInfo, f"{base}/camera_info", lambda m, v=view: self.on_camera_info(v, m), qos)
-        self.volume_publisher = self.create_publisher(ParticleVolume, "particle_volume", RESULT_QOS)
-        self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
         self.create_timer(min(0.5, p.timeout_s / 2), self.expire_stale)
         topics = f"{self.get_namespace().rstrip('/')}{'/' + prefix if prefix else ''}/{{{','.join(view_axes)}}}/image_raw"
         self.get_logger().info(f"three-view rig on {topics}, "

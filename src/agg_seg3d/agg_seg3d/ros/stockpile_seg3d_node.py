@@ -91,9 +91,10 @@ class StockpileSeg3DNode(Node):
         self.worker = BoundedWorker("stockpile_seg3d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="cloud", why_slow="segmenting is slower than the scans")
         qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(PointCloud2, p.cloud_topic, self.on_cloud, qos)
         self.instances_publisher = self.create_publisher(Instance3DArray, "instances", RESULT_QOS)
         self.labelled_publisher = self.create_publisher(PointCloud2, "labelled_cloud", RESULT_QOS)
+        # input last: whoever sees our subscription (a player) finds the outputs announced
+        self.create_subscription(PointCloud2, p.cloud_topic, self.on_cloud, qos)
         self.get_logger().info(f"stockpile clouds on {p.cloud_topic}: model {p.model}, ground removal "
                                f"{'on' if p.remove_ground else 'off'}, density "
                                f"{p.density_per_m2 or 'as given'}")

@@ -115,13 +115,14 @@ class Stockpile2DNode(Node):
                                     policy=p.drop_policy, what="image", why_slow="segmenting is slower than the camera")
         qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         base = p.camera.rstrip("/")
-        self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
-        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
         self.instances_publisher = self.create_publisher(Instance2DArray, "instances", RESULT_QOS)
         self.labels_publisher = self.create_publisher(Image, "labels", RESULT_QOS)
         self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
         self.image_gradation_publisher = self.create_publisher(GradationReport, "image_gradation", RESULT_QOS)
         self.gradation_publisher = self.create_publisher(GradationReport, "gradation", RESULT_QOS)
+        # inputs last: whoever sees our subscriptions (a player) finds the outputs announced
+        self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
+        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
         self.get_logger().info(f"stockpile photos on {base}/image_raw: model {p.model}, ball "
                                f"{p.ball_diameter_m * 1000:.1f} mm, 3D FER {p.fer_3d}, Gs {p.specific_gravity}")
 
