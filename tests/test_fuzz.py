@@ -92,3 +92,29 @@ def test_view_layouts_are_validated(layout):
         assert isinstance(error, AggError)
         return
     assert matrix.shape == (2 * len(layout), 3) and (matrix.sum(axis=0) == 2).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(points=st.integers(0, 400), scale=st.sampled_from([0.0, 1e-4, 0.05, 1.0, 1e4]),
+       offset=st.sampled_from([0.0, 5e6]), bad=st.sampled_from([0.0, 0.1, 1.0]), flat=st.booleans(),
+       ground=st.booleans(), thin=st.booleans(), seed=st.integers(0, 2**16))
+def test_stockpile_clouds_of_any_shape_are_segmented_or_diagnosed(points, scale, offset, bad, flat, ground, thin, seed):
+    from agg_seg3d.core.geometric import GeometricSegmenter
+    from agg_seg3d.core.stockpile_cloud import CloudConfig, segment_cloud
+    from agg_seg3d.models.registry import make_segmenter
+
+    rng = np.random.default_rng(seed)
+    xyz = offset + scale * rng.normal(size=(points, 3))
+    if flat:
+        xyz[:, 2] = offset
+    xyz[rng.uniform(size=points) < bad] = rng.choice([np.nan, np.inf, -np.inf])
+    config = CloudConfig(remove_ground=ground, density_per_m2=25_000 if thin else 0.0)
+    for segmenter in (GeometricSegmenter(), _POINTGROUP.setdefault("model", make_segmenter("pointgroup"))):
+        result = segment_cloud(xyz, segmenter, config)
+        assert result.labels.shape == (points,)
+        assert not (result.labels[~np.isfinite(xyz).all(axis=1)] > 0).any()
+        for rock in result.instances:
+            assert np.all(result.labels[rock.point_indices] == rock.id) and np.isfinite(rock.size_m).all()
+
+
+_POINTGROUP: dict = {}

@@ -43,6 +43,8 @@ def remove_ground(xyz: np.ndarray, distance_m: float, *, seed: int = 0) -> np.nd
     plane, inliers = cloud.segment_plane(distance_threshold=distance_m, ransac_n=3, num_iterations=500)
     a, b, c, d = plane
     normal = np.array([a, b, c])
+    if not np.linalg.norm(normal) > 0:         # degenerate (coincident or collinear points): no plane
+        return np.ones(len(xyz), bool)
     if normal[2] < 0:
         normal, d = -normal, -d
     height = (np.asarray(xyz) @ normal + d) / np.linalg.norm(normal)
@@ -73,7 +75,10 @@ class GeometricSegmenter:
         # one orientation along the surface (propagated over a neighbour tree), then outwards
         # on the whole: a per-point rule (away from a centre, towards +z) flips normals on
         # the steep faces where two rocks meet, exactly where convexity must be judged
-        cloud.orient_normals_consistent_tangent_plane(config.neighbours)
+        try:
+            cloud.orient_normals_consistent_tangent_plane(config.neighbours)
+        except RuntimeError:       # qhull: coincident, collinear or coplanar-circle points, no surface
+            return labels
         normals = np.asarray(cloud.normals).copy()
         anchor = np.array([*points[:, :2].mean(axis=0), points[:, 2].min() - 1.0])
         if np.mean(np.einsum("ij,ij->i", normals, points - anchor)) < 0:
