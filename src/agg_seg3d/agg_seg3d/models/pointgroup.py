@@ -49,6 +49,7 @@ class PointGroupConfig:
     min_instance_points: int = 30
     body_radius_m: float = 0.0                         # > 0: keep each rock's largest connected part
     fill_radius_m: float = 0.04                        # > 0: unassigned rock voxels join the nearest rock (Q)
+    refine_neighbours: int = 8                         # > 0: border points choose their rock (0: voxel labels)
 
 
 DECODING_FIELDS = tuple(f.name for f in fields(PointGroupConfig) if f.name not in ARCHITECTURE_FIELDS)
@@ -311,10 +312,39 @@ class PointGroupSegmenter:
                                                                      distance_upper_bound=config.fill_radius_m)
                 close = np.isfinite(distance)
                 voxel_label[orphans[close]] = voxel_label[assigned[nearest[close]]]
-        return voxel_label[scene.point_voxel], np.asarray(kept_scores, np.float64)
+        labels = voxel_label[scene.point_voxel]
+        if config.refine_neighbours > 0 and kept_scores:
+            labels = _refine_points(xyz, labels, scene, voxel_label, offset_np, config.refine_neighbours)
+        return labels, np.asarray(kept_scores, np.float64)
 
     def segment(self, xyz: np.ndarray) -> np.ndarray:
         return self.instances(xyz)[0]
+
+
+def _refine_points(xyz: np.ndarray, labels: np.ndarray, scene: VoxelScene, voxel_label: np.ndarray,
+                   offset: np.ndarray, neighbours: int) -> np.ndarray:
+    """Points rather than voxels at the rocks' borders: each point's offset interpolated
+    (inverse distance) from its nearest voxels, and the point given to the rock, among those
+    voxels' rocks, whose shifted centre is nearest to it shifted. A voxel straddling two
+    rocks no longer gives both halves to one."""
+    k = min(neighbours, len(scene.coords))
+    distance, nearest = cKDTree(scene.position).query(xyz, k=k)
+    distance, nearest = distance.reshape(len(xyz), k), nearest.reshape(len(xyz), k)
+    weight = 1.0 / np.maximum(distance, 1e-4)
+    weight /= weight.sum(axis=1, keepdims=True)
+    shifted_points = xyz + np.einsum("nk,nkc->nc", weight, offset[nearest])
+    count = int(voxel_label.max()) + 1
+    shifted = scene.position + offset
+    members = np.bincount(voxel_label, minlength=count)
+    centres = np.stack([np.bincount(voxel_label, shifted[:, a], count) for a in range(3)], 1) / np.maximum(members, 1)[:, None]
+    candidates = voxel_label[nearest]
+    gap = np.linalg.norm(shifted_points[:, None, :] - centres[candidates], axis=2)
+    gap[candidates == 0] = np.inf
+    best = candidates[np.arange(len(xyz)), np.argmin(gap, axis=1)]
+    refined = labels.copy()
+    movable = (labels > 0) & np.isfinite(gap.min(axis=1))
+    refined[movable] = best[movable]
+    return refined
 
 
 def save_pointgroup(path, model: PointGroupNet, config: PointGroupConfig, metadata: dict | None = None) -> None:
