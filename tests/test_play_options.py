@@ -36,3 +36,16 @@ def test_recorded_transient_local_qos_is_offered(harness, shared_bags):
         assert re.search(r"Publisher: /agg_player reliability=reliable durability=transient_local", info), info
     finally:
         player.interrupt()
+
+
+def test_delay_waits_after_the_subscribers_matched(harness):
+    import time
+
+    recorder, output = harness.start_recorder(["/rig/camera/image_raw"], wait_for_topics=False)
+    started = time.monotonic()
+    code, text = harness.play(SMOKE, "--topics", "/rig/camera/image_raw", "--duration", "0.2", "--delay", "2.0")
+    assert code == 0, text
+    assert time.monotonic() - started >= 2.0
+    assert harness.stop_recorder(recorder, output).count("/rig/camera/image_raw") == 3
+    code, text = harness.play(SMOKE, "--delay", "-1")
+    assert code == 2 and "--delay must not be negative" in text

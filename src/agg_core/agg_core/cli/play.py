@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wait at most S seconds for every topic to have a subscriber (default 10)")
     parser.add_argument("--subscribers", type=int, default=1, metavar="N",
                         help="matched subscribers each topic waits for (default 1)")
+    parser.add_argument("--delay", type=float, default=0.0, metavar="S",
+                        help="then wait S seconds before the first message (a recorder of downstream outputs "
+                             "discovers them)")
     parser.add_argument("--linger", type=float, default=30.0, metavar="S",
                         help="wait at most S seconds for reliable subscribers to acknowledge (default 30)")
     parser.add_argument("--quiet", action="store_true", help="no summary line")
@@ -51,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics) if args.topics else None,
                           start_offset_s=args.start, duration_s=args.duration,
                           wait_for_subscribers_s=args.wait_for_subscribers, min_subscribers=args.subscribers,
-                          linger_s=args.linger,
+                          linger_s=args.linger, delay_s=args.delay,
                           remap=_remaps(args.remap))
     reader = BagReader(args.bag)
     with CliNode("agg_player", own_signals=True) as cli:

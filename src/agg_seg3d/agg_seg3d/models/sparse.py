@@ -2,8 +2,9 @@
 (Graham et al.'s SSC, as in spconv/MinkowskiEngine) on the occupied voxels only.
 
 Why by hand: spconv's CPU wheel installs here but its backward calls torch.cuda on this
-CUDA build of torch without a driver, and MinkowskiEngine/torchsparse have no wheels for it;
-the operations are a few gathers and matmuls, so autograd differentiates them as they are.
+CUDA build of torch without a driver, MinkowskiEngine's last release (2021) is a source build
+for torch 1.x and torchsparse is not on PyPI. The operations are a few gathers and matmuls;
+each gather has a backward of its own (`_Gather`), the rest is autograd's.
 
 A `VoxelHierarchy` holds the occupied voxels of one or more clouds (a batch index per voxel)
 at every level of the U-Net (level l has voxels 2^l times the base size), each level's
