@@ -20,6 +20,7 @@ from agg_core.errors import UsageError
 from agg_core.ros.convert import (
     ConversionError,
     pointcloud2_to_structured,
+    pointcloud2_to_xyz,
     stamp_to_ns,
     structured_to_pointcloud2,
     xyz_to_pointcloud2,
@@ -103,24 +104,18 @@ class StockpileSeg3DNode(Node):
         self.diagnostics.count("received")
         stamp = stamp_to_ns(message.header.stamp)
         try:
-            points = pointcloud2_to_structured(message, max_points=self.parameters.max_points)
-            names = points.dtype.names or ()
-            missing = [axis for axis in "xyz" if axis not in names]
-            if missing:
-                raise ConversionError(f"no field(s) {', '.join(missing)} (fields: {', '.join(names) or 'none'})")
-            for axis in "xyz":
-                if points.dtype[axis].kind != "f" or points.dtype[axis].shape:
-                    raise ConversionError(f"field {axis!r} is {points.dtype[axis]}, expected float32 or float64")
-            if len(points) == 0:
+            # the one conversion every cloud consumer uses: layout, x/y/z present and float
+            xyz = pointcloud2_to_xyz(message, skip_nans=False, max_points=self.parameters.max_points).astype(np.float64)
+            if len(xyz) == 0:
                 raise ConversionError("empty cloud (0 points)")
+            colour = None
+            if self.parameters.keep_colour:
+                points = pointcloud2_to_structured(message, max_points=self.parameters.max_points)
+                present = [n for n in _COLOUR_FIELDS if n in (points.dtype.names or ())]
+                colour = points[present] if present else None
         except ConversionError as error:
             self.diagnostics.diagnose("cloud", f"cloud at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
-        xyz = np.stack([points[axis] for axis in "xyz"], axis=-1).astype(np.float64)
-        colour = None
-        if self.parameters.keep_colour:
-            present = [n for n in _COLOUR_FIELDS if n in names]
-            colour = points[present] if present else None
         self.worker.submit(WorkItem((xyz, colour, message.header), stamp))
 
     def destroy_node(self) -> None:
