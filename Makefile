@@ -25,11 +25,19 @@ demo: setup
 	@$(DEMO_ENV) $(AGG) launch graphs/stockpile_2d.yaml
 	@echo "== gradation report of the recorded results (histograms and percent passing, truth dashed)"
 	@$(AGG) report out/stockpile_2d/results --out out/demo/stockpile_2d_report --truth bags/sim_stockpile_photos/ground_truth.json
-	@echo "== agg launch graphs/stockpile_seg3d.yaml (LiDAR stockpile scan -> stockpile_seg3d -> recorder)"
-	@rm -rf out/stockpile_seg3d
-	@$(DEMO_ENV) $(AGG) launch graphs/stockpile_seg3d.yaml
+	@echo "== the main job: agg launch graphs/lidar_stockpile.yaml (LiDAR stockpile scan -> stockpile_seg3d -> shape_completion -> recorder; the stockpile's gradation reports echoed)"
+	@rm -rf out/lidar_stockpile
+	@$(DEMO_ENV) $(AGG) launch graphs/lidar_stockpile.yaml
+	@echo "== what the graph recorded"
+	@$(AGG) bag info out/lidar_stockpile/results
 	@echo "== the segmented scan against the bag's per-point truth"
-	@$(PY) tools/demo_seg3d_report.py out/stockpile_seg3d/results bags/sim_lidar_stockpile
+	@$(PY) tools/demo_seg3d_report.py out/lidar_stockpile/results bags/sim_lidar_stockpile --png out/demo/stockpile_seg3d.png
+	@echo "== the completed rocks against the bag's per-rock truth; pictures of the segmented and completed pile"
+	@$(PY) tools/demo_stockpile_report.py out/lidar_stockpile/results bags/sim_lidar_stockpile --out out/demo/lidar_stockpile
+	@echo "== stockpile report: 3D gradations of the rocks with SP >= 0.75 (truth dashed), pile pictures"
+	@$(AGG) report out/lidar_stockpile/results --out out/demo/lidar_stockpile_report \
+		--truth out/demo/lidar_stockpile/truth.json --picture out/demo/lidar_stockpile/pile.png \
+		--title "LiDAR stockpile: segmented, completed, SP >= 0.75"
 
 test: setup
 	@$(PY) -m pytest -q -ra
@@ -43,6 +51,7 @@ bench: setup
 	@$(PY) tools/bench_three_view.py
 	@$(PY) tools/bench_seg2d.py
 	@$(PY) tools/bench_seg3d.py
+	@$(DEMO_ENV) $(PY) tools/bench_stockpile.py
 	@echo "== sustained load, 10 minutes each (three_view at 10 Hz of 1.2 MP triplets; recorder at 10 Hz of 200k-point clouds)"
 	@$(PY) tools/load_three_view.py --duration 600
 	@$(PY) tools/load_recorder.py --duration 600

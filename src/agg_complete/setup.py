@@ -6,6 +6,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={package_name: ["weights/*.pt"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -18,6 +19,14 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "shape_completion = agg_complete.ros.shape_completion_node:main",
+        ],
+        "agg.eval": [
+            "completion = agg_complete.cli.eval_completion",
+            "stockpile = agg_complete.cli.eval_stockpile",
+        ],
+        "agg.train": [
+            "completion = agg_complete.cli.train_completion",
         ],
     },
 )

@@ -12,9 +12,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Gradation", "MetricSummary", "gradation", "log_bin_edges", "summarise_metric"]
+__all__ = ["STANDARD_BINS", "Gradation", "MetricSummary", "gradation", "log_bin_edges", "summarise_metric"]
 
 PERCENTILES = (10.0, 30.0, 50.0, 60.0, 90.0)     # D10, D30, D50, D60, D90
+
+
+def log_bin_edges(low: float, high: float, per_decade: int = 10) -> np.ndarray:
+    """Sieve-like geometric edges covering [low, high]."""
+    if not (0 < low < high):
+        raise ValueError(f"bin range must satisfy 0 < low < high, got {low}, {high}")
+    start, stop = np.floor(np.log10(low) * per_decade), np.ceil(np.log10(high) * per_decade)
+    return 10 ** (np.arange(start, stop + 1) / per_decade)
+
+
+# The bins every report uses (2D photos and completed 3D rocks alike, so their curves compare):
+# metric -> (unit, edges). ESD 5 mm - 2 m, FER 1 - 10, mass 1 g - 5 t.
+STANDARD_BINS = {"equivalent_diameter_m": ("m", log_bin_edges(0.005, 2.0)),
+                 "flat_elongated_ratio": ("1", log_bin_edges(1.0, 10.0, 20)),
+                 "mass_kg": ("kg", log_bin_edges(0.001, 5000.0))}
 
 
 @dataclass(frozen=True)
@@ -38,14 +53,6 @@ def summarise_metric(name: str, unit: str, values, percentiles=PERCENTILES) -> M
         return MetricSummary(name, unit, 0, nan, nan, nan, nan, tuple(percentiles), tuple(nan for _ in percentiles))
     return MetricSummary(name, unit, len(values), float(values.mean()), float(values.std()), float(values.min()),
                          float(values.max()), tuple(percentiles), tuple(float(v) for v in np.percentile(values, percentiles)))
-
-
-def log_bin_edges(low: float, high: float, per_decade: int = 10) -> np.ndarray:
-    """Sieve-like geometric edges covering [low, high]."""
-    if not (0 < low < high):
-        raise ValueError(f"bin range must satisfy 0 < low < high, got {low}, {high}")
-    start, stop = np.floor(np.log10(low) * per_decade), np.ceil(np.log10(high) * per_decade)
-    return 10 ** (np.arange(start, stop + 1) / per_decade)
 
 
 @dataclass

@@ -24,6 +24,7 @@ from scipy.spatial import ConvexHull
 from agg_core.errors import AggError
 
 __all__ = [
+    "COMPARED_INDICES",
     "Morphology3D",
     "MorphologyError",
     "OrientedBox",
@@ -32,6 +33,7 @@ __all__ = [
     "minimum_volume_box",
     "morphology_of_mesh",
     "morphology_of_points",
+    "percentage_errors",
 ]
 
 
@@ -270,3 +272,15 @@ def _poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarra
     if len(faces) < 4 or not is_closed(faces):
         return None
     return np.asarray(mesh.vertices), faces
+
+
+# The indices the completion and stockpile validations compare (seed ch. 9 and 10).
+COMPARED_INDICES = ("equivalent_spherical_diameter_m", "shortest_dimension_m", "intermediate_dimension_m",
+                    "longest_dimension_m", "flat_elongated_ratio", "surface_area_m2", "volume_m3")
+
+
+def percentage_errors(estimate: Morphology3D, truth: Morphology3D,
+                      indices: tuple[str, ...] = COMPARED_INDICES) -> dict[str, float]:
+    """Signed percentage error of each index, 100 (estimate / truth - 1): the terms of the
+    seed's MAPE (their mean absolute value) and MPE (their mean)."""
+    return {name: 100.0 * (float(getattr(estimate, name)) / float(getattr(truth, name)) - 1.0) for name in indices}

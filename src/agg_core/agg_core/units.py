@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-__all__ = ["INCH_M", "POUND_KG", "inches_to_metres", "kg_to_pounds", "metres_to_inches", "pounds_to_kg"]
+__all__ = ["INCH_M", "POUND_KG", "WATER_DENSITY_KG_M3", "inches_to_metres", "kg_to_pounds", "metres_to_inches", "pounds_to_kg"]
 
 INCH_M = 0.0254
 POUND_KG = 0.45359237
+WATER_DENSITY_KG_M3 = 1000.0          # density = specific gravity Gs * this
 
 
 def metres_to_inches(value_m: float) -> float:

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import fpsample
 import numpy as np
 import open3d as o3d
 from agg_core.directions import fibonacci_directions
+from agg_core.pointsampling import resample_points
 from scipy.spatial.transform import Rotation
 
 from agg_capture.core.particles import Particle
@@ -74,16 +74,6 @@ def disk_rays(sensor: np.ndarray, centre: np.ndarray, disk_radius: float, spacin
     return np.concatenate([np.broadcast_to(sensor, directions.shape), directions], axis=1)
 
 
-def _resample(points: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
-    if len(points) == 0:
-        return np.zeros((count, 3), np.float32)
-    if len(points) >= count:
-        index = fpsample.bucket_fps_kdline_sampling(points.astype(np.float32), count, h=7)
-        return points[index].astype(np.float32)
-    extra = rng.integers(len(points), size=count - len(points))
-    return np.concatenate([points, points[extra]]).astype(np.float32)
-
-
 def shape_pairs(particle: Particle, config: PairConfig, rng: np.random.Generator) -> list[ShapePair]:
     """All (orientation, visibility) pairs of one particle."""
     equivalent_radius = particle.morphology.equivalent_spherical_diameter_m / 2
@@ -104,14 +94,14 @@ def shape_pairs(particle: Particle, config: PairConfig, rng: np.random.Generator
             hit = np.isfinite(t)
             hits_per_sensor.append(rays[hit, :3] + rays[hit, 3:] * t[hit, None])
         complete_raw = np.concatenate(hits_per_sensor)
-        complete = _resample(complete_raw, config.complete_points, rng)
+        complete = resample_points(complete_raw, config.complete_points, rng)
         for visibility in config.visibility_levels:
             open_side = rng.normal(size=3)
             open_side /= np.linalg.norm(open_side)
             active = np.argsort(-(sensors @ open_side))[:visibility]   # a cap of neighbouring sensors
             partial_raw = np.concatenate([hits_per_sensor[i] for i in active])
             pairs.append(ShapePair(particle.particle_id, orientation, visibility,
-                                   _resample(partial_raw, config.partial_points, rng), complete, rotation,
+                                   resample_points(partial_raw, config.partial_points, rng), complete, rotation,
                                    len(partial_raw) / max(len(complete_raw), 1)))
     return pairs
 

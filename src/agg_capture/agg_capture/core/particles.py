@@ -24,7 +24,7 @@ import open3d as o3d
 from agg_core.directions import fibonacci_directions
 from agg_core.errors import AggError
 from agg_core.morphology3d import Morphology3D, is_closed, morphology_of_mesh
-from agg_core.units import INCH_M
+from agg_core.units import INCH_M, WATER_DENSITY_KG_M3
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 __all__ = [
@@ -46,7 +46,6 @@ _TANGENT_PLANES = 30      # fewer tangent planes: more faceted, angular bodies
 _FER_GAIN = 1.6           # body FER - 1 relative to the target FER - 1 (calibrated on the library)
 _SPHERICITY_RANGE = (0.70, 0.85)   # the seed's library: crushed rocks, 0.70-0.85
 _MAX_TRIES = 25
-WATER_DENSITY_KG_M3 = 1000.0
 
 
 class MeshError(AggError, ValueError):

@@ -30,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", type=Path, help="true sizes to draw beside the measured curves")
     parser.add_argument("--inches", action="store_true", help="lengths in inches (reports only; messages stay SI)")
     parser.add_argument("--title", default="", help="page title")
+    parser.add_argument("--picture", type=Path, action="append", default=[],
+                        help="a PNG to show on the page (repeat for several)")
 
 
 def _truth(path: Path | None) -> dict:
@@ -81,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
             ok, png = cv2.imencode(".png", cv2.cvtColor(image_to_rgb(message), cv2.COLOR_RGB2BGR))
             if ok:
                 pictures[f"{topic.strip('/').replace('/', '_')}.png"] = png.tobytes()
+    for picture in args.picture:
+        if not picture.is_file():
+            raise UsageError(f"--picture {picture}: no such file")
+        pictures[picture.name] = picture.read_bytes()
     notes = [f"bag {args.bag}", f"{len(curves)} gradation curve(s) from {', '.join(sorted({t for t, _ in latest}))}"]
     if args.truth:
         notes.append(f"ground truth {args.truth} ({', '.join(truth) or 'no matching metric'})")

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 from agg_core.instance_metrics import aabb_iou_matrix, finite_mean, iou_average_precision, label_iou_matrix, score_instances
 
-__all__ = ["PileScores", "dataset_folders", "evaluate_piles", "instance_boxes", "summarise_piles", "summarise_by_kind"]
+__all__ = ["PileScores", "dataset_folders", "evaluate_piles", "instance_boxes", "pile_kind", "summarise_by_kind",
+           "summarise_piles"]
 
 METRICS = ("box_completeness", "box_iou_ap", "point_completeness", "point_iou_ap", "point_ap", "point_ap50", "seconds")
 
@@ -50,7 +51,7 @@ def dataset_folders(dataset: Path) -> list[Path]:
     return sorted(p for p in dataset.iterdir() if p.is_dir() and list(p.glob("scene_*.npz"))) if dataset.is_dir() else []
 
 
-def _kind(folder: Path) -> str:
+def pile_kind(folder: Path) -> str:
     try:
         return str(json.loads((folder / "dataset.json").read_text()).get("mix", folder.name))
     except (OSError, ValueError):
@@ -67,7 +68,7 @@ def _segment(segmenter, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def evaluate_piles(dataset: Path, segmenter, *, limit: int | None = None, progress=lambda n: None) -> list[PileScores]:
     results = []
     for folder in dataset_folders(dataset):
-        kind = _kind(folder)
+        kind = pile_kind(folder)
         for path in sorted(folder.glob("scene_*.npz"))[:limit]:
             with np.load(path) as scan:
                 xyz, truth = scan["xyz"].astype(float), scan["instance_id"].astype(np.int64)

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.ndimage
 import skimage.filters
 import skimage.segmentation
-from agg_core.gradation import Gradation, MetricSummary, gradation, log_bin_edges, summarise_metric
+from agg_core.gradation import STANDARD_BINS, Gradation, MetricSummary, gradation, summarise_metric
 from agg_core.morphology2d import (
     Ellipsoid,
     Morphology2D,
@@ -35,9 +35,7 @@ BALL_DIAMETER_M = 2.25 * 0.0254        # the seed's stockpile calibration ball, 
 SCALE_BALL, SCALE_PARAMETER, SCALE_CAMERA_DISTANCE, SCALE_NONE = "ball", "parameter", "camera_distance", "none"
 
 #: gradation bins: ESD 5 mm - 2 m, 2D FER 1-10, mass 1 g - 5 t (log bins, 10 per decade)
-GRADATION_BINS = {"equivalent_diameter_m": ("m", log_bin_edges(0.005, 2.0)),
-                  "flat_elongated_ratio": ("1", log_bin_edges(1.0, 10.0, 20)),
-                  "mass_kg": ("kg", log_bin_edges(0.001, 5000.0))}
+GRADATION_BINS = STANDARD_BINS
 
 
 @dataclass(frozen=True)

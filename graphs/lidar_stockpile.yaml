@@ -1,0 +1,51 @@
+# The main stockpile job (seed ch. 8-10), LiDAR rig: the bundled 15-LiDAR stockpile scan
+# replayed into 3D instance segmentation, every rock completed by SnowflakeNet, measured,
+# filtered by shape percentage and reported; everything recorded.
+#   .venv/bin/agg launch graphs/lidar_stockpile.yaml
+#   .venv/bin/agg report out/lidar_stockpile/results --out out/lidar_stockpile/report
+#   .venv/bin/python tools/demo_stockpile_report.py out/lidar_stockpile/results bags/sim_lidar_stockpile
+# Live: `agg echo /complete/gradation --field sample_size` beside it.
+name: lidar_stockpile
+nodes:
+  - name: stockpile_seg3d
+    package: agg_seg3d
+    executable: stockpile_seg3d
+    namespace: seg3d
+    parameters:
+      cloud_topic: /lidar/merged/points
+      model: pointgroup
+      remove_ground: false           # the network separates rock from ground itself
+      queue_depth: 4
+  - name: shape_completion
+    package: agg_complete
+    executable: shape_completion
+    namespace: complete
+    parameters:
+      instances_topic: /seg3d/instances
+      sp_threshold: 0.75             # seed ch. 10: rocks seen less are reported, not counted
+      specific_gravity: 2.65
+      volume_correction: none        # or seed_densely_stacked / seed_flat_layered / a factor
+      sample_id: lidar_stockpile
+      queue_depth: 4
+  - name: recorder
+    package: agg_capture
+    executable: bag_recorder
+    parameters:
+      output: out/lidar_stockpile/results
+      topics: [/seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
+               /complete/gradation, /diagnostics]
+      compression: zstd
+  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
+    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "120", --max-array, "8"]
+    on_exit: shutdown
+    shutdown_delay_s: 3.0            # the recorder writes the last messages
+  - name: lidar_player
+    package: agg_capture
+    executable: bag_player
+    parameters:
+      bag: bags/sim_lidar_stockpile
+      topics: [/lidar/merged/points]
+      wait_for_subscribers_s: 60.0
+      delay_s: 3.0                   # the recorder discovers the nodes' outputs first
+    on_exit: shutdown
+    shutdown_delay_s: 600.0          # a safety net only: the report ends the graph when it arrives

@@ -1,0 +1,63 @@
+"""Shape completion against a shape-pair dataset's truth (seed ch. 9): L1 Chamfer distance and
+the MAPE of ESD, a, b, c, 3D FER, surface area and volume of the completed rocks, on the val
+split (new views of known rocks) or the test split (rocks never trained on).
+
+    agg sim pairs --out data/pairs --shapes 60 --seed 500
+    agg eval completion --dataset data/pairs --split val
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from agg_core.cli.evaluate import add_dataset_arguments
+from agg_core.jsonio import dump_json
+
+HELP = "3D shape completion against the truth of a shape-pair dataset (Chamfer, morphology MAPE)"
+
+_SHORT = {"equivalent_spherical_diameter_m": "ESD", "shortest_dimension_m": "a", "intermediate_dimension_m": "b",
+          "longest_dimension_m": "c", "flat_elongated_ratio": "FER", "surface_area_m2": "area", "volume_m3": "volume"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_dataset_arguments(parser, made_by="agg sim pairs", models=("snowflake",), unit="pairs")
+    parser.add_argument("--split", default="val", choices=("train", "val", "test"))
+    parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
+
+
+def summary_table(summary: dict) -> str:
+    names = list(_SHORT)
+    lines = [f"{'':22}" + "".join(f"{_SHORT[n]:>8}" for n in names)]
+    for prefix, against in (("", "complete cloud"), ("mesh_", "library mesh")):
+        for kind in ("mape", "mpe"):
+            label = f"{kind.upper()} % vs {against}"
+            lines.append(f"{label:22}" + "".join(f"{summary[prefix + n + '_' + kind + '_pct']:8.2f}" for n in names))
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from tqdm import tqdm
+
+    from agg_complete.core.completion import ShapeCompleter
+    from agg_complete.core.evaluation import evaluate_pairs, summarise_pairs, truth_morphologies
+    from agg_complete.models.training import pair_files
+
+    files = pair_files(args.dataset, args.split)[: args.limit]
+    completer = ShapeCompleter(args.weights)
+    truths = truth_morphologies(args.dataset)
+    with tqdm(total=len(files), desc="pairs", unit="pair", disable=args.quiet, file=sys.stderr) as bar:
+        results = evaluate_pairs(files, completer, truths, progress=bar.update)
+    summary = summarise_pairs(results)
+    print(f"split {args.split}: {summary['pairs']} pairs of {summary.get('shapes', 0)} rocks, "
+          f"{completer.output_points} completed points")
+    print(summary_table(summary))
+    print(f"Chamfer L1 {summary['chamfer_mm']:.3f} mm; worst index MAPE {max(summary[n + '_mape_pct'] for n in _SHORT):.2f}% "
+          f"vs the complete cloud, {max(summary['mesh_' + n + '_mape_pct'] for n in _SHORT):.2f}% vs the mesh")
+    if args.json:
+        dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "summary": summary,
+                              "pairs": [asdict(r) for r in results]})
+    return 0

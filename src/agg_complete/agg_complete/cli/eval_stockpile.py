@@ -1,0 +1,106 @@
+"""The whole stockpile chain against simulated piles with per-rock truth (seed ch. 10):
+segmentation (PointGroup, or the true labels with --segmentation truth), completion,
+morphology and mass of each rock matched to its true rock, MAPE per index for all matched
+rocks and at each shape-percentage level; the SP threshold's row is the headline.
+
+    agg eval stockpile --dataset data/piles_test
+    agg eval stockpile --dataset data/piles_test --segmentation truth
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from agg_core.errors import UsageError
+from agg_core.jsonio import dump_json
+
+HELP = "segmentation + completion + morphology of simulated piles against their per-rock truth"
+
+_SHORT = {"equivalent_spherical_diameter_m": "ESD", "shortest_dimension_m": "a", "intermediate_dimension_m": "b",
+          "longest_dimension_m": "c", "flat_elongated_ratio": "FER", "surface_area_m2": "area", "volume_m3": "volume",
+          "mass_kg": "mass"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim piles` (or of several)")
+    parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
+    parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
+    parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
+    parser.add_argument("--sp-threshold", type=float, default=0.75)
+    parser.add_argument("--volume-correction", default="none", help="none, seed_densely_stacked, seed_flat_layered or a factor")
+    parser.add_argument("--min-instance-score", type=float, default=0.95,
+                        help="instances the segmenter scored lower are left out of the statistics")
+    parser.add_argument("--clean-partial", action="store_true",
+                        help="drop statistical outliers of each instance before completing it")
+    parser.add_argument("--limit", type=int, help="first N piles of each type only")
+    parser.add_argument("--json", type=Path, help="write the per-rock results here")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from agg_seg3d.core.evaluation import dataset_folders, pile_kind
+    from tqdm import tqdm
+
+    from agg_complete.core.completion import ShapeCompleter
+    from agg_complete.core.stockpile import StockpileConfig
+    from agg_complete.core.validation import SP_LEVELS, summarise_rocks, validate_pile
+
+    folders = dataset_folders(args.dataset)
+    if not folders:
+        raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
+                         "`agg sim piles`)")
+    try:
+        config = StockpileConfig(sp_threshold=args.sp_threshold, volume_correction=args.volume_correction,
+                                 clean_partial=args.clean_partial, min_instance_score=args.min_instance_score)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    segmenter = None
+    if args.segmentation != "truth":
+        from agg_seg3d.models.registry import make_segmenter
+
+        segmenter = make_segmenter(args.segmentation, args.seg_weights)
+    completer = ShapeCompleter(args.weights)
+    scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
+    piles = []
+    for folder, scene in tqdm(scenes, desc="piles", unit="pile", disable=args.quiet, file=sys.stderr):
+        piles.append(validate_pile(scene, pile_kind(folder), segmenter, completer, config))
+    rocks = [rock for pile in piles for rock in pile.rocks]
+    levels = sorted(set(SP_LEVELS) | {args.sp_threshold})
+    print(f"{'pile':12} {'kind':10} {'truth':>6} {'inst':>6} {'matched':>8} {'accepted':>8} {'seg s':>6} {'compl s':>8}")
+    for pile in piles:
+        kept = sum(1 for r in pile.rocks if r.accepted)
+        print(f"{pile.pile:12} {pile.kind:10} {pile.truth_rocks:6d} {pile.instances:6d} {pile.matched:8d} {kept:8d} "
+              f"{pile.seconds_segment:6.1f} {pile.seconds_complete:8.1f}")
+    print(f"\nMAPE % (MPE %) of the completed rocks matched to the truth, segmentation {args.segmentation}")
+    print(f"{'SP >=':6} {'rocks':>6}" + "".join(f"{_SHORT[n]:>14}" for n in _SHORT) + f"{'vol corr':>10}")
+    table = {}
+    unfiltered = {}
+    for kind in sorted({p.kind for p in piles}) + ["all"]:
+        chosen = [r for p in piles if kind in ("all", p.kind) for r in p.rocks]
+        table[kind] = summarise_rocks(chosen, levels, min_instance_score=args.min_instance_score)
+        unfiltered[kind] = summarise_rocks(chosen, levels)
+    for title, rows in ((f"instance score >= {args.min_instance_score:g} (the node's default filter)", table["all"]),
+                        ("every matched rock, whatever its instance score", unfiltered["all"])):
+        print(title)
+        for row in rows:
+            cells = "".join(f"{row[n + '_mape_pct']:7.1f} ({row[n + '_mpe_pct']:+5.1f})" for n in _SHORT)
+            print(f"{row['sp_level']:6.2f} {row['rocks']:6d}{cells}{row['corrected_volume_mape_pct']:10.1f}")
+    print("per pile type at the SP threshold:")
+    for kind, rows in table.items():
+        row = next(r for r in rows if r["sp_level"] == args.sp_threshold)
+        print(f"  {kind:10} {row['rocks']:4d} rocks: ESD {row['equivalent_spherical_diameter_m_mape_pct']:.1f}%, volume "
+              f"{row['volume_m3_mape_pct']:.1f}%, mass {row['mass_kg_mape_pct']:.1f}%")
+    headline = next(r for r in table["all"] if r["sp_level"] == args.sp_threshold)
+    print(f"\nat SP >= {args.sp_threshold:g}, score >= {args.min_instance_score:g}: {headline['rocks']} of {len(rocks)} "
+          f"matched rocks; ESD MAPE "
+          f"{headline['equivalent_spherical_diameter_m_mape_pct']:.1f}%, volume MAPE {headline['volume_m3_mape_pct']:.1f}%, "
+          f"mass MAPE {headline['mass_kg_mape_pct']:.1f}% (segmentation {args.segmentation}, {len(piles)} piles)")
+    if args.json:
+        dump_json(args.json, {"segmentation": args.segmentation, "sp_threshold": args.sp_threshold,
+                              "min_instance_score": args.min_instance_score, "table": table, "unfiltered": unfiltered,
+                              "piles": [asdict(p) for p in piles]})
+    return 0

@@ -1,0 +1,83 @@
+"""Completion quality on a shape-pair dataset (seed ch. 9): per pair the L1 Chamfer distance
+between the completed and the complete cloud (mm, in the rock's metric frame) and the
+percentage errors of the completed rock's 3D morphology (agg_core, convex hull surface):
+against the complete cloud measured the same way (the seed's comparison of completed and
+ground-truth shapes: the completion's own error), and against the library mesh (what a
+user gets: completion plus the measurement's bias; the hull overestimates concave rocks);
+per split the means and the MAPE of each index."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from agg_core.errors import AggError
+from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, morphology_of_points, percentage_errors
+from scipy.spatial import cKDTree
+
+from agg_complete.core.completion import measure_completed
+
+__all__ = ["PairResult", "chamfer_l1_m", "evaluate_pairs", "summarise_pairs", "truth_morphologies"]
+
+
+@dataclass
+class PairResult:
+    pair: str
+    shape: str
+    visibility: int
+    chamfer_mm: float
+    errors_pct: dict[str, float] = field(default_factory=dict)         # against the complete cloud
+    mesh_errors_pct: dict[str, float] = field(default_factory=dict)    # against the library mesh
+
+
+def chamfer_l1_m(a: np.ndarray, b: np.ndarray) -> float:
+    """L1 Chamfer distance of two clouds (m): mean nearest distances both ways, halved."""
+    return float((cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean()) / 2)
+
+
+def truth_morphologies(dataset: Path) -> dict[str, Morphology3D]:
+    """The library meshes' morphology, regenerated from the dataset's recorded seed (the
+    generator is deterministic by seed, so the pairs need not carry the meshes)."""
+    from agg_capture.core.particles import generate_library
+
+    meta_path = Path(dataset) / "dataset.json"
+    if not meta_path.is_file():
+        raise AggError(f"{dataset}: no dataset.json (not written by `agg sim pairs`)")
+    meta = json.loads(meta_path.read_text())
+    library = generate_library({meta["category"]: int(meta["shapes"])}, seed=int(meta["seed"]))
+    return {particle.particle_id: particle.morphology for particle in library}
+
+
+def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, progress=None) -> list[PairResult]:
+    results = []
+    for start in range(0, len(files), completer.batch_size):
+        chunk = files[start:start + completer.batch_size]
+        partials, completes = [], []
+        for path in chunk:
+            with np.load(path) as pair:
+                partials.append(pair["partial"].astype(np.float64))
+                completes.append(pair["complete"].astype(np.float64))
+        for path, completed, complete in zip(chunk, completer.complete(partials), completes):
+            shape, _, visibility = path.stem.rsplit("_", 2)
+            estimate = measure_completed(completed)
+            results.append(PairResult(path.stem, shape, int(visibility[1:]), 1000 * chamfer_l1_m(completed, complete),
+                                      percentage_errors(estimate, morphology_of_points(complete)),
+                                      percentage_errors(estimate, truths[shape])))
+        if progress:
+            progress(len(chunk))
+    return results
+
+
+def summarise_pairs(results: list[PairResult]) -> dict:
+    if not results:
+        return {"pairs": 0}
+    summary = {"pairs": len(results), "shapes": len({r.shape for r in results}),
+               "chamfer_mm": float(np.mean([r.chamfer_mm for r in results]))}
+    for name in COMPARED_INDICES:
+        for prefix, attribute in (("", "errors_pct"), ("mesh_", "mesh_errors_pct")):
+            errors = np.array([getattr(r, attribute)[name] for r in results])
+            summary[f"{prefix}{name}_mape_pct"] = float(np.mean(np.abs(errors)))
+            summary[f"{prefix}{name}_mpe_pct"] = float(np.mean(errors))
+    return summary

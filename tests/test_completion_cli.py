@@ -1,0 +1,70 @@
+"""The completion and stockpile commands end to end on tiny generated datasets: `agg train
+completion` (tiny, resumable), `agg eval completion` on a pair dataset, `agg eval stockpile`
+on a simulated pile with its per-rock truth (true labels and PointGroup), and their errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def tiny_pile(tmp_path_factory):
+    from agg_capture.core.datasets import write_piles
+
+    out = tmp_path_factory.mktemp("pile")
+    write_piles(out, 1, 11, mix="RR3", rocks=27)
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_pairs(tmp_path_factory):
+    from agg_capture.core.datasets import write_pairs
+
+    out = tmp_path_factory.mktemp("pairs")
+    write_pairs(out, 2, 5, orientations=4)
+    return out
+
+
+def test_eval_stockpile_with_true_labels_and_with_pointgroup(harness, tiny_pile, tmp_path):
+    truth = json.loads((tiny_pile / "scene_0000.json").read_text())
+    visible = sum(1 for r in truth["instances"] if r["visible_points"] > 0)
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--segmentation", "truth",
+                                   "--json", str(tmp_path / "truth.json"), "--quiet", timeout_s=600)
+    assert code == 0, output
+    assert "at SP >= 0.75:" in output and "ESD MAPE" in output
+    result = json.loads((tmp_path / "truth.json").read_text())
+    pile = result["piles"][0]
+    assert pile["truth_rocks"] == visible and pile["matched"] >= visible - 2
+    row = next(r for r in result["table"]["all"] if r["sp_level"] == 0.75)
+    assert 0 < row["rocks"] <= pile["matched"]
+    assert row["equivalent_spherical_diameter_m_mape_pct"] < 25          # a working chain, not a target
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--quiet", timeout_s=600)
+    assert code == 0 and "segmentation pointgroup" in output, output
+
+
+def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_path):
+    code, output = harness.run_agg("eval", "completion", "--dataset", str(tiny_pairs), "--split", "test",
+                                   "--limit", "8", "--json", str(tmp_path / "pairs.json"), "--quiet", timeout_s=600)
+    assert code == 0, output
+    assert "split test: 8 pairs of 1 rocks" in output and "MAPE % vs complete cloud" in output
+    summary = json.loads((tmp_path / "pairs.json").read_text())["summary"]
+    assert summary["pairs"] == 8 and 0 < summary["chamfer_mm"] < 5
+    weights = tmp_path / "tiny.pt"
+    arguments = ["train", "completion", "--dataset", str(tiny_pairs), "--out", str(weights), "--epochs", "1",
+                 "--limit", "8", "--batch-size", "4", "--output-factors", "1,2", "--quiet"]
+    code, output = harness.run_agg(*arguments, timeout_s=600)
+    assert code == 0 and weights.is_file(), output
+    code, output = harness.run_agg(*arguments, timeout_s=600)
+    assert code == 0 and "resuming" in output, output
+
+
+def test_the_commands_name_bad_input(harness, tmp_path):
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tmp_path), "--quiet")
+    assert code != 0 and "not a piles dataset" in output
+    code, output = harness.run_agg("eval", "completion", "--dataset", str(tmp_path), "--quiet")
+    assert code != 0 and "not a shape-pair dataset" in output
+    code, output = harness.run_agg("train", "completion", "--dataset", str(tmp_path), "--out", str(tmp_path / "w.pt"),
+                                   "--output-factors", "one,two")
+    assert code != 0 and "--output-factors" in output

@@ -1,0 +1,90 @@
+"""The completion SnowflakeNet: layer shapes for the seed's and the CPU sizes, the Chamfer
+loss, the normalisation, a tiny training run on a generated shape-pair dataset (loss falls,
+resumes from its checkpoint, deterministic by seed), weights round trip, bad weight files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from agg_complete.models.snowflake import (
+    CPU_CONFIG,
+    SnowflakeConfig,
+    SnowflakeNet,
+    chamfer_l1,
+    denormalise,
+    load_snowflake,
+    normalise_partial,
+    save_snowflake,
+)
+from agg_complete.models.training import TrainConfig, load_split, pair_files, train
+from agg_core.errors import AggError
+
+TINY = SnowflakeConfig(input_points=256, encoder_points=(64, 16), neighbours=8, shape_code=32, seeds=16,
+                       coarse_points=32, up_factors=(1, 2), transformer_dim=8, attention_multiplier=2, width=16)
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory):
+    from agg_capture.core.datasets import write_pairs
+
+    out = tmp_path_factory.mktemp("pairs")
+    write_pairs(out, 2, 3, orientations=4)
+    return out
+
+
+def test_stage_sizes_follow_the_split_factors():
+    torch.manual_seed(0)
+    stages = SnowflakeNet(TINY)(torch.randn(2, 256, 3))
+    assert [s.shape for s in stages] == [(2, 16, 3), (2, 32, 3), (2, 64, 3)]
+    assert TINY.output_points == 64
+    assert SnowflakeConfig().output_points == 16384 and CPU_CONFIG.output_points == 2048
+
+
+def test_chamfer_is_zero_for_equal_clouds_and_grows_with_an_offset():
+    cloud = torch.rand(1, 100, 3)
+    assert float(chamfer_l1(cloud, cloud)) == pytest.approx(0.0, abs=1e-3)     # cdist by matrix products
+    shifted = cloud + torch.tensor([0.1, 0.0, 0.0])
+    assert 0.0 < float(chamfer_l1(cloud, shifted)) <= 0.1 + 1e-6
+
+
+def test_normalisation_round_trips_and_bounds_the_partial():
+    points = np.random.default_rng(0).normal(size=(500, 3)) * 0.05 + [1.0, 2.0, 0.3]
+    normalised, centre, scale = normalise_partial(points)
+    assert np.linalg.norm(normalised, axis=1).max() == pytest.approx(1.0, rel=1e-5)
+    np.testing.assert_allclose(denormalise(normalised, centre, scale), points, atol=1e-6)
+
+
+def test_split_is_by_shape_and_orientation(pairs):
+    split = load_split(pairs)
+    assert not set(split["test"]["shapes"]) & set(split["train"]["shapes"])
+    assert not set(split["val"]["orientations"]) & set(split["train"]["orientations"])
+    train_files, val_files = pair_files(pairs, "train"), pair_files(pairs, "val")
+    assert train_files and val_files and not set(train_files) & set(val_files)
+    with pytest.raises(AggError, match="no split"):
+        pair_files(pairs, "nope")
+
+
+def test_tiny_training_learns_resumes_and_is_deterministic(pairs, tmp_path):
+    config = TrainConfig(epochs=4, batch_size=4, learning_rate=3e-3, warmup_steps=2)
+    first = train(pairs, tmp_path / "a.pt", config, TINY, progress=False, log=lambda *_: None)
+    losses = [h["loss"] for h in first["history"]]
+    assert len(losses) == 4 and losses[-1] < losses[0]
+    again = train(pairs, tmp_path / "b.pt", config, TINY, progress=False, log=lambda *_: None)
+    assert [h["loss"] for h in again["history"]] == losses
+    said = []
+    resumed = train(pairs, tmp_path / "a.pt", config, TINY, progress=False, log=said.append)
+    assert any("resuming" in line for line in said) and len(resumed["history"]) == 4
+    model, metadata = load_snowflake(tmp_path / "a.pt")
+    assert model.config == TINY and metadata["train_pairs"] == first["train_pairs"]
+
+
+def test_bad_weight_files_are_refused(tmp_path):
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(AggError, match="cannot read"):
+        load_snowflake(tmp_path / "junk.pt")
+    torch.save({"architecture": "pointgroup"}, tmp_path / "other.pt")
+    with pytest.raises(AggError, match="not SnowflakeNet"):
+        load_snowflake(tmp_path / "other.pt")
+    save_snowflake(tmp_path / "ok.pt", SnowflakeNet(TINY))
+    assert load_snowflake(tmp_path / "ok.pt")[0].config == TINY

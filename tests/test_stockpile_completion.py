@@ -1,0 +1,137 @@
+"""Stockpile rocks completed with the committed SnowflakeNet: completions of unseen rocks
+closer to the truth than the partial views, the morphology and mass of a completed rock,
+the SP filter in the gradations, the volume correction beside the raw values, and a
+diagnostic (not a crash) for rocks that cannot be completed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from agg_complete.core.completion import ShapeCompleter
+from agg_complete.core.evaluation import chamfer_l1_m
+from agg_complete.core.stockpile import StockpileConfig, analyse_instances, volume_correction_factor
+from agg_core.morphology3d import morphology_of_points
+
+
+@pytest.fixture(scope="module")
+def completer():
+    return ShapeCompleter()
+
+
+@pytest.fixture(scope="module")
+def unseen_pairs():
+    """Pairs of rocks the weights never saw (another seed than their training set)."""
+    from agg_capture.core.pairs import PairConfig, shape_pairs
+    from agg_capture.core.particles import generate_library
+
+    library = generate_library({"RR3": 3}, seed=9001)
+    config = PairConfig(orientations=1, visibility_levels=(5, 8))
+    return [pair for i, rock in enumerate(library) for pair in shape_pairs(rock, config, np.random.default_rng(i))]
+
+
+def _distances_m(cloud: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Distance from each target point to the nearest point of `cloud` (m)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(cloud).query(targets)[0]
+
+
+def _ellipsoid_surface(axes, count=6000, seed=0):
+    rng = np.random.default_rng(seed)
+    directions = rng.normal(size=(count, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return directions * np.asarray(axes)
+
+
+def test_completions_of_unseen_rocks_beat_their_partial_views(completer, unseen_pairs):
+    completed = completer.complete([p.partial for p in unseen_pairs])
+    for pair, points in zip(unseen_pairs, completed):
+        assert points.shape == (completer.output_points, 3)
+        # the partial misses the far side; the completion must put points there, and stay on the surface
+        unseen = pair.complete[_distances_m(pair.partial, pair.complete) > 0.005]      # the far side
+        assert len(unseen) > 500
+        assert _distances_m(points, unseen).mean() < 0.5 * _distances_m(pair.partial, unseen).mean()
+        assert chamfer_l1_m(points, pair.complete) < 0.003
+
+
+def test_completion_is_deterministic_and_in_the_rock_frame(completer, unseen_pairs):
+    partial = unseen_pairs[0].partial + np.array([10.0, -4.0, 2.0])     # far from the origin, as in a scan
+    first, second = completer.complete([partial]), completer.complete([partial])
+    np.testing.assert_array_equal(first[0], second[0])
+    assert np.linalg.norm(first[0].mean(axis=0) - partial.mean(axis=0)) < 0.05
+
+
+def test_a_rock_seen_from_above_is_measured_within_the_seed_band(completer):
+    axes = np.array([0.07, 0.05, 0.04])
+    surface = _ellipsoid_surface(axes)
+    partial = surface[surface[:, 2] > -0.3 * axes[2]]                     # the top ~65%, as a scan sees it
+    analysis = analyse_instances([(7, partial + [0.5, 0.2, 0.1])], completer)
+    rock = analysis.rocks[0]
+    assert not rock.diagnostic and rock.morphology is not None
+    true_volume = 4 / 3 * np.pi * np.prod(axes)
+    true_esd = (6 * true_volume / np.pi) ** (1 / 3)
+    assert abs(rock.morphology.equivalent_spherical_diameter_m / true_esd - 1) < 0.12
+    assert rock.mass_kg == pytest.approx(rock.morphology.volume_m3 * 2650.0)
+    assert 0.0 < rock.shape_percentage <= 1.0
+
+
+def test_sp_filter_volume_correction_and_diagnostics(completer):
+    axes = np.array([0.06, 0.05, 0.04])
+    surface = _ellipsoid_surface(axes, seed=1)
+    well_seen = surface[surface[:, 2] > -0.5 * axes[2]]
+    barely_seen = surface[surface[:, 2] > 0.75 * axes[2]]                # a small cap
+    line = np.c_[np.linspace(0, 0.1, 100), np.zeros(100), np.zeros(100)]
+    with_nan = np.vstack([well_seen + 1.0, [[np.nan, 0, 0]] * 5])
+    config = StockpileConfig(volume_correction="seed_densely_stacked")
+    analysis = analyse_instances([(1, well_seen), (2, barely_seen), (3, line), (4, well_seen[:5]), (5, with_nan)],
+                                 completer, config)
+    rocks = {r.instance_id: r for r in analysis.rocks}
+    assert rocks[1].accepted and rocks[5].accepted and len(rocks[5].partial) == len(well_seen)
+    assert rocks[2].morphology is not None and not rocks[2].accepted and rocks[2].shape_percentage < 0.75
+    assert "line" in rocks[3].diagnostic and rocks[3].morphology is None
+    assert "too few points (5 < 30)" in rocks[4].diagnostic
+    assert rocks[1].corrected_volume_m3 == pytest.approx(rocks[1].morphology.volume_m3 / 0.70)
+    assert rocks[1].mass_kg == pytest.approx(rocks[1].morphology.volume_m3 * 2650.0)         # raw stays raw
+    esd = analysis.gradations["equivalent_diameter_m"]
+    assert esd.sample_size == 2 and esd.rejected == 3
+    assert esd.filters == ["shape_percentage>=0.75", "instance_score>=0.95"]
+    mass = analysis.gradations["mass_kg"]
+    assert mass.weighting == "mass" and "volume_correction=1.429" in mass.filters
+    assert analysis.summaries["mass_kg"].mean == pytest.approx(np.mean([rocks[1].corrected_mass_kg,
+                                                                        rocks[5].corrected_mass_kg]))
+
+
+def test_volume_correction_names_and_factors():
+    assert volume_correction_factor("none")[1] == 1.0
+    assert volume_correction_factor("seed_flat_layered")[1] == pytest.approx(1.25)
+    assert volume_correction_factor("1.3")[:2] == ("factor", 1.3)
+    for bad in ("-1", "0", "lots", "nan"):
+        with pytest.raises(ValueError, match="volume correction"):
+            volume_correction_factor(bad)
+    with pytest.raises(ValueError, match="sp_threshold"):
+        StockpileConfig(sp_threshold=1.5)
+
+
+def test_an_empty_pile_reports_nothing_and_does_not_fail(completer):
+    analysis = analyse_instances([], completer)
+    assert analysis.rocks == [] and analysis.gradations["equivalent_diameter_m"].sample_size == 0
+
+
+def test_hull_morphology_of_a_complete_ellipsoid_is_close_to_exact():
+    # the measurement itself (agg_core) is not what limits the completed rocks
+    axes = np.array([0.06, 0.05, 0.04])
+    morphology = morphology_of_points(_ellipsoid_surface(axes, count=4000))
+    assert morphology.volume_m3 == pytest.approx(4 / 3 * np.pi * np.prod(axes), rel=0.02)
+
+
+def test_instances_the_segmenter_doubts_are_completed_but_not_counted(completer):
+    axes = np.array([0.06, 0.05, 0.04])
+    surface = _ellipsoid_surface(axes, seed=2)
+    seen = surface[surface[:, 2] > -0.5 * axes[2]]
+    analysis = analyse_instances([(1, seen), (2, seen + 0.5)], completer, scores={1: 0.99, 2: 0.6})
+    sure, doubtful = analysis.rocks
+    assert sure.accepted and sure.instance_score == pytest.approx(0.99)
+    assert doubtful.morphology is not None and not doubtful.accepted
+    assert analysis.gradations["mass_kg"].sample_size == 1
+    with pytest.raises(ValueError, match="min_instance_score"):
+        StockpileConfig(min_instance_score=2.0)
