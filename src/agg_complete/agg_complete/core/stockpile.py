@@ -29,6 +29,9 @@ VOLUME_CORRECTIONS = {
     "none": (1.0, "no correction"),
     "seed_densely_stacked": (1 / 0.70, "seed ch. 10: completed volumes ~70% of the truth on densely stacked piles"),
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
+    # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
+    # the accepted rocks of the validation piles (agg eval stockpile --dataset data/piles_val)
+    "sim_validation": (1 / 1.088, "median completed/true volume 1.088 on the simulated validation piles"),
 }
 
 
