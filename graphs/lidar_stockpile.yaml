@@ -47,5 +47,4 @@ nodes:
       topics: [/lidar/merged/points]
       wait_for_subscribers_s: 60.0
       delay_s: 3.0                   # the recorder discovers the nodes' outputs first
-    on_exit: shutdown
-    shutdown_delay_s: 600.0          # a safety net only: the report ends the graph when it arrives
+    on_exit: continue                # the report's echo ends the graph once the pile is reported

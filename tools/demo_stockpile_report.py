@@ -3,7 +3,7 @@ report: `tools/demo_stockpile_report.py RECORDED_BAG LIDAR_BAG [--out out/demo/l
 
 Each completed rock of the recorded /complete/completed is matched to the true rock that
 owns most of its points (the `instance` field of the bag's merged scan, IoU >= 0.5) and its
-ESD, volume and mass compared with the library truth, for all rocks and at the SP threshold.
+ESD, volume and mass compared with the library truth, for all rocks and the accepted ones.
 Writes OUT/truth.json (the visible rocks' ESD, 3D FER and mass, for `agg report --truth`) and
 OUT/pile.png: the segmented scan from above, the completed rocks (accepted coloured,
 rejected grey) from above and from the side."""
@@ -58,13 +58,13 @@ def main() -> int:
             continue
         rock = truth[owner[shape.id]]
         true_esd, true_volume = rock["morphology"]["equivalent_spherical_diameter_m"], rock["morphology"]["volume_m3"]
-        rows.append((shape.shape_percentage, 100 * (shape.morphology.equivalent_spherical_diameter_m / true_esd - 1),
+        rows.append((float(shape.accepted), 100 * (shape.morphology.equivalent_spherical_diameter_m / true_esd - 1),
                      100 * (shape.morphology.volume_m3 / true_volume - 1),
                      100 * (shape.estimated_mass_kg / rock["mass_kg"] - 1)))
     rows = np.array(rows, float).reshape(-1, 4)
-    print(f"{shapes.instance_count} instances, {shapes.completed_count} completed, {shapes.accepted_count} with SP >= "
-          f"{threshold:g}; {len(rows)} matched to a true rock")
-    for label, keep in (("all matched", np.ones(len(rows), bool)), (f"SP >= {threshold:g}", rows[:, 0] >= threshold)):
+    print(f"{shapes.instance_count} instances, {shapes.completed_count} completed, {shapes.accepted_count} accepted "
+          f"(SP >= {threshold:g} and the instance-score filter); {len(rows)} matched to a true rock")
+    for label, keep in (("all matched", np.ones(len(rows), bool)), ("accepted", rows[:, 0] > 0)):
         chosen = rows[keep]
         if len(chosen):
             print(f"  {label:12} {len(chosen):3d} rocks: MAPE ESD {np.mean(np.abs(chosen[:, 1])):.1f}%, volume "
