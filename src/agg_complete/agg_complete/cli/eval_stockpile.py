@@ -95,6 +95,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {kind:10} {row['rocks']:4d} rocks: ESD {row['equivalent_spherical_diameter_m_mape_pct']:.1f}%, volume "
               f"{row['volume_m3_mape_pct']:.1f}%, mass {row['mass_kg_mape_pct']:.1f}%")
     headline = next(r for r in table["all"] if r["sp_level"] == args.sp_threshold)
+    import numpy as np
+
+    ratios = [1 + r.errors_pct["volume_m3"] / 100 for r in rocks if r.accepted]
+    if ratios:
+        print(f"median completed / true volume of the accepted rocks: {np.median(ratios):.3f} "
+              f"(the factor `--volume-correction {1 / np.median(ratios):.3f}` would remove it)")
     print(f"\nat SP >= {args.sp_threshold:g}, score >= {args.min_instance_score:g}: {headline['rocks']} of {len(rocks)} "
           f"matched rocks; ESD MAPE "
           f"{headline['equivalent_spherical_diameter_m_mape_pct']:.1f}%, volume MAPE {headline['volume_m3_mape_pct']:.1f}%, "

@@ -66,10 +66,9 @@ class ShapeCompleter:
 def without_stray_points(points: np.ndarray, *, neighbours: int = 20, std_ratio: float = 2.0) -> np.ndarray:
     """The completed cloud less the stray points the point deconvolution scatters (Open3D's
     statistical outlier removal: mean distance to 20 neighbours beyond 2 sigma). A convex
-    hull grows to every stray point and over every concavity of the rock. On 102 validation
-    pairs (committed weights) the volume's bias against the library meshes went from +9.1% to
-    +2.5% (MAPE 9.4% to 4.8%); against the complete clouds' own hulls from -0.8% to -6.8%: it
-    also trims true tips, which the hull's overestimate of concave rocks about cancels."""
+    hull grows to every stray point and over every concavity of the rock. Chosen on the
+    validation pairs against the library meshes: it also trims true tips, which about cancels
+    the hull's overestimate of concave rocks (`agg eval completion` prints both comparisons)."""
     import open3d as o3d
 
     points = np.asarray(points, np.float64)

@@ -30,7 +30,7 @@ VOLUME_CORRECTIONS = {
     "seed_densely_stacked": (1 / 0.70, "seed ch. 10: completed volumes ~70% of the truth on densely stacked piles"),
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
     # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
-    # the accepted rocks of the validation piles (agg eval stockpile --dataset data/piles_val)
+    # the accepted rocks of the validation piles, printed by agg eval stockpile --dataset data/piles_val
     "sim_validation": (1 / 1.088, "median completed/true volume 1.088 on the simulated validation piles"),
 }
 
@@ -60,11 +60,12 @@ class StockpileConfig:
     volume_correction: str = "none"
     # instances the segmenter is less sure of are mostly two rocks merged or half a rock: their
     # completions are reported but left out of the statistics, like low-SP ones. 0.95 chosen on
-    # the validation piles (data/piles_val): it kept 197 of 213 SP-accepted rocks and took the
-    # volume MAPE from 24.8% to 18.0%
+    # the validation piles (`agg eval stockpile --dataset data/piles_val` prints both tables):
+    # it keeps 197 of 213 SP-accepted rocks and takes the volume MAPE from 30.0% to 22.8%
     min_instance_score: float = 0.95
     # drop statistical outliers of each partial before completing it; off by default: on the
-    # validation piles it also trimmed true rock edges (volume MPE -18% instead of +10%)
+    # validation piles (`agg eval stockpile`, epoch-4 weights) it also trimmed true rock edges,
+    # volume MPE -18% with it instead of +10% without
     clean_partial: bool = False
 
     def __post_init__(self) -> None:
