@@ -5,6 +5,7 @@
     agg sim images   --out data/images --scenes 4
     agg sim conveyor --out data/conveyor --rocks 10
     agg sim pairs    --out data/pairs --shapes 20 [--orientations 16]
+    agg sim orbits   --out data/orbits --count 3 [--images 40 --width 1600 --height 1200]
     agg sim bags     --out bags
 """
 
@@ -20,8 +21,8 @@ HELP = "make the synthetic datasets and bags"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="sim_verb", metavar="library|piles|images|conveyor|pairs|bags", required=True)
-    for name in ("library", "piles", "images", "conveyor", "pairs", "bags"):
+    sub = parser.add_subparsers(dest="sim_verb", metavar="library|piles|images|conveyor|pairs|orbits|bags", required=True)
+    for name in ("library", "piles", "images", "conveyor", "pairs", "orbits", "bags"):
         verb = sub.add_parser(name)
         verb.add_argument("--out", required=True, help="output folder")
         verb.add_argument("--seed", type=int, default=0)
@@ -44,6 +45,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             verb.add_argument("--category", default="RR3")
             verb.add_argument("--width", type=int, default=1024)
             verb.add_argument("--height", type=int, default=768)
+        elif name == "orbits":
+            verb.add_argument("--count", type=int, default=3, help="orbits (one pile each)")
+            verb.add_argument("--images", type=int, default=24, help="photos per orbit (two heights)")
+            verb.add_argument("--width", type=int, default=1024)
+            verb.add_argument("--height", type=int, default=768)
+            verb.add_argument("--mix", default="RR3", help="RR3, RR4 or RR3+RR4")
+            verb.add_argument("--rocks", type=int, default=100, help="rocks per pile")
         elif name == "bags":
             verb.add_argument("--only", nargs="+", metavar="BAG", help=f"only these ({', '.join(BUNDLED)})")
         elif name == "pairs":
@@ -90,6 +98,11 @@ def run(args: argparse.Namespace) -> int:
         bar, update = _progress(args.shapes, "shapes", args.quiet)
         datasets.write_pairs(out, args.shapes, args.seed, category=args.category, orientations=args.orientations,
                              progress=update)
+        bar.close()
+    elif args.sim_verb == "orbits":
+        bar, update = _progress(args.count, "orbits", args.quiet)
+        datasets.write_orbits(out, args.count, args.seed, images=args.images, width=args.width, height=args.height,
+                              mix=args.mix, rocks=args.rocks, progress=update)
         bar.close()
     else:
         write_bags(out, args.seed, args.quiet, only=args.only)

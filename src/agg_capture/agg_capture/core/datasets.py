@@ -5,6 +5,7 @@
     images/    images/<name>.png, instances/<name>.png (uint16 ids), annotations.json (COCO, RLE masks)
     conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
     pairs/     <rock>_o<k>_v<n>.npz (partial, complete), split.json
+    orbits/    orbit_<k>/images/<camera>.png, truth.json, surface.ply, visible_surface.npy
 Every folder also gets dataset.json: the command's seed and configuration.
 """
 
@@ -39,7 +40,8 @@ from agg_capture.core.sensors import (
 )
 from agg_capture.core.stockpile import PileConfig, PileScene, assemble_pile
 
-__all__ = ["make_pile", "write_conveyor", "write_images", "write_library", "write_pairs", "write_piles"]
+__all__ = ["OrbitCapture", "make_pile", "orbit_capture", "write_conveyor", "write_images", "write_library", "write_orbits",
+           "write_pairs", "write_piles"]
 
 Progress = Callable[[int], None]
 
@@ -159,20 +161,26 @@ def pile_markers(scene: PileScene):
 
 
 def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Generator,
-                      palette: str = "dolomite", *, ball_in_view: bool = False) -> list[dict]:
+                      palette: str = "dolomite", *, ball_in_view: bool = False,
+                      consistent_light: bool = False) -> list[dict]:
     """One render per camera. The three marker blocks (3D scale reference) stand around the
     pile at known distances; the blue 2.25 in. calibration ball lies at the pile's foot
     (a static scene, for multi-view work) or, with `ball_in_view`, on the pile face each
-    photo looks at, as a photographer places it for single 2D photos (seed ch. 5)."""
+    photo looks at, as a photographer places it for single 2D photos (seed ch. 5).
+    `consistent_light`: one capture of a static scene (an orbit for SfM): sun, texture and
+    rock tints shared by all views, only exposure and sensor effects vary; otherwise each
+    view is its own randomised photo (2D training data)."""
     geometry = geometry_from_pile(scene, faces=RENDER_FACES, palette=palette, rng=rng)
     geometry.meshes.extend(pile_markers(scene).meshes)
     foot = (1.1 * scene.config.roi_m / 2, 0.15 * scene.config.roi_m, 0.0286)
     outputs = []
+    scene_style = RenderStyle.random(rng) if consistent_light else None
     for camera in cameras:
         centre = _ball_spot(geometry, camera, rng) if ball_in_view else None
         ball = calibration_ball(foot if centre is None else centre)
         view = dataclasses.replace(geometry, meshes=[*geometry.meshes, *ball.meshes])
-        outputs.append(render(view, camera, RenderStyle.random(rng), rng))
+        style = scene_style.next_exposure(rng) if scene_style is not None else RenderStyle.random(rng)
+        outputs.append(render(view, camera, style, rng))
     return outputs
 
 
@@ -267,3 +275,94 @@ def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", ori
     dump_json(out / "split.json", split)
     dump_json(out / "dataset.json", {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
                                  "config": config.__dict__})
+
+
+@dataclasses.dataclass
+class OrbitCapture:
+    """A camera flying around one static pile (seed ch. 10's UAV / walk-around capture):
+    consistently lit renders, the marker blocks, and the truth to evaluate a reconstruction."""
+
+    scene: PileScene
+    cameras: list[Camera]
+    renders: list[dict]
+    markers: object                      # references.ScaleReference of the three blocks
+
+    def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every true surface (rocks at full detail, marker blocks, a ground square of 3 ROI
+        edges) as one triangle mesh (vertices m, faces)."""
+        geometry = geometry_from_pile(self.scene, faces=RENDER_FACES)
+        meshes = [(v, f) for v, f, _, _ in [*geometry.meshes, *self.markers.meshes]]
+        half = 1.5 * self.scene.config.roi_m
+        meshes.append((np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], float),
+                       np.array([[0, 1, 2], [0, 2, 3]])))
+        vertices, faces, offset = [], [], 0
+        for v, f in meshes:
+            vertices.append(np.asarray(v, float))
+            faces.append(np.asarray(f, np.int64) + offset)
+            offset += len(v)
+        return np.concatenate(vertices), np.concatenate(faces)
+
+    def visible_surface(self, voxel_m: float = 0.005, min_views: int = 2, stride: int = 2) -> np.ndarray:
+        """Centres of the voxels of true surface inside the ROI that at least `min_views`
+        cameras see (from the rendered depth): what a reconstruction could complete."""
+        cells, owners = [], []
+        half = self.scene.config.roi_m / 2
+        for index, (camera, output) in enumerate(zip(self.cameras, self.renders)):
+            depth = output["depth"][::stride, ::stride]
+            v, u = np.nonzero(depth > 0)
+            z = depth[v, u]
+            pixels = np.stack([(u * stride + 0.5) * z, (v * stride + 0.5) * z, z], axis=1)
+            points = (pixels @ np.linalg.inv(camera.k).T) @ camera.rotation.T + camera.position
+            points = points[(np.abs(points[:, 0]) <= half) & (np.abs(points[:, 1]) <= half)]
+            cell = np.unique(np.floor(points / voxel_m).astype(np.int64), axis=0)
+            cells.append(cell)
+            owners.append(np.full(len(cell), index))
+        cells = np.concatenate(cells)
+        unique, counts = np.unique(cells, axis=0, return_counts=True)
+        return (unique[counts >= min_views] + 0.5) * voxel_m
+
+    def truth(self) -> dict:
+        tops = self.markers.marker_points
+        return {"pile": self.scene.reproducible_stats(), "roi_m": self.scene.config.roi_m,
+                "instances": pile_truth(self.scene),
+                "cameras": [{"name": c.name, "k": c.k, "world_to_camera": c.world_to_camera, "width": c.width,
+                             "height": c.height} for c in self.cameras],
+                # block order: red, blue, yellow (references.marker_blocks)
+                "markers": {"red_m": tops[0], "blue_m": tops[1], "yellow_m": tops[2], "edge_m": self.markers.size_m,
+                            "blue_red_m": float(np.linalg.norm(tops[1] - tops[0])),
+                            "blue_yellow_m": float(np.linalg.norm(tops[1] - tops[2]))},
+                "calibration_ball": {"diameter_m": 2.25 * 0.0254}}
+
+
+def orbit_capture(seed: int, *, images: int = 24, width: int = 1024, height: int = 768,
+                  heights_m: tuple[float, ...] = (1.5, 2.5), radius_m: float = 2.2, fov_deg: float = 60.0,
+                  mix: str = "RR3", rocks: int = 100, palette: str = "dolomite") -> OrbitCapture:
+    """`images` photos on orbits at `heights_m` (split evenly), each aimed at the pile centre,
+    in flight order (orbit by orbit), one static consistently lit scene."""
+    scene = make_pile(seed, mix=mix, pool_size=12, rocks=rocks)
+    per_orbit = -(-images // len(heights_m))
+    cameras = uav_orbit(heights_m, radius_m, per_orbit, width=width, height=height, fov_deg=fov_deg)[:images]
+    rng = np.random.default_rng([seed, 11])
+    renders = render_pile_views(scene, cameras, rng, palette, consistent_light=True)
+    return OrbitCapture(scene, cameras, renders, pile_markers(scene))
+
+
+def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: int = 1024, height: int = 768,
+                 mix: str = "RR3", rocks: int = 100, progress: Progress = _noop) -> None:
+    """orbit_<k>/images/<camera>.png, orbit_<k>/truth.json (cameras, markers, rocks),
+    orbit_<k>/surface.ply (true surfaces), orbit_<k>/visible_surface.npy."""
+    for index in range(count):
+        folder = out / f"orbit_{index:03d}"
+        (folder / "images").mkdir(parents=True, exist_ok=True)
+        capture = orbit_capture(seed * 1000 + index, images=images, width=width, height=height, mix=mix, rocks=rocks,
+                                palette="dolomite" if index % 2 == 0 else "limestone")
+        for camera, output in zip(capture.cameras, capture.renders):
+            cv2.imwrite(str(folder / "images" / f"{camera.name}.png"), cv2.cvtColor(output["rgb"], cv2.COLOR_RGB2BGR))
+        vertices, faces = capture.surface_mesh()
+        o3d.io.write_triangle_mesh(str(folder / "surface.ply"), o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces)))
+        np.save(folder / "visible_surface.npy", capture.visible_surface().astype(np.float32))
+        dump_json(folder / "truth.json", capture.truth())
+        progress(1)
+    dump_json(out / "dataset.json", {"kind": "orbits", "seed": seed, "count": count, "images": images,
+                                     "width": width, "height": height, "mix": mix, "rocks": rocks})

@@ -17,6 +17,7 @@ and noise randomisation; with it come the instance mask and the depth map (m, al
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import cv2
@@ -268,6 +269,14 @@ class RenderStyle:
                            colour_cast=tuple(rng.uniform(0.9, 1.1, size=3)), blur_sigma_px=float(rng.uniform(0, 1.2)),
                            noise_sigma=float(rng.uniform(0.003, 0.025)), texture_scale_m=float(rng.uniform(0.01, 0.04)),
                            seed=int(rng.integers(2**31)))
+
+    def next_exposure(self, rng: np.random.Generator) -> RenderStyle:
+        """The same scene a moment later from another camera: sun, surface texture and tints
+        kept (a multi-view capture sees one static, consistently lit scene, which SfM relies
+        on), exposure, white balance, blur and sensor noise drawn anew per image."""
+        return dataclasses.replace(self, exposure=float(rng.uniform(0.85, 1.1)),
+                                   colour_cast=tuple(rng.uniform(0.97, 1.03, size=3)),
+                                   blur_sigma_px=float(rng.uniform(0, 0.8)), noise_sigma=float(rng.uniform(0.003, 0.015)))
 
 
 def _value_noise(points: np.ndarray, scale: float, seed: int) -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
+from agg_core.cloudprep import remove_ground
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -31,28 +32,6 @@ class GeometricConfig:
     # defaults from a small grid on two dev piles (agg sim piles --count 2 --rocks 80 --seed 0)
     min_points: int = 30                   # smaller segments are left unlabelled
     normal_radius_m: float = 0.02
-
-
-def remove_ground(xyz: np.ndarray, distance_m: float, *, seed: int = 0) -> np.ndarray:
-    """Mask of the points above the dominant (ground) plane, RANSAC by Open3D; all points
-    when the dominant plane is not under the cloud."""
-    if len(xyz) < 3:
-        return np.ones(len(xyz), bool)
-    o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(xyz, float)))
-    plane, inliers = cloud.segment_plane(distance_threshold=distance_m, ransac_n=3, num_iterations=500)
-    a, b, c, d = plane
-    normal = np.array([a, b, c])
-    if not np.linalg.norm(normal) > 0:         # degenerate (coincident or collinear points): no plane
-        return np.ones(len(xyz), bool)
-    if normal[2] < 0:
-        normal, d = -normal, -d
-    height = (np.asarray(xyz) @ normal + d) / np.linalg.norm(normal)
-    # the ground is under the pile: a plane with many points beneath it is a rock face (a
-    # cloud whose ground is already gone), not the ground
-    if np.mean(height < -distance_m) > 0.1:
-        return np.ones(len(xyz), bool)
-    return height > distance_m
 
 
 class GeometricSegmenter:

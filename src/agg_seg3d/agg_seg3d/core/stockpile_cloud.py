@@ -10,9 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
+from agg_core.cloudprep import density_voxel_m, remove_ground, thin_to_density
 from scipy.spatial import cKDTree
-
-from agg_seg3d.core.geometric import remove_ground
 
 __all__ = ["CloudConfig", "CloudSegmentation", "RockInstance", "density_voxel_m", "segment_cloud"]
 
@@ -45,11 +44,6 @@ class CloudSegmentation:
     problems: list[str] = field(default_factory=list)
 
 
-def density_voxel_m(density_per_m2: float) -> float:
-    """Voxel edge that leaves about `density_per_m2` points per square metre of surface."""
-    return 1.0 / np.sqrt(density_per_m2)
-
-
 def segment_cloud(xyz: np.ndarray, segmenter, config: CloudConfig = CloudConfig()) -> CloudSegmentation:
     xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
     labels = np.zeros(len(xyz), np.int64)
@@ -65,9 +59,7 @@ def segment_cloud(xyz: np.ndarray, segmenter, config: CloudConfig = CloudConfig(
         kept = kept[remove_ground(xyz[kept], config.ground_distance_m)]
     work = kept
     if config.density_per_m2 > 0:
-        cells = np.floor(xyz[kept] / density_voxel_m(config.density_per_m2)).astype(np.int64)
-        _, first = np.unique(cells, axis=0, return_index=True)      # one point per occupied cell
-        work = kept[np.sort(first)]
+        work = kept[thin_to_density(xyz[kept], config.density_per_m2)]   # one point per occupied cell
     result.points_segmented = len(work)
     if len(work) < config.min_points:
         result.problems.append(f"{len(work)} points left after ground removal/thinning, fewer than {config.min_points}")

@@ -1,0 +1,57 @@
+"""Preparing stockpile clouds for segmentation, shared by the reconstruction (which hands
+its cloud on) and the 3D segmentation (which may receive raw scans): ground removal by a
+RANSAC plane (Open3D) and density normalisation by voxel thinning to a target number of
+points per square metre of surface (the seed prepares its clouds at about 25,000)."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+
+__all__ = ["density_voxel_m", "ground_plane", "remove_ground", "thin_to_density"]
+
+
+def ground_plane(xyz: np.ndarray, distance_m: float, *, seed: int = 0):
+    """(unit normal pointing up (+z side), offset d with n.x + d = 0, inlier count) of the
+    dominant plane, or None when no plane can be fitted."""
+    if len(xyz) < 3:
+        return None
+    o3d.utility.random.seed(seed)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(xyz, float)))
+    plane, inliers = cloud.segment_plane(distance_threshold=distance_m, ransac_n=3, num_iterations=500)
+    normal, d = np.asarray(plane[:3], float), float(plane[3])
+    length = np.linalg.norm(normal)
+    if not length > 0:         # degenerate (coincident or collinear points): no plane
+        return None
+    normal, d = normal / length, d / length
+    if normal[2] < 0:
+        normal, d = -normal, -d
+    return normal, d, len(inliers)
+
+
+def remove_ground(xyz: np.ndarray, distance_m: float, *, seed: int = 0, height_m: float | None = None) -> np.ndarray:
+    """Mask of the points above the dominant (ground) plane; all points when the dominant
+    plane is not under the cloud. `height_m` (default `distance_m`): points at most this far
+    above the plane are ground too."""
+    found = ground_plane(xyz, distance_m, seed=seed)
+    if found is None:
+        return np.ones(len(xyz), bool)
+    normal, d, _ = found
+    height = np.asarray(xyz) @ normal + d
+    # the ground is under the pile: a plane with many points beneath it is a rock face (a
+    # cloud whose ground is already gone), not the ground
+    if np.mean(height < -distance_m) > 0.1:
+        return np.ones(len(xyz), bool)
+    return height > (distance_m if height_m is None else height_m)
+
+
+def density_voxel_m(density_per_m2: float) -> float:
+    """Voxel edge that leaves about `density_per_m2` points per square metre of surface."""
+    return 1.0 / np.sqrt(density_per_m2)
+
+
+def thin_to_density(xyz: np.ndarray, density_per_m2: float) -> np.ndarray:
+    """Sorted indices of one point per occupied voxel of edge density_voxel_m(density)."""
+    cells = np.floor(np.asarray(xyz) / density_voxel_m(density_per_m2)).astype(np.int64)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    return np.sort(first)

@@ -1,0 +1,222 @@
+"""Metric scale and ground frame of an SfM model from the seed's field markers (ch. 10):
+three coloured blocks (red, blue, yellow) with a black cross on top, set around the pile
+not in a line, their blue-red and blue-yellow distances measured with a tape.
+
+Each block's cross is found in every image (colour blob -> its hull -> the dark cross
+pixels inside it, so a blue block is never confused with the blue calibration ball, which
+has no cross), triangulated from the SfM poses (linear DLT, views with large reprojection
+residuals dropped), and the scale taken from the two measured distances; their
+disagreement is the scale residual. The frame: origin on the ground under the blue cross,
+x towards red, z up (the side of the cameras), in metres.
+
+The 2.25 in. ball is the alternative reference: its image radius and SfM depth give its
+diameter in model units in each view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from agg_recon3d.core.sfm import SfmResult
+
+__all__ = ["MarkerConfig", "MarkerDetection", "MarkerFrame", "ball_scale", "detect_ball", "detect_markers",
+           "marker_frame_transform", "solve_marker_frame", "triangulate"]
+
+# OpenCV HSV (H 0-180): hue intervals of the block colours
+MARKER_HUES = {"red": ((0, 8), (172, 180)), "yellow": ((18, 35),), "blue": ((100, 128),)}
+
+
+@dataclass(frozen=True)
+class MarkerConfig:
+    blue_red_m: float = 1.6              # measured distances between the cross centres
+    blue_yellow_m: float = 1.6 * np.sqrt(2)
+    marker_height_m: float = 0.10        # cross above the ground (block edge)
+    min_saturation: int = 130            # of 255
+    min_value: int = 50
+    dark_value: int = 80                 # cross pixels are darker than this
+    min_area_px: int = 40
+    min_cross_fraction: float = 0.02     # cross pixels / blob hull area
+    max_reprojection_px: float = 3.0
+    max_scale_residual: float = 0.02     # legs disagreeing more than this: ambiguous markers
+
+
+@dataclass
+class MarkerDetection:
+    colour: str
+    uv: np.ndarray                       # (2,) cross centre, px
+    area_px: int
+    candidates: int                      # blobs of this colour with a cross (1 = unambiguous)
+
+
+@dataclass
+class MarkerFrame:
+    """`transform` (4, 4) maps SfM coordinates to the metric marker frame (scale included)."""
+
+    ok: bool
+    message: str
+    scale: float = float("nan")          # metres per SfM unit
+    scale_residual: float = float("nan")  # relative disagreement of the two legs
+    transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+    markers_sfm: dict[str, np.ndarray] = field(default_factory=dict)
+    views_used: dict[str, int] = field(default_factory=dict)
+    reprojection_px: dict[str, float] = field(default_factory=dict)
+
+    def apply(self, xyz: np.ndarray) -> np.ndarray:
+        return np.asarray(xyz, float) @ self.transform[:3, :3].T + self.transform[:3, 3]
+
+
+def _colour_mask(hsv: np.ndarray, colour: str, config: MarkerConfig) -> np.ndarray:
+    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    hue = np.zeros(h.shape, bool)
+    for low, high in MARKER_HUES[colour]:
+        hue |= (h >= low) & (h <= high)
+    return hue & (s >= config.min_saturation) & (v >= config.min_value)
+
+
+def detect_markers(rgb: np.ndarray, config: MarkerConfig = MarkerConfig()) -> dict[str, MarkerDetection]:
+    """The cross centre of each block colour seen in an RGB image; a colour is missing where
+    no blob of it has a cross. With several crossed blobs of one colour the largest is
+    returned and `candidates` says how many there were."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    dark = hsv[..., 2] < config.dark_value
+    found = {}
+    for colour in MARKER_HUES:
+        mask = _colour_mask(hsv, colour, config).astype(np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
+        crossed = []
+        for label in range(1, count):
+            if stats[label, cv2.CC_STAT_AREA] < config.min_area_px:
+                continue
+            x, y, w, h = stats[label, :4]
+            pad = 2
+            x0, y0 = max(x - pad, 0), max(y - pad, 0)
+            x1, y1 = min(x + w + pad, rgb.shape[1]), min(y + h + pad, rgb.shape[0])
+            blob = (labels[y0:y1, x0:x1] == label).astype(np.uint8)
+            contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            hull = np.zeros_like(blob)
+            cv2.fillPoly(hull, [cv2.convexHull(np.vstack(contours))], 1)
+            inside = hull.astype(bool) & ~blob.astype(bool) & dark[y0:y1, x0:x1]
+            hull_area = int(hull.sum())
+            if inside.sum() < max(3, config.min_cross_fraction * hull_area):
+                continue
+            vs, us = np.nonzero(inside)
+            crossed.append((int(stats[label, cv2.CC_STAT_AREA]), np.array([us.mean() + x0 + 0.5, vs.mean() + y0 + 0.5])))
+        if crossed:
+            crossed.sort(key=lambda item: -item[0])
+            found[colour] = MarkerDetection(colour, crossed[0][1], crossed[0][0], len(crossed))
+    return found
+
+
+def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reprojection_px: float):
+    """Linear (DLT) triangulation, dropping the worst view while its residual exceeds the
+    limit; returns (point, residual px, views used) or None with fewer than 2 views."""
+    projections, uvs = list(projections), list(uvs)
+    while len(projections) >= 2:
+        rows = []
+        for p, (u, v) in zip(projections, uvs):
+            rows.append(u * p[2] - p[0])
+            rows.append(v * p[2] - p[1])
+        _, _, vt = np.linalg.svd(np.asarray(rows))
+        point = vt[-1, :3] / vt[-1, 3]
+        residuals = []
+        for p, uv in zip(projections, uvs):
+            x = p @ np.append(point, 1.0)
+            residuals.append(np.linalg.norm(x[:2] / x[2] - uv) if x[2] > 0 else np.inf)
+        worst = int(np.argmax(residuals))
+        if residuals[worst] <= max_reprojection_px:
+            return point, float(np.mean(residuals)), len(projections)
+        del projections[worst], uvs[worst]
+    return None
+
+
+def marker_frame_transform(blue, red, yellow, above, scale: float, marker_height_m: float) -> np.ndarray:
+    """(4, 4) map into the marker frame: origin on the ground under the blue cross, x towards
+    red, z normal to the three crosses on the side of the `above` points (the cameras),
+    lengths times `scale`."""
+    blue, red, yellow = (np.asarray(p, float) for p in (blue, red, yellow))
+    to_red = red - blue
+    z = np.cross(to_red, yellow - blue)
+    z /= np.linalg.norm(z)
+    if np.mean((np.atleast_2d(above) - blue) @ z) < 0:        # up is where the cameras are
+        z = -z
+    x = to_red - (to_red @ z) * z
+    x /= np.linalg.norm(x)
+    rotation = np.stack([x, np.cross(z, x), z])               # rows: marker axes in input coordinates
+    transform = np.eye(4)
+    transform[:3, :3] = scale * rotation
+    transform[:3, 3] = -scale * rotation @ blue - np.array([0, 0, marker_height_m])
+    return transform
+
+
+def solve_marker_frame(sfm: SfmResult, detections: dict[str, dict[str, MarkerDetection]],
+                       config: MarkerConfig = MarkerConfig()) -> MarkerFrame:
+    """`detections`: image name -> detect_markers() of that image."""
+    frame = MarkerFrame(False, "")
+    for colour in ("blue", "red", "yellow"):
+        seen = [(name, d[colour]) for name, d in detections.items() if colour in d and name in sfm.rotations]
+        if len(seen) < 2:
+            frame.message = f"{colour} marker found in {len(seen)} registered images (2 needed): no metric scale"
+            return frame
+        solved = triangulate([sfm.projection(n) for n, _ in seen], [d.uv for _, d in seen], config.max_reprojection_px)
+        if solved is None:
+            frame.message = (f"{colour} marker detections disagree between images (no 2 within "
+                             f"{config.max_reprojection_px} px): ambiguous or moved marker, no metric scale")
+            return frame
+        frame.markers_sfm[colour], frame.reprojection_px[colour], frame.views_used[colour] = solved
+    blue, red, yellow = (frame.markers_sfm[c] for c in ("blue", "red", "yellow"))
+    to_red, to_yellow = red - blue, yellow - blue
+    normal = np.cross(to_red, to_yellow)
+    if np.linalg.norm(normal) < 1e-3 * np.linalg.norm(to_red) * np.linalg.norm(to_yellow):
+        frame.message = "the three markers are (nearly) collinear: the ground frame is undefined"
+        return frame
+    leg_scales = np.array([config.blue_red_m / np.linalg.norm(to_red), config.blue_yellow_m / np.linalg.norm(to_yellow)])
+    frame.scale = float(leg_scales.mean())
+    frame.scale_residual = float(abs(leg_scales[0] - leg_scales[1]) / frame.scale)
+    cameras = np.array([sfm.centre(n) for n in sfm.registered])
+    frame.transform = marker_frame_transform(blue, red, yellow, cameras, frame.scale, config.marker_height_m)
+    if frame.scale_residual > config.max_scale_residual:
+        frame.message = (f"marker legs disagree by {frame.scale_residual:.1%} (> {config.max_scale_residual:.0%}): "
+                         "measured distances wrong or a marker misdetected; no metric scale")
+        return frame
+    frame.ok = True
+    frame.message = (f"scale {frame.scale:.5f} m/unit from 3 markers, legs agree within {frame.scale_residual:.2%}")
+    return frame
+
+
+def detect_ball(rgb: np.ndarray, config: MarkerConfig = MarkerConfig(), *, min_circularity: float = 0.75):
+    """The blue ball's image centre and radius (px): the roundest crossless blue blob, or None."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    mask = _colour_mask(hsv, "blue", config).astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    best = None
+    for contour in contours:
+        area = cv2.contourArea(contour)
+        perimeter = cv2.arcLength(contour, True)
+        if area < config.min_area_px or perimeter == 0:
+            continue
+        circularity = 4 * np.pi * area / perimeter**2
+        if circularity >= min_circularity and (best is None or area > best[2]):
+            (u, v), radius = cv2.minEnclosingCircle(contour)
+            best = (np.array([u, v]), float(np.sqrt(area / np.pi)), area)
+    return None if best is None else best[:2]
+
+
+def ball_scale(sfm: SfmResult, balls: dict[str, tuple[np.ndarray, float]], diameter_m: float,
+               max_reprojection_px: float = 3.0) -> tuple[float, float, int] | None:
+    """(metres per SfM unit, relative spread over views, views) from the ball's centre
+    triangulated and its radius in each view (diameter_sfm = 2 r_px z / f)."""
+    names = [n for n in balls if n in sfm.rotations]
+    solved = triangulate([sfm.projection(n) for n in names], [balls[n][0] for n in names], max_reprojection_px)
+    if solved is None:
+        return None
+    centre, _, _ = solved
+    diameters = []
+    for name in names:
+        depth = (sfm.rotations[name] @ centre + sfm.translations[name])[2]
+        diameters.append(2 * balls[name][1] * depth / sfm.intrinsics[name][0, 0])
+    scales = diameter_m / np.asarray(diameters)
+    return float(np.median(scales)), float(np.std(scales) / np.median(scales)), len(names)

@@ -1,0 +1,110 @@
+"""A multi-view reconstruction against a simulated orbit's truth (`agg sim orbits`):
+registered images, scale error, distance of the reconstructed points to the true surface
+(median, 95th percentile; all points and those over the pile's ROI) and completeness (share
+of the true surface seen by at least two cameras that has a reconstructed point nearby).
+
+The reconstruction is taken in the frame the user gets (the marker ground frame) and
+mapped into the simulator's world by the true marker positions, so a wrong scale or frame
+shows up as surface error too. The true scale comes from the camera centres (Open3D's
+similarity fit of the SfM centres to the true ones), independent of the markers.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from agg_recon3d.core.markers import MarkerConfig, marker_frame_transform
+from agg_recon3d.core.reconstruction import Reconstruction
+from agg_recon3d.core.sfm import SfmView
+
+__all__ = ["evaluate_reconstruction", "load_orbit", "marker_config_from_truth", "true_scale"]
+
+
+def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
+    """Views (flight order) and truth of one `agg sim orbits` folder."""
+    folder = Path(folder)
+    truth = json.loads((folder / "truth.json").read_text())
+    views = []
+    for index, camera in enumerate(truth["cameras"]):
+        bgr = cv2.imread(str(folder / "images" / f"{camera['name']}.png"))
+        if bgr is None:
+            raise FileNotFoundError(folder / "images" / f"{camera['name']}.png")
+        views.append(SfmView(camera["name"], cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.asarray(camera["k"], float),
+                             stamp_ns=index))
+    return views, truth
+
+
+def marker_config_from_truth(truth: dict, base: MarkerConfig = MarkerConfig()) -> MarkerConfig:
+    """The tape measurements a field crew would enter: the true marker distances."""
+    from dataclasses import replace
+
+    markers = truth["markers"]
+    return replace(base, blue_red_m=markers["blue_red_m"], blue_yellow_m=markers["blue_yellow_m"],
+                   marker_height_m=markers["edge_m"])
+
+
+def _true_centres(truth: dict) -> dict[str, np.ndarray]:
+    centres = {}
+    for camera in truth["cameras"]:
+        matrix = np.asarray(camera["world_to_camera"], float)
+        centres[camera["name"]] = -matrix[:3, :3].T @ matrix[:3, 3]
+    return centres
+
+
+def true_scale(reconstruction: Reconstruction, truth: dict) -> float:
+    """Metres per SfM unit from a similarity fit of the registered SfM camera centres to the
+    true ones (Open3D point-to-point estimation with scaling)."""
+    sfm = reconstruction.sfm
+    names = sfm.registered
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([sfm.centre(n) for n in names])))
+    centres = _true_centres(truth)
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([centres[n] for n in names])))
+    pairs = o3d.utility.Vector2iVector(np.stack([np.arange(len(names))] * 2, axis=1))
+    transform = o3d.pipelines.registration.TransformationEstimationPointToPoint(True).compute_transformation(
+        source, target, pairs)
+    return float(np.cbrt(np.linalg.det(transform[:3, :3])))
+
+
+def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface: tuple[np.ndarray, np.ndarray],
+                            visible: np.ndarray, *, completeness_m: tuple[float, ...] = (0.005, 0.01)) -> dict:
+    sfm = reconstruction.sfm
+    result = {"images": sfm.images, "registered": len(sfm.registered),
+              "registered_pct": 100.0 * len(sfm.registered) / max(sfm.images, 1),
+              "reprojection_error_px": sfm.reprojection_error_px, "ok": reconstruction.ok,
+              "message": reconstruction.message, "frame": reconstruction.frame, "points": int(len(reconstruction.xyz))}
+    if len(sfm.registered) >= 3:
+        scale = true_scale(reconstruction, truth)
+        result["true_scale_m_per_unit"] = scale
+        if np.isfinite(reconstruction.scale):
+            result["scale_error_pct"] = 100.0 * (reconstruction.scale / scale - 1)
+            result["scale_residual_pct"] = 100.0 * reconstruction.scale_residual
+    if not reconstruction.ok or reconstruction.frame != "markers" or len(reconstruction.xyz) == 0:
+        return result
+    markers = truth["markers"]
+    cameras = np.array(list(_true_centres(truth).values()))
+    world_to_marker = marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras, 1.0,
+                                             markers["edge_m"])
+    marker_to_world = np.linalg.inv(world_to_marker)
+    xyz = reconstruction.xyz @ marker_to_world[:3, :3].T + marker_to_world[:3, 3]
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(np.asarray(surface[0], np.float32), np.asarray(surface[1], np.uint32))
+    distance = scene.compute_distance(o3d.core.Tensor(xyz.astype(np.float32))).numpy()
+    half = truth["roi_m"] / 2
+    over_pile = (np.abs(xyz[:, 0]) <= half) & (np.abs(xyz[:, 1]) <= half)
+    result.update(surface_error_median_mm=1000 * float(np.median(distance)),
+                  surface_error_p95_mm=1000 * float(np.percentile(distance, 95)),
+                  pile_points=int(over_pile.sum()))
+    if over_pile.any():
+        result.update(pile_error_median_mm=1000 * float(np.median(distance[over_pile])),
+                      pile_error_p95_mm=1000 * float(np.percentile(distance[over_pile], 95)))
+    if len(visible):
+        nearest, _ = cKDTree(xyz).query(visible, distance_upper_bound=max(completeness_m))
+        for tolerance in completeness_m:
+            result[f"completeness_{tolerance * 1000:g}mm_pct"] = 100.0 * float(np.mean(nearest <= tolerance))
+    return result

@@ -1,0 +1,157 @@
+"""Images in, metric coloured stockpile cloud out (seed ch. 6 and 10), no ROS:
+SfM (pycolmap) -> scale and ground frame (field markers, or the ball) -> dense stereo in
+metres (CPU SGBM + fusion, or COLMAP patch-match with CUDA) -> voxel thinning -> optional
+ground removal and density normalisation for the segmentation stage.
+
+A failed stage gives `ok = False` and a message saying what failed; a cloud is only
+returned in metres, unless the caller asked for `scale_reference="none"`, where it is in
+SfM units and labelled so (frame "sfm_unscaled").
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from agg_core.cloudprep import remove_ground, thin_to_density
+
+from agg_recon3d.core.dense import DenseConfig, dense_cpu
+from agg_recon3d.core.markers import (
+    MarkerConfig,
+    MarkerFrame,
+    ball_scale,
+    detect_ball,
+    detect_markers,
+    solve_marker_frame,
+)
+from agg_recon3d.core.sfm import SfmConfig, SfmResult, SfmView, run_sfm
+
+__all__ = ["SCALE_REFERENCES", "Reconstruction", "ReconstructionConfig", "reconstruct", "transform_sfm"]
+
+SCALE_REFERENCES = ("markers", "ball", "none")
+
+
+@dataclass(frozen=True)
+class ReconstructionConfig:
+    sfm: SfmConfig = SfmConfig()
+    dense: DenseConfig = DenseConfig()
+    scale_reference: str = "markers"     # markers | ball | none
+    markers: MarkerConfig = MarkerConfig()
+    ball_diameter_m: float = 2.25 * 0.0254
+    voxel_m: float = 0.002               # fused points merged per voxel of this edge (m)
+    remove_ground: bool = False
+    ground_distance_m: float = 0.01      # RANSAC inlier distance of the ground plane
+    ground_height_m: float = 0.01        # points up to this above the plane are ground
+    density_per_m2: float = 0.0          # thin to this surface density (0: keep)
+    crop_radius_m: float = 0.0           # keep points within this horizontal distance of the frame origin (0: all)
+
+    def __post_init__(self):
+        if self.scale_reference not in SCALE_REFERENCES:
+            raise ValueError(f"scale_reference={self.scale_reference!r}: one of {', '.join(SCALE_REFERENCES)}")
+
+
+@dataclass
+class Reconstruction:
+    ok: bool
+    message: str
+    frame: str                           # "markers" (ground frame), "sfm_scaled" (ball), "sfm_unscaled"
+    sfm: SfmResult
+    xyz: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    rgb: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.uint8))
+    cameras: dict[str, np.ndarray] = field(default_factory=dict)    # camera-to-frame (4, 4)
+    markers: MarkerFrame | None = None
+    scale: float = float("nan")          # metres per SfM unit
+    scale_residual: float = float("nan")
+    report: dict = field(default_factory=dict)
+
+
+def transform_sfm(sfm: SfmResult, transform: np.ndarray) -> SfmResult:
+    """The SfM result in another frame: x' = s R x + t (`transform` = [[sR, t], [0, 1]]).
+    Camera coordinates scale by s, so depths come out in the new units."""
+    scale = float(np.cbrt(np.linalg.det(transform[:3, :3])))
+    rotation = transform[:3, :3] / scale
+    shift = transform[:3, 3]
+    out = replace(sfm, rotations={}, translations={})
+    for name in sfm.registered:
+        r, t = sfm.rotations[name], sfm.translations[name]
+        out.rotations[name] = r @ rotation.T
+        out.translations[name] = scale * t - r @ rotation.T @ shift
+    out.sparse_xyz = sfm.sparse_xyz @ transform[:3, :3].T + shift
+    return out
+
+
+def _camera_poses(sfm: SfmResult) -> dict[str, np.ndarray]:
+    poses = {}
+    for name in sfm.registered:
+        pose = np.eye(4)
+        pose[:3, :3] = sfm.rotations[name].T
+        pose[:3, 3] = sfm.centre(name)
+        poses[name] = pose
+    return poses
+
+
+def reconstruct(views: list[SfmView], config: ReconstructionConfig = ReconstructionConfig()) -> Reconstruction:
+    timings = {}
+    started = time.perf_counter()
+    sfm = run_sfm(views, config.sfm)
+    timings["sfm_s"] = time.perf_counter() - started
+    report = {"images": len(views), "registered": len(sfm.registered), "unregistered": list(sfm.unregistered),
+              "reprojection_error_px": sfm.reprojection_error_px, "sparse_points": int(len(sfm.sparse_xyz)),
+              "matching": sfm.matching, "scale_reference": config.scale_reference, "timings": timings}
+    result = Reconstruction(False, sfm.message, "sfm_unscaled", sfm, report=report)
+    if not sfm.ok:
+        return result
+    by_name = {v.name: v for v in views}
+    transform = np.eye(4)
+    if config.scale_reference == "markers":
+        detections = {n: detect_markers(by_name[n].rgb, config.markers) for n in sfm.registered}
+        frame = solve_marker_frame(sfm, detections, config.markers)
+        result.markers = frame
+        report.update(scale_m_per_unit=frame.scale, scale_residual=frame.scale_residual,
+                      marker_views=frame.views_used, marker_reprojection_px=frame.reprojection_px,
+                      ambiguous_marker_images=sorted(n for n, d in detections.items()
+                                                     if any(m.candidates > 1 for m in d.values())))
+        if not frame.ok:
+            result.message = frame.message
+            return result
+        transform, result.frame = frame.transform, "markers"
+        result.scale, result.scale_residual = frame.scale, frame.scale_residual
+    elif config.scale_reference == "ball":
+        balls = {n: b for n in sfm.registered if (b := detect_ball(by_name[n].rgb, config.markers)) is not None}
+        solved = ball_scale(sfm, balls, config.ball_diameter_m) if len(balls) >= 2 else None
+        if solved is None:
+            result.message = f"calibration ball found in {len(balls)} registered images and not triangulated: no metric scale"
+            return result
+        result.scale, result.scale_residual, used = solved
+        report.update(scale_m_per_unit=result.scale, scale_residual=result.scale_residual, ball_views=used)
+        transform = np.diag([result.scale] * 3 + [1.0])
+        result.frame = "sfm_scaled"
+    metric = transform_sfm(sfm, transform)
+    result.cameras = _camera_poses(metric)
+    started = time.perf_counter()
+    voxel = config.voxel_m if result.frame != "sfm_unscaled" else 0.0
+    dense = dense_cpu(views, metric, replace(config.dense, voxel=voxel))
+    timings["dense_s"] = time.perf_counter() - started
+    xyz, rgb = dense.xyz, dense.rgb
+    report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)))
+    if config.crop_radius_m > 0:
+        keep = np.linalg.norm(xyz[:, :2], axis=1) <= config.crop_radius_m
+        xyz, rgb = xyz[keep], rgb[keep]
+    if config.remove_ground and len(xyz):
+        keep = remove_ground(xyz, config.ground_distance_m, height_m=config.ground_height_m)
+        report["ground_points_removed"] = int((~keep).sum())
+        xyz, rgb = xyz[keep], rgb[keep]
+    if config.density_per_m2 > 0 and len(xyz):
+        keep = thin_to_density(xyz, config.density_per_m2)
+        xyz, rgb = xyz[keep], rgb[keep]
+    result.xyz, result.rgb = xyz, rgb
+    report["points"] = int(len(xyz))
+    timings["total_s"] = sum(timings.values())
+    if len(xyz) == 0:
+        result.message = "dense stereo matched no points (no stereo partners within 5-40 degrees, or no texture)"
+        return result
+    result.ok = True
+    result.message = (f"{len(sfm.registered)}/{len(views)} images registered, {len(xyz)} points in frame "
+                      f"{result.frame}")
+    return result
