@@ -2,21 +2,21 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 5000000000
+    nanoseconds: 23000000000
   starting_time:
     nanoseconds_since_epoch: 1700000000000000000
-  message_count: 12
+  message_count: 48
   topics_with_message_count:
   - topic_metadata:
-      name: /uav/camera/image_raw
-      type: sensor_msgs/msg/Image
+      name: /uav/camera/image_raw/compressed
+      type: sensor_msgs/msg/CompressedImage
       serialization_format: cdr
       offered_qos_profiles: "- history: 1\n  depth: 10\n  reliability: 1\n  durability:\
         \ 2\n  deadline:\n    sec: 0\n    nsec: 0\n  lifespan:\n    sec: 0\n    nsec:\
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 6
+    message_count: 24
   - topic_metadata:
       name: /uav/camera/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -26,7 +26,7 @@ rosbag2_bagfile_information:
         \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
         \ 0\n  avoid_ros_namespace_conventions: false"
       type_description_hash: ''
-    message_count: 6
+    message_count: 24
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -36,7 +36,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
     duration:
-      nanoseconds: 5000000000
-    message_count: 12
+      nanoseconds: 23000000000
+    message_count: 48
   custom_data: {}
   ros_distro: jazzy

@@ -14,6 +14,8 @@
   <exec_depend>agg_core</exec_depend>
   <exec_depend>agg_segment2d</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

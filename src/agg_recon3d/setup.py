@@ -19,6 +19,7 @@ setup(
     entry_points={
         "console_scripts": [
             "three_view = agg_recon3d.ros.three_view_node:main",
+            "multiview_reconstruction = agg_recon3d.ros.multiview_node:main",
         ],
         "agg.eval": [
             "three-view = agg_recon3d.cli.eval_three_view",

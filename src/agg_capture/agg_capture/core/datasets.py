@@ -336,14 +336,15 @@ class OrbitCapture:
 
 def orbit_capture(seed: int, *, images: int = 24, width: int = 1024, height: int = 768,
                   heights_m: tuple[float, ...] = (1.5, 2.5), radius_m: float = 2.2, fov_deg: float = 60.0,
-                  mix: str = "RR3", rocks: int = 100, palette: str = "dolomite") -> OrbitCapture:
+                  mix: str = "RR3", rocks: int = 100, palette: str = "dolomite", render: bool = True) -> OrbitCapture:
     """`images` photos on orbits at `heights_m` (split evenly), each aimed at the pile centre,
-    in flight order (orbit by orbit), one static consistently lit scene."""
+    in flight order (orbit by orbit), one static consistently lit scene. `render=False`:
+    the scene, cameras and markers only (the truth of a recorded orbit, regenerated)."""
     scene = make_pile(seed, mix=mix, pool_size=12, rocks=rocks)
     per_orbit = -(-images // len(heights_m))
     cameras = uav_orbit(heights_m, radius_m, per_orbit, width=width, height=height, fov_deg=fov_deg)[:images]
     rng = np.random.default_rng([seed, 11])
-    renders = render_pile_views(scene, cameras, rng, palette, consistent_light=True)
+    renders = render_pile_views(scene, cameras, rng, palette, consistent_light=True) if render else []
     return OrbitCapture(scene, cameras, renders, pile_markers(scene))
 
 

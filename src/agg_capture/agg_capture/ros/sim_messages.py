@@ -10,7 +10,7 @@ import numpy as np
 from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
-from agg_capture.core.datasets import make_pile, pile_cameras, pile_markers, pile_truth, render_pile_views
+from agg_capture.core.datasets import make_pile, orbit_capture, pile_cameras, pile_markers, pile_truth, render_pile_views
 from agg_capture.core.particles import generate_library
 from agg_capture.core.sensors import LIDAR_FACES, Camera, LidarRig, geometry_from_pile, scan_lidars
 
@@ -91,6 +91,30 @@ def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, hei
     return recording
 
 
+def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, height: int = 768) -> RigRecording:
+    """A UAV orbiting an RR3 pile at two heights, JPEG-compressed images as a UAV streams them
+    (<base>/image_raw/compressed) with camera_info, one image a second; the truth holds
+    the capture's parameters so the true surfaces can be regenerated for evaluation."""
+    from agg_core.ros.convert import rgb_to_compressed_image
+
+    capture_args = {"seed": seed, "images": images, "width": width, "height": height, "mix": "RR3", "rocks": 100}
+    capture = orbit_capture(**capture_args)
+    base = "uav/camera"
+    recording = RigRecording(truth={"rig": "uav", "frame": "map", "capture": capture_args, **capture.truth(),
+                                    "images": []})
+    for index, (camera, output) in enumerate(zip(capture.cameras, capture.renders)):
+        stamp = START_NS + index * 1_000_000_000
+        header = make_header(f"{base}_optical", stamp)
+        recording.add(f"{base}/image_raw/compressed", "sensor_msgs/msg/CompressedImage", stamp,
+                      rgb_to_compressed_image(output["rgb"], header, quality=95))
+        intrinsics = CameraIntrinsics(camera.width, camera.height, camera.k, np.zeros(5), "plumb_bob")
+        recording.add(f"{base}/camera_info", "sensor_msgs/msg/CameraInfo", stamp,
+                      intrinsics_to_camera_info(intrinsics, header))
+        recording.truth["images"].append({"stamp_ns": stamp, "camera": camera.name,
+                                          "visible_instances": sorted(int(v) for v in np.unique(output["instance"]) if v > 0)})
+    return recording
+
+
 def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
     from agg_core.ros.convert import xyz_to_pointcloud2
 
@@ -119,7 +143,7 @@ def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
 RIGS = {
     "conveyor": conveyor,
     "stockpile": lambda seed, **kw: stockpile_photos(seed, path="handheld", **kw),
-    "uav": lambda seed, **kw: stockpile_photos(seed, path="uav", **kw),
+    "uav": uav_orbit_recording,
     "lidar": lidar_stockpile,
 }
 

@@ -23,6 +23,8 @@ __all__ = [
     "IMAGE_ENCODINGS",
     "CameraIntrinsics",
     "camera_info_to_intrinsics",
+    "compressed_image_to_rgb",
+    "rgb_to_compressed_image",
     "image_to_numpy",
     "intrinsics_to_camera_info",
     "make_header",
@@ -155,6 +157,35 @@ def image_to_rgb(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS, acce
     array = image_to_numpy(msg, max_pixels=max_pixels)
     code = RGB_CONVERSIONS[msg.encoding]
     return cv2.cvtColor(array, code) if code is not None else np.ascontiguousarray(array)
+
+
+def compressed_image_to_rgb(msg, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> np.ndarray:
+    """An 8-bit RGB (H, W, 3) array from sensor_msgs/CompressedImage (jpeg or png, as
+    image_transport's compressed plugin publishes; the format string may carry the raw
+    encoding first, e.g. "rgb8; jpeg compressed bgr8")."""
+    kind = msg.format.lower()
+    if not any(name in kind for name in ("jpeg", "jpg", "png")):
+        raise ConversionError(f"compressed format {msg.format!r} not supported (need jpeg or png)")
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if data.size == 0:
+        raise ConversionError("compressed image has no data")
+    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ConversionError(f"compressed image ({msg.format!r}, {data.size} bytes) could not be decoded")
+    if bgr.shape[0] * bgr.shape[1] > max_pixels:
+        raise ConversionError(f"image of {bgr.shape[1]}x{bgr.shape[0]} exceeds the cap of {max_pixels} pixels")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def rgb_to_compressed_image(rgb: np.ndarray, header: Header | None = None, *, quality: int = 95):
+    """sensor_msgs/CompressedImage (jpeg) of an RGB array, format as image_transport writes it."""
+    from sensor_msgs.msg import CompressedImage
+
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(np.asarray(rgb, np.uint8), cv2.COLOR_RGB2BGR),
+                            [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ConversionError("jpeg encoding failed")
+    return CompressedImage(header=header or Header(), format="rgb8; jpeg compressed bgr8", data=data.tobytes())
 
 
 # PointField datatype -> numpy dtype

@@ -4,6 +4,11 @@ orbit and averaged.
 
     agg sim orbits --out data/orbits --count 3 --images 40 --width 1600 --height 1200 --seed 1
     agg eval recon --dataset data/orbits
+
+A recorded run of the node on the bundled orbit (graphs/uav_reconstruction.yaml) is
+evaluated against the bag's truth (the true surfaces regenerated from its capture seed):
+
+    agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit
 """
 
 from __future__ import annotations
@@ -28,7 +33,10 @@ COLUMNS = (("registered_pct", "reg %", "6.1f"), ("reprojection_error_px", "repro
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim orbits`")
+    parser.add_argument("--dataset", type=Path, help="folder written by `agg sim orbits`")
+    parser.add_argument("--results", type=Path, help="bag recorded from multiview_reconstruction (cloud, poses, report)")
+    parser.add_argument("--truth", type=Path, help="with --results: the replayed bag's folder (its ground_truth.json)")
+    parser.add_argument("--namespace", default="/recon", help="with --results: the node's namespace")
     parser.add_argument("--dense-scale", type=float, default=0.5, help="image scale for dense stereo")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--limit", type=int, help="first N orbits only")
@@ -45,14 +53,16 @@ def run(args: argparse.Namespace) -> int:
     from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
     from agg_recon3d.core.sfm import SfmConfig
 
+    if args.results is not None:
+        return _run_recorded(args)
+    if args.dataset is None:
+        raise UsageError("give --dataset (simulated orbits) or --results with --truth (a recorded run)")
     folders = sorted(p for p in args.dataset.glob("orbit_*") if (p / "truth.json").is_file())
     if not folders:
         raise UsageError(f"{args.dataset}: no orbit_*/truth.json (make one with `agg sim orbits`)")
     folders = folders[: args.limit] if args.limit else folders
     rows = []
-    header = f"{'orbit':10} {'images':>6} " + " ".join(f"{label:>{len(label) if len(label) > 6 else 6}}"
-                                                         for _, label, _ in COLUMNS)
-    print(header)
+    print(_header())
     for folder in folders:
         views, truth = load_orbit(folder)
         config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=DenseConfig(scale=args.dense_scale),
@@ -69,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         rows.append(row)
         print(_format(row), flush=True)
         if not reconstruction.ok:
-            print(f"{'':10} failed: {reconstruction.message}", file=sys.stderr)
+            print(f"{'':14} failed: {reconstruction.message}", file=sys.stderr)
     mean = {key: float(np.mean([r[key] for r in rows if key in r])) for key, _, _ in COLUMNS
             if any(key in r for r in rows)}
     mean.update(orbit="mean", images=int(np.mean([r["images"] for r in rows])))
@@ -85,9 +95,58 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _header() -> str:
+    return f"{'orbit':14} {'images':>6} " + " ".join(f"{label:>{max(len(label), 6)}}" for _, label, _ in COLUMNS)
+
+
 def _format(row: dict) -> str:
     cells = []
     for key, label, spec in COLUMNS:
         width = max(len(label), 6)
         cells.append(f"{row[key]:{width}{spec[spec.index('.'):]}}" if key in row else f"{'-':>{width}}")
-    return f"{row['orbit']:10} {row['images']:6d} " + " ".join(cells)
+    return f"{row['orbit']:14} {row['images']:6d} " + " ".join(cells)
+
+
+def _run_recorded(args: argparse.Namespace) -> int:
+    import json
+
+    from agg_capture.core.datasets import orbit_capture
+    from agg_core.ros.convert import pointcloud2_to_xyz
+    from agg_core.testing import read_bag_messages
+
+    from agg_recon3d.core.multiview_eval import evaluate_metric_cloud
+
+    if args.truth is None or not (args.truth / "ground_truth.json").is_file():
+        raise UsageError("--results needs --truth: the replayed bag's folder with ground_truth.json")
+    truth = json.loads((args.truth / "ground_truth.json").read_text())
+    if "capture" not in truth:
+        raise UsageError(f"{args.truth}: its ground truth has no orbit capture (not a UAV orbit bag)")
+    ns = args.namespace.rstrip("/")
+    topics = [f"{ns}/report", f"{ns}/cloud", f"{ns}/camera_poses"]
+    recorded = read_bag_messages(args.results, topics)
+    reports = recorded.of(topics[0])
+    if not reports:
+        raise UsageError(f"{args.results}: no {topics[0]} recorded")
+    report = reports[-1]
+    print(f"report: ok {report.ok}, {report.registered}/{report.images} keyframes registered "
+          f"({report.images_received} images received, {report.images_skipped} skipped), reprojection "
+          f"{report.reprojection_error_px:.2f} px, scale {report.scale_m_per_unit:.5f} m/unit, marker legs agree within "
+          f"{report.scale_residual:.3%}, {report.points} points, {report.seconds:.0f} s; {report.message}")
+    row = {"orbit": args.truth.name, "images": int(report.images),
+           "registered_pct": 100.0 * report.registered / max(report.images_received, 1),
+           "reprojection_error_px": report.reprojection_error_px, "scale_residual_pct": 100 * report.scale_residual,
+           "seconds": report.seconds}
+    clouds, poses = recorded.of(topics[1]), recorded.of(topics[2])
+    if report.ok and clouds and poses:
+        names = {image["stamp_ns"]: image["camera"] for image in truth["images"]}
+        centres = {names[int(stamp)]: np.array([pose.position.x, pose.position.y, pose.position.z])
+                   for stamp, pose in zip(report.registered_stamps_ns, poses[-1].poses) if int(stamp) in names}
+        capture = orbit_capture(**truth["capture"], render=False)
+        row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, capture.surface_mesh()))
+    print(_header())
+    print(_format(row))
+    print("registered % of the images received; scale error from the camera centres; surface error = distance of "
+          "every published point to the true surface, pile = points over the ROI")
+    if args.json:
+        dump_json(args.json, row)
+    return 0 if report.ok else 1

@@ -5,8 +5,8 @@ of the true surface seen by at least two cameras that has a reconstructed point 
 
 The reconstruction is taken in the frame the user gets (the marker ground frame) and
 mapped into the simulator's world by the true marker positions, so a wrong scale or frame
-shows up as surface error too. The true scale comes from the camera centres (Open3D's
-similarity fit of the SfM centres to the true ones), independent of the markers.
+shows up as surface error too. The scale error comes from the camera centres (Open3D's
+similarity fit of the reconstructed centres to the true ones), independent of the markers.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from agg_recon3d.core.markers import MarkerConfig, marker_frame_transform
 from agg_recon3d.core.reconstruction import Reconstruction
 from agg_recon3d.core.sfm import SfmView
 
-__all__ = ["evaluate_reconstruction", "load_orbit", "marker_config_from_truth", "true_scale"]
+__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "load_orbit", "marker_config_from_truth"]
 
 
 def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
@@ -57,41 +57,35 @@ def _true_centres(truth: dict) -> dict[str, np.ndarray]:
     return centres
 
 
-def true_scale(reconstruction: Reconstruction, truth: dict) -> float:
-    """Metres per SfM unit from a similarity fit of the registered SfM camera centres to the
-    true ones (Open3D point-to-point estimation with scaling)."""
-    sfm = reconstruction.sfm
-    names = sfm.registered
-    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([sfm.centre(n) for n in names])))
-    centres = _true_centres(truth)
-    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([centres[n] for n in names])))
+def centre_fit_scale(centres: dict[str, np.ndarray], truth: dict) -> float:
+    """Scale of the similarity that maps the given camera centres onto the true ones (Open3D
+    point-to-point estimation with scaling): 1 for a perfectly metric reconstruction."""
+    names = [n for n in centres if n in _true_centres(truth)]
+    source = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([centres[n] for n in names])))
+    true = _true_centres(truth)
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([true[n] for n in names])))
     pairs = o3d.utility.Vector2iVector(np.stack([np.arange(len(names))] * 2, axis=1))
     transform = o3d.pipelines.registration.TransformationEstimationPointToPoint(True).compute_transformation(
         source, target, pairs)
     return float(np.cbrt(np.linalg.det(transform[:3, :3])))
 
 
-def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface: tuple[np.ndarray, np.ndarray],
-                            visible: np.ndarray, *, completeness_m: tuple[float, ...] = (0.005, 0.01)) -> dict:
-    sfm = reconstruction.sfm
-    result = {"images": sfm.images, "registered": len(sfm.registered),
-              "registered_pct": 100.0 * len(sfm.registered) / max(sfm.images, 1),
-              "reprojection_error_px": sfm.reprojection_error_px, "ok": reconstruction.ok,
-              "message": reconstruction.message, "frame": reconstruction.frame, "points": int(len(reconstruction.xyz))}
-    if len(sfm.registered) >= 3:
-        scale = true_scale(reconstruction, truth)
-        result["true_scale_m_per_unit"] = scale
-        if np.isfinite(reconstruction.scale):
-            result["scale_error_pct"] = 100.0 * (reconstruction.scale / scale - 1)
-            result["scale_residual_pct"] = 100.0 * reconstruction.scale_residual
-    if not reconstruction.ok or reconstruction.frame != "markers" or len(reconstruction.xyz) == 0:
+def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth: dict,
+                          surface: tuple[np.ndarray, np.ndarray], visible: np.ndarray | None = None, *,
+                          completeness_m: tuple[float, ...] = (0.005, 0.01)) -> dict:
+    """A cloud and its registered camera centres (by camera name), both in the marker ground
+    frame, against the truth: scale error (camera centres), surface error, completeness."""
+    result = {"points": int(len(xyz))}
+    if len(centres) >= 3:
+        result["scale_error_pct"] = 100.0 * (1.0 / centre_fit_scale(centres, truth) - 1)
+    if len(xyz) == 0:
         return result
     markers = truth["markers"]
     cameras = np.array(list(_true_centres(truth).values()))
     world_to_marker = marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras, 1.0,
                                              markers["edge_m"])
     marker_to_world = np.linalg.inv(world_to_marker)
-    xyz = reconstruction.xyz @ marker_to_world[:3, :3].T + marker_to_world[:3, 3]
+    xyz = np.asarray(xyz, float) @ marker_to_world[:3, :3].T + marker_to_world[:3, 3]
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(np.asarray(surface[0], np.float32), np.asarray(surface[1], np.uint32))
     distance = scene.compute_distance(o3d.core.Tensor(xyz.astype(np.float32))).numpy()
@@ -103,8 +97,24 @@ def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface
     if over_pile.any():
         result.update(pile_error_median_mm=1000 * float(np.median(distance[over_pile])),
                       pile_error_p95_mm=1000 * float(np.percentile(distance[over_pile], 95)))
-    if len(visible):
+    if visible is not None and len(visible):
         nearest, _ = cKDTree(xyz).query(visible, distance_upper_bound=max(completeness_m))
         for tolerance in completeness_m:
             result[f"completeness_{tolerance * 1000:g}mm_pct"] = 100.0 * float(np.mean(nearest <= tolerance))
+    return result
+
+
+def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface: tuple[np.ndarray, np.ndarray],
+                            visible: np.ndarray | None = None) -> dict:
+    sfm = reconstruction.sfm
+    result = {"images": sfm.images, "registered": len(sfm.registered),
+              "registered_pct": 100.0 * len(sfm.registered) / max(sfm.images, 1),
+              "reprojection_error_px": sfm.reprojection_error_px, "ok": reconstruction.ok,
+              "message": reconstruction.message, "frame": reconstruction.frame, "points": int(len(reconstruction.xyz))}
+    if np.isfinite(reconstruction.scale_residual):
+        result["scale_residual_pct"] = 100.0 * reconstruction.scale_residual
+    if not reconstruction.ok or reconstruction.frame != "markers":
+        return result
+    centres = {name: pose[:3, 3] for name, pose in reconstruction.cameras.items()}
+    result.update(evaluate_metric_cloud(reconstruction.xyz, centres, truth, surface, visible))
     return result

@@ -44,6 +44,7 @@ class SfmConfig:
     min_registered_fraction: float = 0.5  # fewer registered images: the reconstruction fails
     threads: int = -1
     seed: int = 0
+    verbose: bool = False                # COLMAP's per-step log (glog INFO) on stderr
 
     def __post_init__(self):
         if self.matching not in ("auto", "sequential", "exhaustive"):
@@ -94,6 +95,7 @@ def run_sfm(views: list[SfmView], config: SfmConfig = SfmConfig(), workdir: Path
     and `message` says what failed (too few images, no model, too few registered)."""
     import pycolmap
 
+    pycolmap.logging.minloglevel = 0 if config.verbose else 1
     names = [v.name for v in views]
     if len(set(names)) != len(names):
         raise ValueError("view names must be unique")

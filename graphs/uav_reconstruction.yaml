@@ -1,0 +1,40 @@
+# Multi-view reconstruction (seed ch. 6, 10): the bundled UAV orbit (24 JPEG images of an RR3
+# pile with the three field markers) replayed into multiview_reconstruction; the metric
+# cloud, camera poses and quality report recorded, the report echoed.
+#   .venv/bin/agg launch graphs/uav_reconstruction.yaml
+#   .venv/bin/agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit
+name: uav_reconstruction
+nodes:
+  - name: multiview_reconstruction
+    package: agg_recon3d
+    executable: multiview_reconstruction
+    namespace: recon
+    parameters:
+      camera: /uav/camera
+      compressed: true
+      scale_reference: markers
+      blue_red_m: 1.6                # tape-measured distances between the marker crosses
+      blue_yellow_m: 2.2627
+      marker_height_m: 0.10
+      reconstruct_after_idle_s: 3.0  # the end of the flight
+      dense_scale: 0.5
+  - name: recorder
+    package: agg_capture
+    executable: bag_recorder
+    parameters:
+      output: out/uav_reconstruction/results
+      topics: [/recon/cloud, /recon/camera_poses, /recon/report, /diagnostics]
+      compression: zstd
+  - name: report                     # the quality report echoed; the graph ends with it
+    command: [agg, echo, /recon/report, --count, "1", --timeout, "300", --max-array, "4"]
+    on_exit: shutdown
+    shutdown_delay_s: 3.0            # the recorder writes the last messages
+  - name: uav_player
+    package: agg_capture
+    executable: bag_player
+    parameters:
+      bag: bags/sim_uav_orbit
+      topics: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
+      wait_for_subscribers_s: 60.0
+      delay_s: 3.0
+    on_exit: continue

@@ -1,0 +1,340 @@
+"""multiview_reconstruction: a metric point cloud of a stockpile (or particle) from an image
+stream, UAV or walk-around (seed ch. 6 and 10).
+
+Subscribes <camera>/image_raw (rgb8, bgr8, rgba8, bgra8, mono8) or, with `compressed`,
+<camera>/image_raw/compressed (jpeg/png), and <camera>/camera_info (intrinsics, distortion);
+with `use_masks`, <camera>/mask (mono8, non-zero = foreground) matched to images by stamp.
+Keeps sharp keyframes that moved enough, and reconstructs a batch when triggered: the
+service ~/reconstruct (std_srvs/Trigger), `reconstruct_after_images` keyframes, or the end of
+the stream (`reconstruct_after_idle_s` without images). It keeps accepting images while it
+reconstructs (they form the next batch). Publishes
+  cloud          sensor_msgs/PointCloud2 (x, y, z m, rgb) in `frame_id`: the marker ground
+                 frame (origin under the blue marker, x to red, z up) or, with the ball,
+                 the SfM frame in metres
+  camera_poses   geometry_msgs/PoseArray: camera-to-frame poses (optical axes) of the
+                 registered keyframes
+  report         agg_msgs/ReconstructionReport: registered images, reprojection error,
+                 scale and its residual, points; ok false with the reason when it failed
+No cloud is published at a made-up scale: without markers (or ball) found, the report
+says so, unless scale_reference is "none" (then frame "sfm_unscaled" and frame_id
+`<frame_id>_unscaled`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from agg_core.errors import UsageError
+from agg_core.ros.convert import (
+    DEFAULT_MAX_IMAGE_PIXELS,
+    ConversionError,
+    camera_info_to_intrinsics,
+    compressed_image_to_rgb,
+    image_to_numpy,
+    image_to_rgb,
+    make_header,
+    stamp_to_ns,
+    xyz_to_pointcloud2,
+)
+from agg_core.ros.diagnostics import NodeDiagnostics
+from agg_core.ros.node import run_node
+from agg_core.ros.params import declare_dataclass_parameters
+from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.worker import BoundedWorker, WorkItem
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Pose, PoseArray
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
+from std_srvs.srv import Trigger
+
+from agg_msgs.msg import ReconstructionReport
+from agg_recon3d.core.dense import DenseConfig
+from agg_recon3d.core.keyframes import KeyframeConfig, KeyframeSelector
+from agg_recon3d.core.markers import MarkerConfig
+from agg_recon3d.core.reconstruction import SCALE_REFERENCES, Reconstruction, ReconstructionConfig, reconstruct
+from agg_recon3d.core.sfm import SfmConfig, SfmView
+
+
+@dataclass(frozen=True)
+class MultiviewParameters:
+    camera: str = "uav/camera"
+    compressed: bool = False
+    use_masks: bool = False
+    frame_id: str = "marker_ground"
+    scale_reference: str = "markers"
+    blue_red_m: float = 1.6
+    blue_yellow_m: float = 2.2627
+    marker_height_m: float = 0.10
+    ball_diameter_m: float = 0.05715
+    reconstruct_after_images: int = 0
+    reconstruct_after_idle_s: float = 3.0
+    matching: str = "auto"
+    max_image_size: int = 1600
+    dense_scale: float = 0.5
+    voxel_m: float = 0.002
+    remove_ground: bool = False
+    ground_height_m: float = 0.01
+    density_per_m2: float = 0.0
+    crop_radius_m: float = 0.0
+    min_sharpness_ratio: float = 0.5
+    min_motion: float = 0.02
+    max_keyframes: int = 100
+    max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    sensor_qos: bool = False
+
+
+_DESCRIPTIONS = {
+    "camera": "topics are <camera>/image_raw (or .../compressed), <camera>/camera_info, <camera>/mask",
+    "compressed": "subscribe <camera>/image_raw/compressed (sensor_msgs/CompressedImage) instead of image_raw",
+    "use_masks": "use <camera>/mask (mono8, same stamp; zero = background gives no features and no points)",
+    "frame_id": "frame of the published cloud and poses",
+    "scale_reference": f"metric scale from: {', '.join(SCALE_REFERENCES)} (none: cloud in SfM units, frame <frame_id>_unscaled)",
+    "blue_red_m": "measured distance between the blue and red marker crosses (m)",
+    "blue_yellow_m": "measured distance between the blue and yellow marker crosses (m)",
+    "marker_height_m": "height of the marker crosses above the ground (block edge, m)",
+    "ball_diameter_m": "scale_reference ball: its diameter (m); the seed's ball is 2.25 in.",
+    "reconstruct_after_images": "reconstruct when this many keyframes are buffered (0: off)",
+    "reconstruct_after_idle_s": "reconstruct when no image came for this long: the end of the stream (0: off)",
+    "matching": "SfM matching: auto (exhaustive up to 40 images, else sequential), sequential, exhaustive",
+    "max_image_size": "SIFT runs on images downscaled to this longest side (px)",
+    "dense_scale": "image scale for dense stereo (1: full resolution, slower)",
+    "voxel_m": "fused points merged per voxel of this edge (m)",
+    "remove_ground": "remove the ground plane (RANSAC) from the cloud",
+    "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
+    "density_per_m2": "thin the cloud to this surface density for segmentation (0: keep; seed ~25000)",
+    "crop_radius_m": "keep points within this horizontal distance of the frame origin (0: all)",
+    "min_sharpness_ratio": "keyframes: drop images blurrier than this fraction of the median sharpness",
+    "min_motion": "keyframes: drop images that moved less than this fraction of the width since the last",
+    "max_keyframes": "keyframes per batch at most (later images are diagnosed and dropped)",
+    "max_image_pixels": "larger images are refused with a diagnostic",
+    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+}
+
+
+WAITING_FOR_CAMERA_INFO = 10     # images held until the first camera_info arrives
+
+
+@dataclass
+class _Batch:
+    views: list[SfmView]
+    received: int
+    skipped: int
+    last_stamp_ns: int
+
+
+class MultiviewReconstructionNode(Node):
+    def __init__(self) -> None:
+        super().__init__("multiview_reconstruction")
+        p = declare_dataclass_parameters(self, MultiviewParameters, _DESCRIPTIONS)
+        if p.scale_reference not in SCALE_REFERENCES:
+            raise UsageError(f"parameter scale_reference={p.scale_reference!r}: choose {', '.join(SCALE_REFERENCES)}")
+        for name in ("blue_red_m", "blue_yellow_m", "ball_diameter_m", "voxel_m", "max_image_size"):
+            if not getattr(p, name) > 0:
+                raise UsageError(f"parameter {name}={getattr(p, name)}: must be positive")
+        if p.reconstruct_after_images < 0 or p.reconstruct_after_idle_s < 0:
+            raise UsageError("parameters reconstruct_after_images and reconstruct_after_idle_s must not be negative")
+        self.parameters = p
+        try:
+            self.config = ReconstructionConfig(
+                sfm=SfmConfig(matching=p.matching, max_image_size=p.max_image_size),
+                dense=DenseConfig(scale=p.dense_scale), scale_reference=p.scale_reference,
+                markers=MarkerConfig(blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
+                                     marker_height_m=p.marker_height_m),
+                ball_diameter_m=p.ball_diameter_m, voxel_m=p.voxel_m, remove_ground=p.remove_ground,
+                ground_height_m=p.ground_height_m, density_per_m2=p.density_per_m2, crop_radius_m=p.crop_radius_m)
+        except ValueError as error:
+            raise UsageError(f"parameters: {error}") from error
+        self.keyframe_config = KeyframeConfig(p.min_sharpness_ratio, p.min_motion, p.max_keyframes)
+        self.lock = threading.Lock()
+        self._new_batch()
+        self.last_image_time = 0.0
+        self.camera_info: CameraInfo | None = None
+        self.waiting: list[tuple[int, np.ndarray]] = []
+        self.masks: dict[int, np.ndarray] = {}
+        self.diagnostics = NodeDiagnostics(self)
+        self.worker = BoundedWorker("multiview_worker", self._reconstruct, self.diagnostics, depth=1, policy="oldest",
+                                    what="reconstruction", why_slow="a reconstruction is still running")
+        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        base = p.camera.rstrip("/")
+        self.cloud_publisher = self.create_publisher(PointCloud2, "cloud", RESULT_QOS)
+        self.poses_publisher = self.create_publisher(PoseArray, "camera_poses", RESULT_QOS)
+        self.report_publisher = self.create_publisher(ReconstructionReport, "report", RESULT_QOS)
+        self.create_service(Trigger, "~/reconstruct", self.on_trigger)
+        if p.reconstruct_after_idle_s > 0:
+            self.create_timer(min(0.5, p.reconstruct_after_idle_s / 2), self.on_timer)
+        # inputs last: whoever sees our subscriptions (a player) finds the outputs announced
+        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
+        if p.use_masks:
+            self.create_subscription(Image, f"{base}/mask", self.on_mask, qos)
+        if p.compressed:
+            self.create_subscription(CompressedImage, f"{base}/image_raw/compressed", self.on_compressed, qos)
+        else:
+            self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
+        self.get_logger().info(f"multi-view reconstruction of {base}/image_raw{'/compressed' if p.compressed else ''}: "
+                               f"scale from {p.scale_reference}, frame {p.frame_id}, reconstruct after "
+                               f"{p.reconstruct_after_images or '-'} keyframes / {p.reconstruct_after_idle_s or '-'} s idle "
+                               "/ on ~/reconstruct")
+
+    def _new_batch(self) -> None:
+        self.views: list[SfmView] = []
+        self.selector = KeyframeSelector(self.keyframe_config)
+        self.received = 0
+        self.skipped = 0
+
+    # inputs -------------------------------------------------------------------------------
+    def on_camera_info(self, message: CameraInfo) -> None:
+        try:
+            camera_info_to_intrinsics(message)
+        except ConversionError as error:
+            self.diagnostics.diagnose("camera_info", f"ignored: {error}", inputs=0)
+            return
+        with self.lock:
+            self.camera_info = message
+            waiting, self.waiting = self.waiting, []
+        for stamp, rgb in waiting:
+            self._add_keyframe(stamp, rgb)
+
+    def on_mask(self, message: Image) -> None:
+        try:
+            mask = image_to_numpy(message, max_pixels=self.parameters.max_image_pixels)
+        except ConversionError as error:
+            self.diagnostics.diagnose("mask", f"mask at {stamp_to_ns(message.header.stamp)} ns ignored: {error}", inputs=0)
+            return
+        if mask.ndim != 2:
+            self.diagnostics.diagnose("mask", f"mask encoding {message.encoding!r} ignored: need mono8", inputs=0)
+            return
+        with self.lock:
+            self.masks[stamp_to_ns(message.header.stamp)] = mask > 0
+            while len(self.masks) > 4 * self.parameters.max_keyframes:
+                self.masks.pop(next(iter(self.masks)))
+
+    def on_image(self, message: Image) -> None:
+        self._accept(message.header, lambda: image_to_rgb(message, max_pixels=self.parameters.max_image_pixels))
+
+    def on_compressed(self, message: CompressedImage) -> None:
+        self._accept(message.header, lambda: compressed_image_to_rgb(message, max_pixels=self.parameters.max_image_pixels))
+
+    def _accept(self, header, decode) -> None:
+        self.diagnostics.count("received")
+        stamp = stamp_to_ns(header.stamp)
+        self.last_image_time = time.monotonic()
+        try:
+            rgb = decode()
+        except ConversionError as error:
+            self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
+            return
+        with self.lock:
+            if self.camera_info is None:          # the stream's first images may precede camera_info
+                if len(self.waiting) < WAITING_FOR_CAMERA_INFO:
+                    self.waiting.append((stamp, rgb))
+                    return
+                self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: no camera_info received yet "
+                                          f"(SfM needs the intrinsics; {len(self.waiting)} images wait)", stamp_ns=stamp)
+                return
+        self._add_keyframe(stamp, rgb)
+
+    def _add_keyframe(self, stamp: int, rgb: np.ndarray) -> None:
+        intrinsics = camera_info_to_intrinsics(self.camera_info)
+        if (intrinsics.width, intrinsics.height) != (rgb.shape[1], rgb.shape[0]):
+            self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {rgb.shape[1]}x{rgb.shape[0]} but "
+                                      f"camera_info says {intrinsics.width}x{intrinsics.height}", stamp_ns=stamp)
+            return
+        with self.lock:
+            self.received += 1
+            kept, why = self.selector.offer(rgb)
+            if not kept:
+                self.skipped += 1
+                self.diagnostics.count("answered")          # a decision: not a keyframe
+                self.get_logger().debug(f"image at {stamp} ns not a keyframe: {why}")
+                return
+            mask = self.masks.get(stamp) if self.parameters.use_masks else None
+            if self.parameters.use_masks and mask is None:
+                self.diagnostics.diagnose("mask", f"image at {stamp} ns has no mask with its stamp: used unmasked",
+                                          inputs=0)
+            self.views.append(SfmView(str(stamp), rgb, intrinsics.k, np.asarray(intrinsics.distortion, float),
+                                      mask if mask is not None and mask.shape == rgb.shape[:2] else None, stamp))
+            count = len(self.views)
+        if self.parameters.reconstruct_after_images and count >= self.parameters.reconstruct_after_images:
+            self._submit("keyframe count")
+
+    # triggers -----------------------------------------------------------------------------
+    def on_timer(self) -> None:
+        idle = time.monotonic() - self.last_image_time
+        if self.views and idle >= self.parameters.reconstruct_after_idle_s:
+            self._submit(f"no image for {idle:.1f} s")
+
+    def on_trigger(self, _request, response):
+        started = self._submit("service call")
+        response.success = started > 0
+        response.message = (f"reconstructing {started} keyframes" if started
+                            else "no keyframes buffered since the last reconstruction")
+        return response
+
+    def _submit(self, reason: str) -> int:
+        with self.lock:
+            if not self.views:
+                return 0
+            batch = _Batch(self.views, self.received, self.skipped, self.views[-1].stamp_ns)
+            self._new_batch()
+        self.get_logger().info(f"reconstructing {len(batch.views)} keyframes ({reason})")
+        self.worker.submit(WorkItem(batch, batch.last_stamp_ns, inputs=len(batch.views)))
+        return len(batch.views)
+
+    def destroy_node(self) -> None:
+        self.worker.stop()
+        super().destroy_node()
+
+    # work ---------------------------------------------------------------------------------
+    def _reconstruct(self, item: WorkItem) -> None:
+        batch: _Batch = item.payload
+        started = time.perf_counter()
+        result = reconstruct(batch.views, self.config)
+        seconds = time.perf_counter() - started
+        frame_id = self.parameters.frame_id if result.frame != "sfm_unscaled" else f"{self.parameters.frame_id}_unscaled"
+        header = make_header(frame_id, batch.last_stamp_ns)
+        self.report_publisher.publish(self._report(result, batch, header, seconds))
+        if result.ok:
+            rgb = result.rgb.astype(np.uint32)
+            packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+            self.cloud_publisher.publish(xyz_to_pointcloud2(result.xyz.astype(np.float32), header, rgb=packed))
+            self.poses_publisher.publish(self._poses(result, header))
+            self.diagnostics.count("answered", len(batch.views))
+            self.get_logger().info(f"{result.message}; scale residual {result.scale_residual:.2%}, {seconds:.0f} s")
+        else:
+            self.diagnostics.diagnose("reconstruction", f"{len(batch.views)} keyframes up to {batch.last_stamp_ns} ns: "
+                                      f"{result.message}", level=DiagnosticStatus.ERROR, inputs=len(batch.views))
+
+    @staticmethod
+    def _poses(result: Reconstruction, header) -> PoseArray:
+        poses = PoseArray(header=header)
+        for name in result.sfm.registered:
+            matrix = result.cameras[name]
+            x, y, z, w = Rotation.from_matrix(matrix[:3, :3]).as_quat()
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in matrix[:3, 3])
+            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in (x, y, z, w))
+            poses.poses.append(pose)
+        return poses
+
+    def _report(self, result: Reconstruction, batch: _Batch, header, seconds: float) -> ReconstructionReport:
+        report = result.report
+        return ReconstructionReport(
+            header=header, ok=result.ok, message=result.message, images=len(batch.views),
+            registered=len(result.sfm.registered),
+            registered_stamps_ns=[int(n) for n in result.sfm.registered],
+            unregistered_stamps_ns=[int(n) for n in result.sfm.unregistered],
+            reprojection_error_px=float(result.sfm.reprojection_error_px), matching=result.sfm.matching,
+            scale_reference=self.parameters.scale_reference, frame=result.frame,
+            scale_m_per_unit=float(result.scale), scale_residual=float(result.scale_residual),
+            stereo_pairs=int(report.get("stereo_pairs", 0)), points=int(len(result.xyz)) if result.ok else 0,
+            ground_points_removed=int(report.get("ground_points_removed", 0)), seconds=seconds,
+            images_received=batch.received, images_skipped=batch.skipped)
+
+
+def main(args=None) -> None:
+    run_node(MultiviewReconstructionNode, args)
