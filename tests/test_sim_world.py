@@ -84,7 +84,7 @@ def test_conveyor_and_pairs(harness, tmp_path):
 @pytest.mark.parametrize("name,topic,count", [
     ("sim_conveyor", "/conveyor/side/image_raw", 8),
     ("sim_stockpile_photos", "/camera/image_raw", 6),
-    ("sim_uav_orbit", "/uav/camera/image_raw", 6),
+    ("sim_uav_orbit", "/uav/camera/image_raw/compressed", 24),
     ("sim_lidar_stockpile", "/lidar/merged/points", 1),
 ])
 def test_bundled_bags_replay_with_their_ground_truth(harness, name, topic, count):

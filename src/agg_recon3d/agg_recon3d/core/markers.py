@@ -148,7 +148,7 @@ def marker_frame_transform(blue, red, yellow, above, scale: float, marker_height
     rotation = np.stack([x, np.cross(z, x), z])               # rows: marker axes in input coordinates
     transform = np.eye(4)
     transform[:3, :3] = scale * rotation
-    transform[:3, 3] = -scale * rotation @ blue - np.array([0, 0, marker_height_m])
+    transform[:3, 3] = -scale * rotation @ blue + np.array([0, 0, marker_height_m])
     return transform
 
 
@@ -187,7 +187,7 @@ def solve_marker_frame(sfm: SfmResult, detections: dict[str, dict[str, MarkerDet
     return frame
 
 
-def detect_ball(rgb: np.ndarray, config: MarkerConfig = MarkerConfig(), *, min_circularity: float = 0.75):
+def detect_ball(rgb: np.ndarray, config: MarkerConfig = MarkerConfig(), *, min_circularity: float = 0.85):
     """The blue ball's image centre and radius (px): the roundest crossless blue blob, or None."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     mask = _colour_mask(hsv, "blue", config).astype(np.uint8)
@@ -200,8 +200,10 @@ def detect_ball(rgb: np.ndarray, config: MarkerConfig = MarkerConfig(), *, min_c
             continue
         circularity = 4 * np.pi * area / perimeter**2
         if circularity >= min_circularity and (best is None or area > best[2]):
+            # the enclosing circle, not the area: the ball's shaded side falls below the colour
+            # thresholds, which shrinks its area but rarely its widest extent
             (u, v), radius = cv2.minEnclosingCircle(contour)
-            best = (np.array([u, v]), float(np.sqrt(area / np.pi)), area)
+            best = (np.array([u, v]), float(radius), area)
     return None if best is None else best[:2]
 
 

@@ -246,6 +246,10 @@ class MultiviewReconstructionNode(Node):
             return
         with self.lock:
             self.received += 1
+            if any(view.stamp_ns == stamp for view in self.views):
+                self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: a keyframe with this stamp is "
+                                          "already buffered (duplicate stamp)", stamp_ns=stamp)
+                return
             kept, why = self.selector.offer(rgb)
             if not kept:
                 self.skipped += 1

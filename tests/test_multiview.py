@@ -1,0 +1,164 @@
+"""Multi-view reconstruction core (no ROS): a simulated orbit reconstructed to a metric cloud
+and evaluated against its true surfaces; marker frame, keyframes and the failures that must
+give a reason and no cloud."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from agg_capture.core.datasets import orbit_capture
+from agg_capture.core.references import calibration_ball
+from agg_capture.core.sensors import Camera, RenderStyle, SceneGeometry, render
+from agg_recon3d.core.keyframes import KeyframeSelector
+from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame
+from agg_recon3d.core.multiview_eval import evaluate_reconstruction, marker_config_from_truth
+from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct, transform_sfm
+from agg_recon3d.core.sfm import SfmResult, SfmView, run_sfm
+
+
+@pytest.fixture(scope="module")
+def orbit():
+    return orbit_capture(3, images=16, width=640, height=480, rocks=40, heights_m=(1.6,))
+
+
+@pytest.fixture(scope="module")
+def views(orbit):
+    return [SfmView(c.name, o["rgb"], c.k, stamp_ns=i) for i, (c, o) in enumerate(zip(orbit.cameras, orbit.renders))]
+
+
+@pytest.fixture(scope="module")
+def reconstruction(orbit, views):
+    return reconstruct(views, ReconstructionConfig(markers=marker_config_from_truth(orbit.truth())))
+
+
+def test_an_orbit_reconstructs_to_a_metric_cloud_on_the_true_surface(orbit, reconstruction):
+    assert reconstruction.ok, reconstruction.message
+    assert reconstruction.frame == "markers" and reconstruction.report["matching"] == "exhaustive"
+    result = evaluate_reconstruction(reconstruction, orbit.truth(), orbit.surface_mesh(), orbit.visible_surface())
+    assert result["registered_pct"] >= 90
+    assert abs(result["scale_error_pct"]) < 1.0 and result["scale_residual_pct"] < 2.0
+    assert result["surface_error_median_mm"] < 5.0 and result["surface_error_p95_mm"] < 25.0
+    assert result["completeness_10mm_pct"] > 40
+    # the marker frame: the ground is z = 0, the pile above it
+    heights = reconstruction.xyz[:, 2]
+    assert abs(np.median(heights)) < 0.01 and np.percentile(heights, 99) > 0.03
+    assert set(reconstruction.cameras) == set(reconstruction.sfm.registered)
+
+
+def test_ground_removal_and_density_normalisation_for_segmentation(orbit, views, reconstruction):
+    config = ReconstructionConfig(markers=marker_config_from_truth(orbit.truth()), remove_ground=True,
+                                  density_per_m2=25_000, crop_radius_m=1.5)
+    # same SfM input, so only the post-processing differs; a second run must also reach the target
+    thinned = reconstruct(views, config)
+    assert thinned.ok, thinned.message
+    assert thinned.report["ground_points_removed"] > 0
+    assert len(thinned.xyz) < 0.5 * len(reconstruction.xyz)
+    assert np.percentile(thinned.xyz[:, 2], 5) > 0.005           # what is left stands on the ground
+    cells = np.unique(np.floor(thinned.xyz / (1 / np.sqrt(25_000))).astype(int), axis=0)
+    assert len(cells) == len(thinned.xyz)                       # one point per density voxel
+
+
+def test_transforming_the_sfm_keeps_every_projection(reconstruction):
+    sfm = reconstruction.sfm
+    transform = reconstruction.markers.transform
+    moved = transform_sfm(sfm, transform)
+    name = sfm.registered[0]
+    point = sfm.sparse_xyz[:5]
+    before = (point @ sfm.rotations[name].T + sfm.translations[name])
+    after = (moved.sparse_xyz[:5] @ moved.rotations[name].T + moved.translations[name])
+    np.testing.assert_allclose(before[:, :2] / before[:, 2:], after[:, :2] / after[:, 2:], atol=1e-6)
+    np.testing.assert_allclose(after[:, 2] / before[:, 2], reconstruction.scale, rtol=1e-6)
+
+
+def _synthetic_sfm(points: dict[str, np.ndarray]) -> tuple[SfmResult, dict]:
+    """Three cameras looking down at markers, with exact detections."""
+    k = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    sfm = SfmResult(True, "", 3)
+    detections = {}
+    for index, eye in enumerate(([0.5, -2.0, 3.0], [2.5, 0.5, 3.0], [-1.5, 1.5, 3.0])):
+        camera = Camera.from_fov(640, 480, 60, eye, [0.4, 0.4, 0.0])
+        name = f"c{index}"
+        w2c = camera.world_to_camera
+        sfm.registered.append(name)
+        sfm.rotations[name], sfm.translations[name], sfm.intrinsics[name] = w2c[:3, :3], w2c[:3, 3], k
+        detections[name] = {}
+        for colour, xyz in points.items():
+            uvw = k @ (w2c[:3, :3] @ xyz + w2c[:3, 3])
+            detections[name][colour] = MarkerDetection(colour, uvw[:2] / uvw[2], 100, 1)
+    return sfm, detections
+
+
+def test_marker_frame_from_three_crosses():
+    # an SfM model at half scale: markers measured 1.6 m and 2.26 m apart appear at 0.8 / 1.13
+    points = {"red": np.array([0.0, 0.0, 0.05]), "blue": np.array([0.8, 0.0, 0.05]), "yellow": np.array([0.0, 0.8, 0.05])}
+    sfm, detections = _synthetic_sfm(points)
+    config = MarkerConfig(blue_red_m=1.6, blue_yellow_m=1.6 * np.sqrt(2), marker_height_m=0.1)
+    frame = solve_marker_frame(sfm, detections, config)
+    assert frame.ok, frame.message
+    assert frame.scale == pytest.approx(2.0, rel=1e-6) and frame.scale_residual < 1e-6
+    np.testing.assert_allclose(frame.apply(points["blue"][None])[0], [0, 0, 0.1], atol=1e-6)   # the cross, 0.1 m up
+    np.testing.assert_allclose(frame.apply(points["red"][None])[0], [1.6, 0, 0.1], atol=1e-6)
+    assert frame.apply(np.array([[0.0, 0.0, 1.0]]))[0, 2] > 0     # z up, towards the cameras
+    # a wrong tape measurement: the legs disagree, no scale
+    wrong = solve_marker_frame(sfm, detections, replace(config, blue_yellow_m=1.9))
+    assert not wrong.ok and "legs disagree" in wrong.message
+    # a marker seen nowhere
+    for detection in detections.values():
+        detection.pop("yellow")
+    missing = solve_marker_frame(sfm, detections, config)
+    assert not missing.ok and "yellow marker found in 0 registered images" in missing.message
+
+
+def test_the_blue_ball_is_not_taken_for_the_blue_marker(orbit):
+    ball = calibration_ball((0.0, 0.0, 0.0286))
+    geometry = SceneGeometry(meshes=list(ball.meshes))
+    camera = Camera.from_fov(320, 240, 20, (0.5, 0.0, 0.4), (0, 0, 0.0286))
+    image = render(geometry, camera, RenderStyle(), np.random.default_rng(0))["rgb"]
+    assert "blue" not in detect_markers(image)
+    first = orbit.renders[0]["rgb"]
+    found = detect_markers(first)
+    assert found and all(d.candidates == 1 for d in found.values())
+
+
+def test_keyframes_skip_repeats_and_blur(views):
+    selector = KeyframeSelector()
+    assert selector.offer(views[0].rgb)[0]
+    kept, why = selector.offer(views[0].rgb.copy())
+    assert not kept and "too little motion" in why
+    for view in views[1:4]:
+        assert selector.offer(view.rgb)[0]
+    import cv2
+    kept, why = selector.offer(cv2.GaussianBlur(views[5].rgb, (0, 0), 6))
+    assert not kept and "blurred" in why
+
+
+def test_failures_say_why_and_give_no_cloud(orbit, views):
+    assert "at least 3 are needed" in run_sfm(views[:2]).message
+    rng = np.random.default_rng(0)
+    noise = [SfmView(f"n{i}", rng.integers(0, 255, (240, 320, 3), dtype=np.uint8), views[0].k) for i in range(4)]
+    failed = reconstruct(noise)
+    assert not failed.ok and len(failed.xyz) == 0 and failed.message
+    # no markers set out (their saturated colours greyed): no made-up scale, no cloud
+    import cv2
+    greyed = []
+    for view in views[:8]:
+        hsv = cv2.cvtColor(view.rgb, cv2.COLOR_RGB2HSV)
+        rgb = view.rgb.copy()
+        rgb[hsv[..., 1] > 100] = 128
+        greyed.append(replace(view, rgb=rgb))
+    unscaled = reconstruct(greyed)
+    assert not unscaled.ok and len(unscaled.xyz) == 0 and "marker found in 0 registered images" in unscaled.message
+    assert unscaled.report["registered"] == 8                    # SfM itself worked
+    with pytest.raises(ValueError, match="scale_reference"):
+        ReconstructionConfig(scale_reference="tape")
+
+
+def test_the_ball_is_the_alternative_scale(orbit, views):
+    from agg_recon3d.core.multiview_eval import centre_fit_scale
+
+    result = reconstruct(views, ReconstructionConfig(scale_reference="ball"))
+    assert result.ok and result.frame == "sfm_scaled", result.message
+    centres = {name: pose[:3, 3] for name, pose in result.cameras.items()}
+    assert abs(1 / centre_fit_scale(centres, orbit.truth()) - 1) < 0.05       # 640 px: the ball is ~15 px across
