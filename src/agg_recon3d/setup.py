@@ -21,6 +21,9 @@ setup(
             "three_view = agg_recon3d.ros.three_view_node:main",
             "multiview_reconstruction = agg_recon3d.ros.multiview_node:main",
         ],
+        "agg.verbs": [
+            "library = agg_recon3d.cli.library",
+        ],
         "agg.eval": [
             "three-view = agg_recon3d.cli.eval_three_view",
             "recon = agg_recon3d.cli.eval_multiview",

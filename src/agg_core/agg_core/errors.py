@@ -32,6 +32,7 @@ class ExitCode:
     BAD_GRAPH_FILE = 6
     NODE_DIED = 7
     TIMEOUT = 8
+    NO_RESULT = 9          # the input was read but gave no result (e.g. sides that do not register)
     INTERRUPTED = 130
 
 

@@ -32,6 +32,7 @@ __all__ = [
     "mesh_volume",
     "minimum_volume_box",
     "morphology_of_mesh",
+    "poisson_mesh",
     "morphology_of_points",
     "percentage_errors",
 ]
@@ -236,7 +237,7 @@ def morphology_of_points(points: np.ndarray, *, surface_method: str = "convex_hu
         raise MorphologyError(f"need at least 10 finite (x, y, z) points, got {points.shape}")
     box = minimum_volume_box(points)
     if surface_method == "poisson":
-        mesh = _poisson_mesh(points, poisson_depth)
+        mesh = poisson_mesh(points, poisson_depth)
         if mesh is not None:
             vertices, faces = mesh
             return _indices(mesh_volume(vertices, faces), mesh_surface_area(vertices, faces), box, "poisson")
@@ -250,7 +251,9 @@ def morphology_of_points(points: np.ndarray, *, surface_method: str = "convex_hu
     return _indices(float(hull.volume), float(hull.area), box, method_used)
 
 
-def _poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarray] | None:
+def poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Screened Poisson surface (Open3D) of a closed particle cloud, normals oriented outwards
+    from the centroid; None unless the result is a closed mesh."""
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))

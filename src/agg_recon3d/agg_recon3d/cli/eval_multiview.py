@@ -149,4 +149,4 @@ def _run_recorded(args: argparse.Namespace) -> int:
           "every published point to the true surface, pile = points over the ROI")
     if args.json:
         dump_json(args.json, row)
-    return 0 if report.ok else 1
+    return 0 if report.ok else 9     # ExitCode.NO_RESULT: the run published no cloud

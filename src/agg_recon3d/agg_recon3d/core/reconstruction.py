@@ -44,7 +44,8 @@ class ReconstructionConfig:
     ground_distance_m: float = 0.01      # RANSAC inlier distance of the ground plane
     ground_height_m: float = 0.01        # points up to this above the plane are ground
     density_per_m2: float = 0.0          # thin to this surface density (0: keep)
-    crop_radius_m: float = 0.0           # keep points within this horizontal distance of the frame origin (0: all)
+    crop_radius_m: float = 0.0           # keep points within this horizontal distance of the pile centre (0: all)
+    pile_min_height_m: float = 0.03      # the pile centre: median x, y of the points this high above the ground
 
     def __post_init__(self):
         if self.scale_reference not in SCALE_REFERENCES:
@@ -135,8 +136,15 @@ def reconstruct(views: list[SfmView], config: ReconstructionConfig = Reconstruct
     timings["dense_s"] = time.perf_counter() - started
     xyz, rgb = dense.xyz, dense.rgb
     report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)))
-    if config.crop_radius_m > 0:
-        keep = np.linalg.norm(xyz[:, :2], axis=1) <= config.crop_radius_m
+    if config.crop_radius_m > 0 and len(xyz):
+        # the marker frame has z up from the ground: the pile is what stands above it (the
+        # other frames have no known up: crop around their origin)
+        centre = np.zeros(2)
+        standing = xyz[:, 2] > config.pile_min_height_m
+        if result.frame == "markers" and standing.sum() >= 100:
+            centre = np.median(xyz[standing, :2], axis=0)
+        keep = np.linalg.norm(xyz[:, :2] - centre, axis=1) <= config.crop_radius_m
+        report["crop_centre_m"] = centre.tolist()
         xyz, rgb = xyz[keep], rgb[keep]
     if config.remove_ground and len(xyz):
         keep = remove_ground(xyz, config.ground_distance_m, height_m=config.ground_height_m)

@@ -107,7 +107,8 @@ _DESCRIPTIONS = {
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
     "density_per_m2": "thin the cloud to this surface density for segmentation (0: keep; seed ~25000)",
-    "crop_radius_m": "keep points within this horizontal distance of the frame origin (0: all)",
+    "crop_radius_m": "keep points within this horizontal distance of the pile centre (marker frame: the median of "
+                     "what stands 3 cm above the ground; else the origin; 0: all)",
     "min_sharpness_ratio": "keyframes: drop images blurrier than this fraction of the median sharpness",
     "min_motion": "keyframes: drop images that moved less than this fraction of the width since the last",
     "max_keyframes": "keyframes per batch at most (later images are diagnosed and dropped)",

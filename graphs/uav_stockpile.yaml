@@ -1,0 +1,63 @@
+# The stockpile job from a UAV fly-around (seed ch. 6, 8-10): the bundled orbit's images
+# reconstructed to a metric cloud in the marker ground frame, cropped to the pile and
+# thinned to the seed's density, split into rocks by 3D instance segmentation, every rock
+# completed, measured, filtered by shape percentage and reported; everything recorded.
+#   .venv/bin/agg launch graphs/uav_stockpile.yaml
+#   .venv/bin/agg eval recon --results out/uav_stockpile/results --truth bags/sim_uav_orbit
+#   .venv/bin/agg report out/uav_stockpile/results --out out/uav_stockpile/report
+name: uav_stockpile
+nodes:
+  - name: multiview_reconstruction
+    package: agg_recon3d
+    executable: multiview_reconstruction
+    namespace: recon
+    parameters:
+      camera: /uav/camera
+      compressed: true
+      scale_reference: markers
+      blue_red_m: 1.6                # tape-measured distances between the marker crosses
+      blue_yellow_m: 2.2627
+      marker_height_m: 0.10
+      reconstruct_after_idle_s: 3.0  # the end of the flight
+      dense_scale: 0.5
+      crop_radius_m: 1.2             # the pile and a ring of ground around it
+      density_per_m2: 25000.0        # the seed's segmentation density
+  - name: stockpile_seg3d
+    package: agg_seg3d
+    executable: stockpile_seg3d
+    namespace: seg3d
+    parameters:
+      cloud_topic: /recon/cloud
+      model: pointgroup
+      remove_ground: false           # the network separates rock from ground itself
+  - name: shape_completion
+    package: agg_complete
+    executable: shape_completion
+    namespace: complete
+    parameters:
+      instances_topic: /seg3d/instances
+      sp_threshold: 0.75
+      specific_gravity: 2.65
+      volume_correction: none
+      sample_id: uav_stockpile
+  - name: recorder
+    package: agg_capture
+    executable: bag_recorder
+    parameters:
+      output: out/uav_stockpile/results
+      topics: [/recon/cloud, /recon/camera_poses, /recon/report, /seg3d/instances, /seg3d/labelled_cloud,
+               /complete/completed, /complete/completed_cloud, /complete/gradation, /diagnostics]
+      compression: zstd
+  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
+    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "400", --max-array, "8"]
+    on_exit: shutdown
+    shutdown_delay_s: 3.0
+  - name: uav_player
+    package: agg_capture
+    executable: bag_player
+    parameters:
+      bag: bags/sim_uav_orbit
+      topics: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
+      wait_for_subscribers_s: 60.0
+      delay_s: 3.0
+    on_exit: continue
