@@ -117,3 +117,13 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
     assert "duplicate stamp" in problems
     counters = recorded.counters()
     assert counters["received"] == 15 and counters["diagnosed"] == 5 and counters["answered"] == 10
+
+
+def test_a_bad_parameter_stops_the_node_with_the_reason(harness):
+    from agg_core.errors import ExitCode
+
+    graph = _graph(scale_reference="tape measure")
+    launch = harness.launch(graph)
+    assert launch.wait(60) == ExitCode.NODE_DIED
+    assert "parameter scale_reference='tape measure': choose markers, ball, none" in launch.output
+    assert "Traceback" not in launch.output

@@ -1,5 +1,9 @@
-"""The demo's stockpile results against the LiDAR bag's truth, and the pictures for the
-report: `tools/demo_stockpile_report.py RECORDED_BAG LIDAR_BAG [--out out/demo/lidar_stockpile]`.
+"""The demo's stockpile results against the bag's truth, and the pictures for the report:
+`tools/demo_stockpile_report.py RECORDED_BAG SOURCE_BAG [--out out/demo/lidar_stockpile]`.
+
+SOURCE_BAG is the LiDAR bag (its merged scan carries per-point truth) or the UAV orbit bag
+(graphs/uav_stockpile.yaml: the recorded reconstruction is labelled with the true rock
+whose surface is within 5 mm of each point, the rocks regenerated from the bag's seed).
 
 Each completed rock of the recorded /complete/completed is matched to the true rock that
 owns most of its points (the `instance` field of the bag's merged scan, IoU >= 0.5) and its
@@ -30,20 +34,59 @@ def _truth_rocks(lidar_bag: Path) -> dict[int, dict]:
     return {int(r["instance_id"]): r for r in rocks}
 
 
+def _uav_scan(recorded_bag: Path, uav_bag: Path, document: dict):
+    """The reconstructed cloud the graph segmented (recorded /recon/cloud, marker frame) and
+    a true rock id per point: the rock whose true surface is within 5 mm (0: ground or none)."""
+    import open3d as o3d
+    from agg_capture.core.datasets import orbit_capture
+    from agg_capture.core.sensors import RENDER_FACES
+    from agg_recon3d.core.markers import marker_frame_transform
+
+    clouds = read_bag_messages(recorded_bag, ["/recon/cloud"]).of("/recon/cloud")
+    if not clouds:
+        return None
+    xyz = pointcloud2_to_xyz(clouds[-1], skip_nans=False).astype(float)
+    markers = document["markers"]
+    cameras = np.array([-np.asarray(c["world_to_camera"])[:3, :3].T @ np.asarray(c["world_to_camera"])[:3, 3]
+                        for c in document["cameras"]])
+    to_world = np.linalg.inv(marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras,
+                                                    1.0, markers["edge_m"]))
+    world = xyz @ to_world[:3, :3].T + to_world[:3, 3]
+    scene = orbit_capture(**document["capture"], render=False).scene
+    raycaster = o3d.t.geometry.RaycastingScene()
+    ids = []
+    for index, instance in enumerate(scene.instances):
+        vertices, faces = scene.instance_mesh(index, faces=RENDER_FACES)
+        raycaster.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
+        ids.append(instance.instance_id)
+    closest = raycaster.compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
+    distance = np.linalg.norm(closest["points"].numpy() - world, axis=1)
+    labels = np.asarray(ids, np.int64)[closest["geometry_ids"].numpy().astype(np.int64)]
+    return xyz, np.where(distance < 0.005, labels, 0)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("recorded", type=Path)
     parser.add_argument("lidar_bag", type=Path)
     parser.add_argument("--out", type=Path, default=Path("out/demo/lidar_stockpile"))
     args = parser.parse_args()
-    scan = pointcloud2_to_structured(read_bag_messages(args.lidar_bag, [MERGED]).of(MERGED)[0])
     recorded = read_bag_messages(args.recorded, ["/seg3d/instances", "/complete/completed"])
     arrays, completed = recorded.of("/seg3d/instances"), recorded.of("/complete/completed")
     if not arrays or not completed:
         print("no /seg3d/instances or /complete/completed recorded")
         return 1
-    xyz = np.stack([scan[a] for a in "xyz"], 1).astype(float)
-    truth_labels = scan["instance"].astype(np.int64)
+    document = json.loads((args.lidar_bag / "ground_truth.json").read_text())
+    if "capture" in document:            # a UAV orbit: the graph segmented its own reconstruction
+        found = _uav_scan(args.recorded, args.lidar_bag, document)
+        if found is None:
+            print("no /recon/cloud recorded")
+            return 1
+        xyz, truth_labels = found
+    else:
+        scan = pointcloud2_to_structured(read_bag_messages(args.lidar_bag, [MERGED]).of(MERGED)[0])
+        xyz = np.stack([scan[a] for a in "xyz"], 1).astype(float)
+        truth_labels = scan["instance"].astype(np.int64)
     truth = _truth_rocks(args.lidar_bag)
     predicted = np.zeros(len(xyz), np.int64)
     for instance in arrays[-1].instances:

@@ -25,7 +25,7 @@ import numpy as np
 
 from agg_recon3d.core.sfm import SfmResult, SfmView
 
-__all__ = ["DenseCloud", "DenseConfig", "choose_neighbours", "dense_cpu"]
+__all__ = ["DenseCloud", "DenseConfig", "choose_neighbours", "colmap_has_cuda", "dense_colmap", "dense_cpu"]
 
 
 @dataclass(frozen=True)
@@ -254,3 +254,32 @@ def _voxel_mean(xyz, rgb, support, voxel):
     best = np.zeros(len(counts), int)
     np.maximum.at(best, inverse, support)
     return mean(xyz), np.round(mean(rgb.astype(float))).astype(np.uint8), best
+
+
+def colmap_has_cuda() -> bool:
+    import pycolmap
+
+    return bool(getattr(pycolmap, "has_cuda", False))
+
+
+def dense_colmap(sfm: SfmResult, transform: np.ndarray, config: DenseConfig = DenseConfig()) -> DenseCloud:
+    """COLMAP's patch-match stereo and fusion (CUDA builds of pycolmap only) on the SfM
+    workspace (run_sfm with a workdir); the fused cloud mapped by `transform` (SfM -> frame)."""
+    import open3d as o3d
+    import pycolmap
+
+    if not colmap_has_cuda():
+        raise RuntimeError("pycolmap was built without CUDA: patch-match stereo is not available (use dense_cpu)")
+    if sfm.workspace is None:
+        raise ValueError("dense_colmap needs the SfM workspace (run_sfm with a workdir)")
+    dense = sfm.workspace / "dense"
+    pycolmap.undistort_images(dense, sfm.workspace / "model", sfm.workspace / "images")
+    pycolmap.patch_match_stereo(dense)
+    pycolmap.stereo_fusion(dense / "fused.ply", dense, output_type="PLY")
+    cloud = o3d.io.read_point_cloud(str(dense / "fused.ply"))
+    xyz = np.asarray(cloud.points) @ transform[:3, :3].T + transform[:3, 3]
+    rgb = (np.asarray(cloud.colors) * 255).round().astype(np.uint8) if cloud.has_colors() else np.zeros((len(xyz), 3), np.uint8)
+    support = np.full(len(xyz), 2)
+    if config.voxel > 0 and len(xyz):
+        xyz, rgb, support = _voxel_mean(xyz, rgb, support, config.voxel)
+    return DenseCloud(xyz, rgb, support, 0)

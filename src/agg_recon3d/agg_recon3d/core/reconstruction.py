@@ -10,13 +10,15 @@ SfM units and labelled so (frame "sfm_unscaled").
 
 from __future__ import annotations
 
+import tempfile
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from agg_core.cloudprep import remove_ground, thin_to_density
 
-from agg_recon3d.core.dense import DenseConfig, dense_cpu
+from agg_recon3d.core.dense import DenseConfig, colmap_has_cuda, dense_colmap, dense_cpu
 from agg_recon3d.core.markers import (
     MarkerConfig,
     MarkerFrame,
@@ -37,6 +39,7 @@ class ReconstructionConfig:
     sfm: SfmConfig = SfmConfig()
     dense: DenseConfig = DenseConfig()
     scale_reference: str = "markers"     # markers | ball | none
+    dense_method: str = "auto"           # auto (COLMAP patch-match with CUDA, else CPU) | cpu | colmap
     markers: MarkerConfig = MarkerConfig()
     ball_diameter_m: float = 2.25 * 0.0254
     voxel_m: float = 0.002               # fused points merged per voxel of this edge (m)
@@ -50,6 +53,8 @@ class ReconstructionConfig:
     def __post_init__(self):
         if self.scale_reference not in SCALE_REFERENCES:
             raise ValueError(f"scale_reference={self.scale_reference!r}: one of {', '.join(SCALE_REFERENCES)}")
+        if self.dense_method not in ("auto", "cpu", "colmap"):
+            raise ValueError(f"dense_method={self.dense_method!r}: auto, cpu or colmap")
 
 
 @dataclass
@@ -93,9 +98,19 @@ def _camera_poses(sfm: SfmResult) -> dict[str, np.ndarray]:
 
 
 def reconstruct(views: list[SfmView], config: ReconstructionConfig = ReconstructionConfig()) -> Reconstruction:
+    method = config.dense_method
+    if method == "auto":
+        method = "colmap" if colmap_has_cuda() else "cpu"
+    if method == "colmap":      # COLMAP's MVS reads the SfM workspace from disk
+        with tempfile.TemporaryDirectory(prefix="agg_mvs_") as workspace:
+            return _reconstruct(views, config, method, Path(workspace))
+    return _reconstruct(views, config, method, None)
+
+
+def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str, workspace: Path | None) -> Reconstruction:
     timings = {}
     started = time.perf_counter()
-    sfm = run_sfm(views, config.sfm)
+    sfm = run_sfm(views, config.sfm, workdir=workspace)
     timings["sfm_s"] = time.perf_counter() - started
     report = {"images": len(views), "registered": len(sfm.registered), "unregistered": list(sfm.unregistered),
               "reprojection_error_px": sfm.reprojection_error_px, "sparse_points": int(len(sfm.sparse_xyz)),
@@ -132,10 +147,13 @@ def reconstruct(views: list[SfmView], config: ReconstructionConfig = Reconstruct
     result.cameras = _camera_poses(metric)
     started = time.perf_counter()
     voxel = config.voxel_m if result.frame != "sfm_unscaled" else 0.0
-    dense = dense_cpu(views, metric, replace(config.dense, voxel=voxel))
+    if method == "colmap":
+        dense = dense_colmap(sfm, transform, replace(config.dense, voxel=voxel))
+    else:
+        dense = dense_cpu(views, metric, replace(config.dense, voxel=voxel))
     timings["dense_s"] = time.perf_counter() - started
     xyz, rgb = dense.xyz, dense.rgb
-    report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)))
+    report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)), dense_method=method)
     if config.crop_radius_m > 0 and len(xyz):
         # the marker frame has z up from the ground: the pile is what stands above it (the
         # other frames have no known up: crop around their origin)

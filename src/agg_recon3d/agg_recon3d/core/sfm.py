@@ -69,6 +69,7 @@ class SfmResult:
     sparse_track: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     reprojection_error_px: float = float("nan")
     matching: str = ""
+    workspace: Path | None = None        # with a workdir: images/ and model/ (the kept model) for COLMAP's MVS
 
     def centre(self, name: str) -> np.ndarray:
         return -self.rotations[name].T @ self.translations[name]
@@ -160,6 +161,10 @@ def run_sfm(views: list[SfmView], config: SfmConfig = SfmConfig(), workdir: Path
                                 "or degenerate motion)", len(views), unregistered=names, matching=matching)
     model = max(models.values(), key=lambda m: m.num_reg_images())
     result = SfmResult(True, "", len(views), matching=matching)
+    if workdir is not None:
+        (root / "model").mkdir(exist_ok=True)
+        model.write(root / "model")
+        result.workspace = root
     for image in model.images.values():
         if not image.has_pose:
             continue

@@ -22,6 +22,7 @@ says so, unless scale_reference is "none" (then frame "sfm_unscaled" and frame_i
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -75,6 +76,7 @@ class MultiviewParameters:
     reconstruct_after_idle_s: float = 3.0
     matching: str = "auto"
     max_image_size: int = 1600
+    dense_method: str = "auto"
     dense_scale: float = 0.5
     voxel_m: float = 0.002
     remove_ground: bool = False
@@ -102,7 +104,8 @@ _DESCRIPTIONS = {
     "reconstruct_after_idle_s": "reconstruct when no image came for this long: the end of the stream (0: off)",
     "matching": "SfM matching: auto (exhaustive up to 40 images, else sequential), sequential, exhaustive",
     "max_image_size": "SIFT runs on images downscaled to this longest side (px)",
-    "dense_scale": "image scale for dense stereo (1: full resolution, slower)",
+    "dense_method": "dense stereo: auto (COLMAP patch-match when pycolmap has CUDA, else CPU SGBM + fusion), cpu, colmap",
+    "dense_scale": "CPU dense stereo: image scale (1: full resolution, slower)",
     "voxel_m": "fused points merged per voxel of this edge (m)",
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
@@ -143,7 +146,7 @@ class MultiviewReconstructionNode(Node):
         try:
             self.config = ReconstructionConfig(
                 sfm=SfmConfig(matching=p.matching, max_image_size=p.max_image_size),
-                dense=DenseConfig(scale=p.dense_scale), scale_reference=p.scale_reference,
+                dense=DenseConfig(scale=p.dense_scale), scale_reference=p.scale_reference, dense_method=p.dense_method,
                 markers=MarkerConfig(blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
                                      marker_height_m=p.marker_height_m),
                 ball_diameter_m=p.ball_diameter_m, voxel_m=p.voxel_m, remove_ground=p.remove_ground,
@@ -341,5 +344,5 @@ class MultiviewReconstructionNode(Node):
             images_received=batch.received, images_skipped=batch.skipped)
 
 
-def main(args=None) -> None:
-    run_node(MultiviewReconstructionNode, args)
+def main(args=None) -> int:
+    return run_node(MultiviewReconstructionNode, sys.argv if args is None else args)
