@@ -38,6 +38,16 @@ demo: setup
 	@$(AGG) report out/lidar_stockpile/results --out out/demo/lidar_stockpile_report \
 		--truth out/demo/lidar_stockpile/truth.json --picture out/demo/lidar_stockpile/pile.png \
 		--title "LiDAR stockpile: segmented, completed, SP >= 0.75"
+	@echo "== the UAV job: agg launch graphs/uav_stockpile.yaml (UAV orbit images -> multiview_reconstruction -> stockpile_seg3d -> shape_completion -> recorder; the gradation reports echoed)"
+	@rm -rf out/uav_stockpile
+	@$(DEMO_ENV) $(AGG) launch graphs/uav_stockpile.yaml
+	@echo "== the reconstruction against the orbit's true surfaces"
+	@$(AGG) eval recon --results out/uav_stockpile/results --truth bags/sim_uav_orbit
+	@echo "== the completed rocks against the orbit's per-rock truth; pictures"
+	@$(PY) tools/demo_stockpile_report.py out/uav_stockpile/results bags/sim_uav_orbit --out out/demo/uav_stockpile
+	@$(AGG) report out/uav_stockpile/results --out out/demo/uav_stockpile_report \
+		--truth out/demo/uav_stockpile/truth.json --picture out/demo/uav_stockpile/pile.png \
+		--title "UAV stockpile: reconstructed, segmented, completed, SP >= 0.75"
 
 test: setup
 	@$(PY) -m pytest -q -ra

@@ -22,6 +22,8 @@ nodes:
       dense_scale: 0.5
       crop_radius_m: 1.2             # the pile and a ring of ground around it
       density_per_m2: 25000.0        # the seed's segmentation density
+      remove_ground: true            # the reconstructed ground is not what PointGroup learnt from LiDAR scans
+      ground_height_m: 0.008
   - name: stockpile_seg3d
     package: agg_seg3d
     executable: stockpile_seg3d

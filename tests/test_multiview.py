@@ -162,3 +162,63 @@ def test_the_ball_is_the_alternative_scale(orbit, views):
     assert result.ok and result.frame == "sfm_scaled", result.message
     centres = {name: pose[:3, 3] for name, pose in result.cameras.items()}
     assert abs(1 / centre_fit_scale(centres, orbit.truth()) - 1) < 0.05       # 640 px: the ball is ~15 px across
+
+
+def test_turntable_corner_labels_give_scale_and_frame():
+    # the seed's particle set-up: red, green, blue, yellow labels at the corners of a 0.25 m
+    # square on the turntable, here in an SfM model at half scale
+    h = 0.25 / 4
+    points = {"red": np.array([-h, -h, 0.0]), "green": np.array([h, -h, 0.0]), "blue": np.array([h, h, 0.0]),
+              "yellow": np.array([-h, h, 0.0])}
+    sfm, detections = _synthetic_sfm(points)
+    config = MarkerConfig(layout="turntable", turntable_side_m=0.25)
+    frame = solve_marker_frame(sfm, detections, config)
+    assert frame.ok, frame.message
+    assert frame.scale == pytest.approx(2.0, rel=1e-6) and frame.scale_residual < 1e-6
+    mapped = {c: frame.apply(p[None])[0] for c, p in points.items()}
+    np.testing.assert_allclose(np.mean(list(mapped.values()), axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(mapped["green"] - mapped["red"], [0.25, 0, 0], atol=1e-6)
+    with pytest.raises(ValueError, match="layout"):
+        MarkerConfig(layout="ring")
+
+
+def test_turntable_labels_are_found_in_a_render():
+    import open3d as o3d
+
+    colours = {"red": (0.65, 0.08, 0.06), "green": (0.08, 0.45, 0.12), "blue": (0.08, 0.20, 0.60),
+               "yellow": (0.80, 0.68, 0.08)}
+    corners = {"red": (-0.1, -0.1), "green": (0.1, -0.1), "blue": (0.1, 0.1), "yellow": (-0.1, 0.1)}
+    geometry = SceneGeometry(ground_albedo=(0.8, 0.8, 0.8), ground_texture=0.0)
+    for label, (colour, (x, y)) in enumerate(zip(colours.values(), corners.values()), start=1001):
+        box = o3d.geometry.TriangleMesh.create_box(0.03, 0.03, 0.001).translate((x - 0.015, y - 0.015, 0))
+        geometry.meshes.append((np.asarray(box.vertices), np.asarray(box.triangles), label, np.array(colour)))
+    camera = Camera.from_fov(640, 480, 50, (0.0, -0.5, 0.45), (0, 0, 0))
+    image = render(geometry, camera, RenderStyle(), np.random.default_rng(0))["rgb"]
+    found = detect_markers(image, MarkerConfig(layout="turntable"))
+    assert set(found) == set(colours)
+    for colour, (x, y) in corners.items():
+        centre = camera.world_to_camera[:3, :3] @ np.array([x, y, 0.001]) + camera.world_to_camera[:3, 3]
+        uv = (camera.k @ centre)[:2] / centre[2]
+        assert np.linalg.norm(found[colour].uv - uv) < 2.0, colour
+
+
+def test_foreground_masks_keep_the_background_out(orbit, views):
+    # masks of the rocks and markers (the rendered instance ids, dilated): the ground is
+    # background, so it gives no features and no dense points
+    import cv2
+
+    masked = []
+    for view, output in zip(views, orbit.renders):
+        mask = cv2.dilate((output["instance"] > 0).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+        masked.append(replace(view, mask=mask))
+    result = reconstruct(masked, ReconstructionConfig(markers=marker_config_from_truth(orbit.truth())))
+    assert result.ok, result.message
+    assert result.report["registered"] >= 0.9 * len(views)
+    above_ground = np.mean(result.xyz[:, 2] > 0.004)
+    unmasked_above = np.mean(_unmasked_heights(orbit, views) > 0.004)
+    assert above_ground > 0.8 > unmasked_above
+
+
+def _unmasked_heights(orbit, views):
+    result = reconstruct(views, ReconstructionConfig(markers=marker_config_from_truth(orbit.truth())))
+    return result.xyz[:, 2]

@@ -2,8 +2,9 @@
 `tools/demo_stockpile_report.py RECORDED_BAG SOURCE_BAG [--out out/demo/lidar_stockpile]`.
 
 SOURCE_BAG is the LiDAR bag (its merged scan carries per-point truth) or the UAV orbit bag
-(graphs/uav_stockpile.yaml: the recorded reconstruction is labelled with the true rock
-whose surface is within 5 mm of each point, the rocks regenerated from the bag's seed).
+(graphs/uav_stockpile.yaml: each point of the recorded reconstruction is labelled with the
+nearest true rock when it is within 15 mm and nearer than the ground, the rocks regenerated
+from the bag's seed).
 
 Each completed rock of the recorded /complete/completed is matched to the true rock that
 owns most of its points (the `instance` field of the bag's merged scan, IoU >= 0.5) and its
@@ -62,7 +63,9 @@ def _uav_scan(recorded_bag: Path, uav_bag: Path, document: dict):
     closest = raycaster.compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
     distance = np.linalg.norm(closest["points"].numpy() - world, axis=1)
     labels = np.asarray(ids, np.int64)[closest["geometry_ids"].numpy().astype(np.int64)]
-    return xyz, np.where(distance < 0.005, labels, 0)
+    # a point belongs to the nearest rock when that rock is nearer than the ground and within
+    # 15 mm (the reconstruction's 95th-percentile surface error), else to the ground
+    return xyz, np.where((distance < 0.015) & (distance < np.abs(world[:, 2])), labels, 0)
 
 
 def main() -> int:

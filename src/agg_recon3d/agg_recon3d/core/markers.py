@@ -9,8 +9,11 @@ residuals dropped), and the scale taken from the two measured distances; their
 disagreement is the scale residual. The frame: origin on the ground under the blue cross,
 x towards red, z up (the side of the cameras), in metres.
 
-The 2.25 in. ball is the alternative reference: its image radius and SfM depth give its
-diameter in model units in each view.
+Alternatives: the turntable layout (seed ch. 6: red, green, blue and yellow labels at the
+four corners of the turntable, the square's side measured; every one of the six distances
+gives a scale, their spread is the residual; the frame is the table's centre, x from red to
+green, z up), and the 2.25 in. ball, whose image radius and SfM depth give its diameter in
+model units in each view.
 """
 
 from __future__ import annotations
@@ -22,18 +25,24 @@ import numpy as np
 
 from agg_recon3d.core.sfm import SfmResult
 
-__all__ = ["MarkerConfig", "MarkerDetection", "MarkerFrame", "ball_scale", "detect_ball", "detect_markers",
-           "marker_frame_transform", "solve_marker_frame", "triangulate"]
+__all__ = ["LAYOUTS", "TURNTABLE_ORDER", "MarkerConfig", "MarkerDetection", "MarkerFrame", "ball_scale",
+           "detect_ball", "detect_markers", "frame_transform", "marker_frame_transform", "solve_marker_frame",
+           "triangulate"]
 
-# OpenCV HSV (H 0-180): hue intervals of the block colours
-MARKER_HUES = {"red": ((0, 8), (172, 180)), "yellow": ((18, 35),), "blue": ((100, 128),)}
+# OpenCV HSV (H 0-180): hue intervals of the marker colours
+MARKER_HUES = {"red": ((0, 8), (172, 180)), "yellow": ((18, 35),), "green": ((45, 85),), "blue": ((100, 128),)}
+#: the turntable's labels, in order around its square (seed ch. 6, background markers)
+TURNTABLE_ORDER = ("red", "green", "blue", "yellow")
+LAYOUTS = ("field", "turntable")
 
 
 @dataclass(frozen=True)
 class MarkerConfig:
-    blue_red_m: float = 1.6              # measured distances between the cross centres
+    layout: str = "field"                # field: three crossed blocks; turntable: four corner labels
+    blue_red_m: float = 1.6              # field: measured distances between the cross centres
     blue_yellow_m: float = 1.6 * np.sqrt(2)
-    marker_height_m: float = 0.10        # cross above the ground (block edge)
+    marker_height_m: float = 0.10        # field: cross above the ground (block edge)
+    turntable_side_m: float = 0.25       # turntable: measured side of the labels' square
     min_saturation: int = 130            # of 255
     min_value: int = 50
     dark_value: int = 80                 # cross pixels are darker than this
@@ -41,6 +50,23 @@ class MarkerConfig:
     min_cross_fraction: float = 0.02     # cross pixels / blob hull area
     max_reprojection_px: float = 3.0
     max_scale_residual: float = 0.02     # legs disagreeing more than this: ambiguous markers
+
+    def __post_init__(self):
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"marker layout {self.layout!r}: one of {', '.join(LAYOUTS)}")
+
+    @property
+    def colours(self) -> tuple[str, ...]:
+        return ("blue", "red", "yellow") if self.layout == "field" else TURNTABLE_ORDER
+
+    def distances(self) -> dict[tuple[str, str], float]:
+        """The measured distances the scale comes from."""
+        if self.layout == "field":
+            return {("blue", "red"): self.blue_red_m, ("blue", "yellow"): self.blue_yellow_m}
+        side, order = self.turntable_side_m, TURNTABLE_ORDER
+        pairs = {(order[i], order[(i + 1) % 4]): side for i in range(4)}
+        pairs.update({(order[0], order[2]): side * np.sqrt(2), (order[1], order[3]): side * np.sqrt(2)})
+        return pairs
 
 
 @dataclass
@@ -77,13 +103,16 @@ def _colour_mask(hsv: np.ndarray, colour: str, config: MarkerConfig) -> np.ndarr
 
 
 def detect_markers(rgb: np.ndarray, config: MarkerConfig = MarkerConfig()) -> dict[str, MarkerDetection]:
-    """The cross centre of each block colour seen in an RGB image; a colour is missing where
-    no blob of it has a cross. With several crossed blobs of one colour the largest is
+    """Field layout: the cross centre of each block colour seen in an RGB image; a colour is
+    missing where no blob of it has a cross. Turntable layout: the centroid of each label
+    colour's largest blob. With several candidate blobs of one colour the largest is
     returned and `candidates` says how many there were."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    if config.layout == "turntable":
+        return _detect_labels(hsv, config)
     dark = hsv[..., 2] < config.dark_value
     found = {}
-    for colour in MARKER_HUES:
+    for colour in config.colours:
         mask = _colour_mask(hsv, colour, config).astype(np.uint8)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
@@ -111,6 +140,21 @@ def detect_markers(rgb: np.ndarray, config: MarkerConfig = MarkerConfig()) -> di
     return found
 
 
+def _detect_labels(hsv: np.ndarray, config: MarkerConfig) -> dict[str, MarkerDetection]:
+    found = {}
+    for colour in config.colours:
+        mask = cv2.morphologyEx(_colour_mask(hsv, colour, config).astype(np.uint8), cv2.MORPH_OPEN,
+                                np.ones((3, 3), np.uint8))
+        count, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
+        blobs = [(int(stats[i, cv2.CC_STAT_AREA]), centroids[i]) for i in range(1, count)
+                 if stats[i, cv2.CC_STAT_AREA] >= config.min_area_px]
+        if blobs:
+            blobs.sort(key=lambda item: -item[0])
+            big = [b for b in blobs if b[0] >= 0.5 * blobs[0][0]]
+            found[colour] = MarkerDetection(colour, np.asarray(blobs[0][1], float) + 0.5, blobs[0][0], len(big))
+    return found
+
+
 def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reprojection_px: float):
     """Linear (DLT) triangulation, dropping the worst view while its residual exceeds the
     limit; returns (point, residual px, views used) or None with fewer than 2 views."""
@@ -133,30 +177,36 @@ def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reproj
     return None
 
 
-def marker_frame_transform(blue, red, yellow, above, scale: float, marker_height_m: float) -> np.ndarray:
-    """(4, 4) map into the marker frame: origin on the ground under the blue cross, x towards
-    red, z normal to the three crosses on the side of the `above` points (the cameras),
-    lengths times `scale`."""
-    blue, red, yellow = (np.asarray(p, float) for p in (blue, red, yellow))
-    to_red = red - blue
-    z = np.cross(to_red, yellow - blue)
-    z /= np.linalg.norm(z)
-    if np.mean((np.atleast_2d(above) - blue) @ z) < 0:        # up is where the cameras are
+def frame_transform(origin, towards_x, plane_points, above, scale: float, height_m: float) -> np.ndarray:
+    """(4, 4) map into a marker frame: origin `height_m` under `origin` along the normal of
+    the plane through `plane_points`, z that normal on the side of the `above` points (the
+    cameras), x towards `towards_x`, lengths times `scale`."""
+    origin, towards_x = np.asarray(origin, float), np.asarray(towards_x, float)
+    plane = np.asarray(plane_points, float)
+    _, _, vt = np.linalg.svd(plane - plane.mean(axis=0))
+    z = vt[-1]
+    if np.mean((np.atleast_2d(above) - origin) @ z) < 0:      # up is where the cameras are
         z = -z
-    x = to_red - (to_red @ z) * z
+    direction = towards_x - origin
+    x = direction - (direction @ z) * z
     x /= np.linalg.norm(x)
     rotation = np.stack([x, np.cross(z, x), z])               # rows: marker axes in input coordinates
     transform = np.eye(4)
     transform[:3, :3] = scale * rotation
-    transform[:3, 3] = -scale * rotation @ blue + np.array([0, 0, marker_height_m])
+    transform[:3, 3] = -scale * rotation @ origin + np.array([0, 0, height_m])
     return transform
+
+
+def marker_frame_transform(blue, red, yellow, above, scale: float, marker_height_m: float) -> np.ndarray:
+    """The field frame: origin on the ground under the blue cross, x towards red, z up."""
+    return frame_transform(blue, red, [blue, red, yellow], above, scale, marker_height_m)
 
 
 def solve_marker_frame(sfm: SfmResult, detections: dict[str, dict[str, MarkerDetection]],
                        config: MarkerConfig = MarkerConfig()) -> MarkerFrame:
     """`detections`: image name -> detect_markers() of that image."""
     frame = MarkerFrame(False, "")
-    for colour in ("blue", "red", "yellow"):
+    for colour in config.colours:
         seen = [(name, d[colour]) for name, d in detections.items() if colour in d and name in sfm.rotations]
         if len(seen) < 2:
             frame.message = f"{colour} marker found in {len(seen)} registered images (2 needed): no metric scale"
@@ -167,17 +217,25 @@ def solve_marker_frame(sfm: SfmResult, detections: dict[str, dict[str, MarkerDet
                              f"{config.max_reprojection_px} px): ambiguous or moved marker, no metric scale")
             return frame
         frame.markers_sfm[colour], frame.reprojection_px[colour], frame.views_used[colour] = solved
-    blue, red, yellow = (frame.markers_sfm[c] for c in ("blue", "red", "yellow"))
-    to_red, to_yellow = red - blue, yellow - blue
-    normal = np.cross(to_red, to_yellow)
-    if np.linalg.norm(normal) < 1e-3 * np.linalg.norm(to_red) * np.linalg.norm(to_yellow):
-        frame.message = "the three markers are (nearly) collinear: the ground frame is undefined"
+    points = frame.markers_sfm
+    centred = np.array(list(points.values())) - np.mean(list(points.values()), axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    if singular[1] < 1e-3 * singular[0]:
+        frame.message = "the markers are (nearly) collinear: the ground frame is undefined"
         return frame
-    leg_scales = np.array([config.blue_red_m / np.linalg.norm(to_red), config.blue_yellow_m / np.linalg.norm(to_yellow)])
+    leg_scales = np.array([measured / np.linalg.norm(points[a] - points[b])
+                           for (a, b), measured in config.distances().items()])
     frame.scale = float(leg_scales.mean())
-    frame.scale_residual = float(abs(leg_scales[0] - leg_scales[1]) / frame.scale)
+    frame.scale_residual = float(np.ptp(leg_scales) / frame.scale)
     cameras = np.array([sfm.centre(n) for n in sfm.registered])
-    frame.transform = marker_frame_transform(blue, red, yellow, cameras, frame.scale, config.marker_height_m)
+    if config.layout == "field":
+        frame.transform = marker_frame_transform(points["blue"], points["red"], points["yellow"], cameras, frame.scale,
+                                                 config.marker_height_m)
+    else:      # the turntable's centre, x from red towards green, z up from the table
+        corners = [points[c] for c in TURNTABLE_ORDER]
+        centre = np.mean(corners, axis=0)
+        frame.transform = frame_transform(centre, centre + points["green"] - points["red"], corners, cameras,
+                                          frame.scale, 0.0)
     if frame.scale_residual > config.max_scale_residual:
         frame.message = (f"marker legs disagree by {frame.scale_residual:.1%} (> {config.max_scale_residual:.0%}): "
                          "measured distances wrong or a marker misdetected; no metric scale")

@@ -68,9 +68,11 @@ class MultiviewParameters:
     use_masks: bool = False
     frame_id: str = "marker_ground"
     scale_reference: str = "markers"
+    marker_layout: str = "field"
     blue_red_m: float = 1.6
     blue_yellow_m: float = 2.2627
     marker_height_m: float = 0.10
+    turntable_side_m: float = 0.25
     ball_diameter_m: float = 0.05715
     reconstruct_after_images: int = 0
     reconstruct_after_idle_s: float = 3.0
@@ -96,9 +98,12 @@ _DESCRIPTIONS = {
     "use_masks": "use <camera>/mask (mono8, same stamp; zero = background gives no features and no points)",
     "frame_id": "frame of the published cloud and poses",
     "scale_reference": f"metric scale from: {', '.join(SCALE_REFERENCES)} (none: cloud in SfM units, frame <frame_id>_unscaled)",
+    "marker_layout": "markers: field (three crossed blocks, red/blue/yellow) or turntable (red, green, blue, yellow "
+                     "labels at the corners of a square, in that order around it)",
     "blue_red_m": "measured distance between the blue and red marker crosses (m)",
     "blue_yellow_m": "measured distance between the blue and yellow marker crosses (m)",
     "marker_height_m": "height of the marker crosses above the ground (block edge, m)",
+    "turntable_side_m": "turntable layout: measured side of the labels' square (m)",
     "ball_diameter_m": "scale_reference ball: its diameter (m); the seed's ball is 2.25 in.",
     "reconstruct_after_images": "reconstruct when this many keyframes are buffered (0: off)",
     "reconstruct_after_idle_s": "reconstruct when no image came for this long: the end of the stream (0: off)",
@@ -137,7 +142,7 @@ class MultiviewReconstructionNode(Node):
         p = declare_dataclass_parameters(self, MultiviewParameters, _DESCRIPTIONS)
         if p.scale_reference not in SCALE_REFERENCES:
             raise UsageError(f"parameter scale_reference={p.scale_reference!r}: choose {', '.join(SCALE_REFERENCES)}")
-        for name in ("blue_red_m", "blue_yellow_m", "ball_diameter_m", "voxel_m", "max_image_size"):
+        for name in ("blue_red_m", "blue_yellow_m", "turntable_side_m", "ball_diameter_m", "voxel_m", "max_image_size"):
             if not getattr(p, name) > 0:
                 raise UsageError(f"parameter {name}={getattr(p, name)}: must be positive")
         if p.reconstruct_after_images < 0 or p.reconstruct_after_idle_s < 0:
@@ -147,8 +152,8 @@ class MultiviewReconstructionNode(Node):
             self.config = ReconstructionConfig(
                 sfm=SfmConfig(matching=p.matching, max_image_size=p.max_image_size),
                 dense=DenseConfig(scale=p.dense_scale), scale_reference=p.scale_reference, dense_method=p.dense_method,
-                markers=MarkerConfig(blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
-                                     marker_height_m=p.marker_height_m),
+                markers=MarkerConfig(layout=p.marker_layout, blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
+                                     marker_height_m=p.marker_height_m, turntable_side_m=p.turntable_side_m),
                 ball_diameter_m=p.ball_diameter_m, voxel_m=p.voxel_m, remove_ground=p.remove_ground,
                 ground_height_m=p.ground_height_m, density_per_m2=p.density_per_m2, crop_radius_m=p.crop_radius_m)
         except ValueError as error:
