@@ -17,7 +17,7 @@ nodes:
       blue_yellow_m: 2.2627
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
-      dense_scale: 0.5
+      dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer surfaces
   - name: recorder
     package: agg_capture
     executable: bag_recorder

@@ -19,7 +19,7 @@ nodes:
       blue_yellow_m: 2.2627
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
-      dense_scale: 0.5
+      dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer rock surfaces
       crop_radius_m: 1.2             # the pile and a ring of ground around it
       density_per_m2: 25000.0        # the seed's segmentation density
       remove_ground: true            # the reconstructed ground is not what PointGroup learnt from LiDAR scans
