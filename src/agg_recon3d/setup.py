@@ -27,6 +27,7 @@ setup(
         "agg.eval": [
             "three-view = agg_recon3d.cli.eval_three_view",
             "recon = agg_recon3d.cli.eval_multiview",
+            "particles = agg_recon3d.cli.eval_particles",
         ],
     },
 )

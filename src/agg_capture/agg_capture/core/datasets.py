@@ -28,9 +28,11 @@ from agg_capture.core.references import BALL_LABEL, calibration_ball, marker_blo
 from agg_capture.core.sensors import (
     LIDAR_FACES,
     RENDER_FACES,
+    ROCK_PALETTES,
     Camera,
     LidarRig,
     RenderStyle,
+    SceneGeometry,
     camera_ring,
     geometry_from_pile,
     handheld_path,
@@ -40,8 +42,8 @@ from agg_capture.core.sensors import (
 )
 from agg_capture.core.stockpile import PileConfig, PileScene, assemble_pile
 
-__all__ = ["OrbitCapture", "make_pile", "orbit_capture", "write_conveyor", "write_images", "write_library", "write_orbits",
-           "write_pairs", "write_piles"]
+__all__ = ["OrbitCapture", "TurntableCapture", "make_pile", "orbit_capture", "turntable_capture", "write_conveyor",
+           "write_images", "write_library", "write_orbits", "write_pairs", "write_piles"]
 
 Progress = Callable[[int], None]
 
@@ -367,3 +369,45 @@ def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: i
         progress(1)
     dump_json(out / "dataset.json", {"kind": "orbits", "seed": seed, "count": count, "images": images,
                                      "width": width, "height": height, "mix": mix, "rocks": rocks})
+
+
+@dataclasses.dataclass
+class TurntableCapture:
+    """One side of a rock on a turntable photographed all round by a fixed camera (seed ch.
+    6), as views on a ring; `pose` (4, 4) places the particle's mesh on the table."""
+
+    particle: Particle
+    side: int
+    pose: np.ndarray
+    cameras: list[Camera]
+    renders: list[dict]
+    labels: object                       # references.ScaleReference of the four corner labels
+
+
+def turntable_capture(particle: Particle, side: int, seed: int, *, views: int = 20, width: int = 1024, height: int = 768,
+                      radius_m: float = 0.40, height_m: float = 0.28, fov_deg: float = 40.0,
+                      label_side_m: float = 0.30) -> TurntableCapture:
+    """Side 0: the rock as it lies; side 1: turned over (180 degrees about x) and put back,
+    a random turn about z either way. The table is white card (little texture), the four
+    corner labels give the scale; instance 1 is the rock."""
+    from scipy.spatial.transform import Rotation
+
+    from agg_capture.core.references import turntable_labels
+
+    rng = np.random.default_rng([seed, side, 5])
+    flip = Rotation.from_euler("x", 180 * side, degrees=True) * Rotation.from_euler("z", rng.uniform(0, 360), degrees=True)
+    vertices = particle.vertices @ flip.as_matrix().T
+    offset = -np.array([*np.mean(vertices[:, :2], axis=0), vertices[:, 2].min()])
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = flip.as_matrix(), offset
+    labels = turntable_labels(label_side_m)
+    geometry = SceneGeometry(meshes=[(vertices + offset, particle.faces, 1, np.array(ROCK_PALETTES["dolomite"][0])),
+                                     *labels.meshes], ground_albedo=(0.85, 0.85, 0.82), ground_texture=0.03)
+    top = float(np.ptp(vertices[:, 2]))
+    cameras = camera_ring(views, height_m, radius_m, width=width, height=height, fov_deg=fov_deg,
+                          target=(0.0, 0.0, top / 2), phase=rng.uniform(0, 2 * np.pi))
+    # a close-up shows the grain of the stone: more albedo contrast at a finer scale than a
+    # pile seen from metres away
+    style = dataclasses.replace(RenderStyle.random(rng), texture_contrast=0.5, texture_scale_m=float(rng.uniform(0.005, 0.012)))
+    renders = [render(geometry, camera, style.next_exposure(rng), rng) for camera in cameras]
+    return TurntableCapture(particle, side, pose, cameras, renders, labels)

@@ -15,7 +15,8 @@ import numpy as np
 import open3d as o3d
 from agg_core.units import INCH_M
 
-__all__ = ["BALL_LABEL", "BLOCK_LABELS", "ScaleReference", "calibration_ball", "marker_blocks"]
+__all__ = ["BALL_LABEL", "BLOCK_LABELS", "TURNTABLE_COLOURS", "TURNTABLE_LABELS", "ScaleReference", "calibration_ball",
+           "marker_blocks", "turntable_labels"]
 
 BALL_LABEL = 1000
 BLOCK_LABELS = (1001, 1002, 1003)
@@ -59,3 +60,23 @@ def marker_blocks(origin, *, edge_m: float = 0.10, spacing_m: float = 0.8, yaw: 
             meshes.append((np.asarray(bar.vertices), np.asarray(bar.triangles), label, np.array([0.03, 0.03, 0.03])))
         tops.append(base + [0, 0, edge_m])
     return ScaleReference("blocks", tuple(meshes), tops[0], edge_m, np.asarray(tops))
+
+
+#: turntable corner labels in order around the square (agg_recon3d markers' TURNTABLE_ORDER)
+TURNTABLE_COLOURS = {"red": _BLOCK_COLOURS[0], "green": np.array([0.08, 0.45, 0.12]), "blue": _BLOCK_COLOURS[1],
+                     "yellow": _BLOCK_COLOURS[2]}
+TURNTABLE_LABELS = (1011, 1012, 1013, 1014)
+
+
+def turntable_labels(side_m: float = 0.30, *, size_m: float = 0.03) -> ScaleReference:
+    """Red, green, blue and yellow square labels (1 mm thick) at the corners of a square of
+    `side_m` centred on the origin, in that order around it (seed ch. 6's background
+    markers for particle reconstruction)."""
+    half = side_m / 2
+    corners = ((-half, -half), (half, -half), (half, half), (-half, half))
+    meshes, centres = [], []
+    for label, colour, (x, y) in zip(TURNTABLE_LABELS, TURNTABLE_COLOURS.values(), corners):
+        box = o3d.geometry.TriangleMesh.create_box(size_m, size_m, 0.001).translate((x - size_m / 2, y - size_m / 2, 0))
+        meshes.append((np.asarray(box.vertices), np.asarray(box.triangles), label, colour))
+        centres.append((x, y, 0.001))
+    return ScaleReference("turntable", tuple(meshes), np.zeros(3), side_m, np.asarray(centres))

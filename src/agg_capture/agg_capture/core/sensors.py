@@ -258,6 +258,7 @@ class RenderStyle:
     noise_sigma: float = 0.01
     texture_scale_m: float = 0.02
     seed: int = 0
+    texture_contrast: float = 0.2        # rock albedo varies by +-this (grain, weathering)
 
     @staticmethod
     def random(rng: np.random.Generator) -> RenderStyle:
@@ -348,7 +349,7 @@ def render(geometry: SceneGeometry, camera: Camera, style: RenderStyle = RenderS
     tint_rng = np.random.default_rng(style.seed + 1)
     count = max(int(labels.max(initial=0)), 0) + 2
     tint = tint_rng.uniform(0.8, 1.1, size=(count, 1)) * tint_rng.uniform(0.97, 1.03, size=(count, 3))
-    albedo[rock] *= tint[label[rock]] * (1 + 0.2 * texture[:, None])
+    albedo[rock] *= tint[label[rock]] * (1 + style.texture_contrast * texture[:, None])
     ground_texture = _sample_ground(_ground_texture(style.seed), points[ground, :2])
     albedo[ground] *= (1 + geometry.ground_texture * ground_texture[:, None])
     radiance = albedo * (lit + style.ambient)[:, None]
