@@ -251,9 +251,10 @@ def morphology_of_points(points: np.ndarray, *, surface_method: str = "convex_hu
     return _indices(float(hull.volume), float(hull.area), box, method_used)
 
 
-def poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarray] | None:
+def poisson_mesh(points: np.ndarray, depth: int, *, scale: float = 1.1) -> tuple[np.ndarray, np.ndarray] | None:
     """Screened Poisson surface (Open3D) of a closed particle cloud, normals oriented outwards
-    from the centroid; None unless the result is a closed mesh."""
+    from the centroid; None unless the result is a closed mesh. `scale`: the octree cube
+    over the cloud's bounding cube (a surface that reaches the cube is cut open there)."""
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
@@ -266,7 +267,7 @@ def poisson_mesh(points: np.ndarray, depth: int) -> tuple[np.ndarray, np.ndarray
     normals[flip] *= -1
     cloud.normals = o3d.utility.Vector3dVector(normals)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth)
+        mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth, scale=scale)
     mesh.remove_degenerate_triangles()
     mesh.remove_duplicated_vertices()
     faces = np.asarray(mesh.triangles)

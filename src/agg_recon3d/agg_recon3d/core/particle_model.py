@@ -91,11 +91,13 @@ def build_particle_model(sides: list[np.ndarray], config: ParticleModelConfig = 
         merged = np.concatenate([merged, moved])
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(merged)).voxel_down_sample(config.voxel_m / 2)
     model.points = np.asarray(cloud.points)
-    # a deeper octree follows the surface closer but can leave non-manifold edges where the
-    # two sides overlap with a registration residual: go coarser until the mesh is closed
+    # an octree cube well beyond the rock (scale 1.5: Open3D's 1.1 lets elongated stitched
+    # rocks touch the cube, which cuts the surface open); a deeper octree follows the
+    # surface closer but can leave non-manifold edges where the sides overlap with a
+    # registration residual: go coarser until the mesh is closed
     mesh = None
     for depth in range(config.poisson_depth, 4, -1):
-        mesh = poisson_mesh(model.points, depth)
+        mesh = poisson_mesh(model.points, depth, scale=1.5)
         if mesh is not None:
             break
     if mesh is None:
