@@ -44,8 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
     import open3d as o3d
 
     from agg_recon3d.core.dense import DenseConfig
@@ -91,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
           "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm")
     if args.json:
         dump_json(args.json, {"orbits": rows, "mean": mean, "dense_scale": args.dense_scale,
-                              "config": replace(config, markers=None).__repr__()})
+                              "config": repr(config)})
     return 0
 
 
