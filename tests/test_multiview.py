@@ -202,7 +202,7 @@ def test_turntable_labels_are_found_in_a_render():
         assert np.linalg.norm(found[colour].uv - uv) < 2.0, colour
 
 
-def test_foreground_masks_keep_the_background_out(orbit, views):
+def test_foreground_masks_keep_the_background_out(orbit, views, reconstruction):
     # masks of the rocks and markers (the rendered instance ids, dilated): the ground is
     # background, so it gives no features and no dense points
     import cv2
@@ -215,10 +215,5 @@ def test_foreground_masks_keep_the_background_out(orbit, views):
     assert result.ok, result.message
     assert result.report["registered"] >= 0.9 * len(views)
     above_ground = np.mean(result.xyz[:, 2] > 0.004)
-    unmasked_above = np.mean(_unmasked_heights(orbit, views) > 0.004)
+    unmasked_above = np.mean(reconstruction.xyz[:, 2] > 0.004)       # the same views without masks
     assert above_ground > 0.8 > unmasked_above
-
-
-def _unmasked_heights(orbit, views):
-    result = reconstruct(views, ReconstructionConfig(markers=marker_config_from_truth(orbit.truth())))
-    return result.xyz[:, 2]
