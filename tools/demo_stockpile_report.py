@@ -41,18 +41,13 @@ def _uav_scan(recorded_bag: Path, uav_bag: Path, document: dict):
     import open3d as o3d
     from agg_capture.core.datasets import orbit_capture
     from agg_capture.core.sensors import RENDER_FACES
-    from agg_recon3d.core.markers import marker_frame_transform
+    from agg_recon3d.core.multiview_eval import marker_to_world
 
     clouds = read_bag_messages(recorded_bag, ["/recon/cloud"]).of("/recon/cloud")
     if not clouds:
         return None
     xyz = pointcloud2_to_xyz(clouds[-1], skip_nans=False).astype(float)
-    markers = document["markers"]
-    cameras = np.array([-np.asarray(c["world_to_camera"])[:3, :3].T @ np.asarray(c["world_to_camera"])[:3, 3]
-                        for c in document["cameras"]])
-    to_world = np.linalg.inv(marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras,
-                                                    1.0, markers["edge_m"]))
-    world = xyz @ to_world[:3, :3].T + to_world[:3, 3]
+    world = marker_to_world(xyz, document)
     scene = orbit_capture(**document["capture"], render=False).scene
     raycaster = o3d.t.geometry.RaycastingScene()
     ids = []

@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image
+from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image, pack_rgb
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
 from agg_capture.core.datasets import make_pile, orbit_capture, pile_cameras, pile_markers, pile_truth, render_pile_views
@@ -127,8 +127,7 @@ def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
     recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
                                     "lidar_positions_m": rig.positions().tolist(), "instances": pile_truth(scene)})
     stamp = START_NS
-    rgb = scan["rgb"].astype(np.uint32)
-    packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+    packed = pack_rgb(scan["rgb"])
     for lidar in range(len(rig.positions())):
         keep = scan["lidar_id"] == lidar
         cloud = xyz_to_pointcloud2(scan["xyz"][keep], make_header("map", stamp), rgb=packed[keep],

@@ -30,6 +30,7 @@ __all__ = [
     "make_header",
     "ns_to_stamp",
     "numpy_to_image",
+    "pack_rgb",
     "pointcloud2_to_structured",
     "pointcloud2_to_xyz",
     "stamp_to_ns",
@@ -186,6 +187,12 @@ def rgb_to_compressed_image(rgb: np.ndarray, header: Header | None = None, *, qu
     if not ok:
         raise ConversionError("jpeg encoding failed")
     return CompressedImage(header=header or Header(), format="rgb8; jpeg compressed bgr8", data=data.tobytes())
+
+
+def pack_rgb(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 colours as the uint32 `rgb` field PCL and RViz read (0x00RRGGBB)."""
+    rgb = np.asarray(rgb).astype(np.uint32)
+    return (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
 
 
 # PointField datatype -> numpy dtype

@@ -244,6 +244,8 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
 
 
 def _voxel_mean(xyz, rgb, support, voxel):
+    # Open3D's voxel_down_sample averages points and colours too, but drops the per-point
+    # support (consistent views), which is kept here as the voxel's best
     cells = np.floor(xyz / voxel).astype(np.int64)
     _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()

@@ -157,7 +157,9 @@ def _detect_labels(hsv: np.ndarray, config: MarkerConfig) -> dict[str, MarkerDet
 
 def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reprojection_px: float):
     """Linear (DLT) triangulation, dropping the worst view while its residual exceeds the
-    limit; returns (point, residual px, views used) or None with fewer than 2 views."""
+    limit; returns (point, residual px, views used) or None with fewer than 2 views.
+    By hand: OpenCV's triangulatePoints takes two views only, and pycolmap triangulates
+    its own tracks, not points detected outside its feature pipeline."""
     projections, uvs = list(projections), list(uvs)
     while len(projections) >= 2:
         rows = []
@@ -241,12 +243,17 @@ def solve_marker_frame(sfm: SfmResult, detections: dict[str, dict[str, MarkerDet
                          "measured distances wrong or a marker misdetected; no metric scale")
         return frame
     frame.ok = True
-    frame.message = (f"scale {frame.scale:.5f} m/unit from 3 markers, legs agree within {frame.scale_residual:.2%}")
+    frame.message = (f"scale {frame.scale:.5f} m/unit from {len(points)} markers, the measured distances agree "
+                     f"within {frame.scale_residual:.2%}")
     return frame
 
 
 def detect_ball(rgb: np.ndarray, config: MarkerConfig = MarkerConfig(), *, min_circularity: float = 0.85):
-    """The blue ball's image centre and radius (px): the roundest crossless blue blob, or None."""
+    """The blue ball's image centre and radius (px): the roundest blue blob (circularity >= 0.85;
+    the square blue block is about 0.79), or None. Not agg_segment2d's find_ball: its diameter
+    (enclosing circle + 1 px, blobs grown into the shaded side) suits photos where the ball is
+    tens of pixels across; on 10-20 px balls in orbit views it put the scale 11.7% off
+    (tests/test_multiview.py), this one within the test's 5%."""
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     mask = _colour_mask(hsv, "blue", config).astype(np.uint8)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)

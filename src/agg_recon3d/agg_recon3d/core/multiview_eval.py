@@ -23,7 +23,8 @@ from agg_recon3d.core.markers import MarkerConfig, marker_frame_transform
 from agg_recon3d.core.reconstruction import Reconstruction
 from agg_recon3d.core.sfm import SfmView
 
-__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "load_orbit", "marker_config_from_truth"]
+__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "load_orbit", "marker_config_from_truth",
+           "marker_to_world"]
 
 
 def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
@@ -57,6 +58,16 @@ def _true_centres(truth: dict) -> dict[str, np.ndarray]:
     return centres
 
 
+def marker_to_world(xyz: np.ndarray, truth: dict) -> np.ndarray:
+    """Points in the marker ground frame mapped into the simulator's world by the true
+    marker positions (the frame the user gets, placed where the truth is)."""
+    markers = truth["markers"]
+    cameras = np.array(list(_true_centres(truth).values()))
+    to_world = np.linalg.inv(marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras,
+                                                    1.0, markers["edge_m"]))
+    return np.asarray(xyz, float) @ to_world[:3, :3].T + to_world[:3, 3]
+
+
 def centre_fit_scale(centres: dict[str, np.ndarray], truth: dict) -> float:
     """Scale of the similarity that maps the given camera centres onto the true ones (Open3D
     point-to-point estimation with scaling): 1 for a perfectly metric reconstruction."""
@@ -80,12 +91,7 @@ def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth
         result["scale_error_pct"] = 100.0 * (1.0 / centre_fit_scale(centres, truth) - 1)
     if len(xyz) == 0:
         return result
-    markers = truth["markers"]
-    cameras = np.array(list(_true_centres(truth).values()))
-    world_to_marker = marker_frame_transform(markers["blue_m"], markers["red_m"], markers["yellow_m"], cameras, 1.0,
-                                             markers["edge_m"])
-    marker_to_world = np.linalg.inv(world_to_marker)
-    xyz = np.asarray(xyz, float) @ marker_to_world[:3, :3].T + marker_to_world[:3, 3]
+    xyz = marker_to_world(np.asarray(xyz, float), truth)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(np.asarray(surface[0], np.float32), np.asarray(surface[1], np.uint32))
     distance = scene.compute_distance(o3d.core.Tensor(xyz.astype(np.float32))).numpy()

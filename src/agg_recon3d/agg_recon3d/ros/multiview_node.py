@@ -37,6 +37,7 @@ from agg_core.ros.convert import (
     image_to_numpy,
     image_to_rgb,
     make_header,
+    pack_rgb,
     stamp_to_ns,
     xyz_to_pointcloud2,
 )
@@ -312,9 +313,8 @@ class MultiviewReconstructionNode(Node):
         header = make_header(frame_id, batch.last_stamp_ns)
         self.report_publisher.publish(self._report(result, batch, header, seconds))
         if result.ok:
-            rgb = result.rgb.astype(np.uint32)
-            packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
-            self.cloud_publisher.publish(xyz_to_pointcloud2(result.xyz.astype(np.float32), header, rgb=packed))
+            self.cloud_publisher.publish(xyz_to_pointcloud2(result.xyz.astype(np.float32), header,
+                                                            rgb=pack_rgb(result.rgb)))
             self.poses_publisher.publish(self._poses(result, header))
             self.diagnostics.count("answered", len(batch.views))
             self.get_logger().info(f"{result.message}; scale residual {result.scale_residual:.2%}, {seconds:.0f} s")
