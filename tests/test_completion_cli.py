@@ -33,7 +33,7 @@ def test_eval_stockpile_with_true_labels_and_with_pointgroup(harness, tiny_pile,
     code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--segmentation", "truth",
                                    "--json", str(tmp_path / "truth.json"), "--quiet", timeout_s=600)
     assert code == 0, output
-    assert "at SP >= 0.75, score >= 0.95:" in output and "ESD MAPE" in output
+    assert "at SP >= 0.75, score >= 0.9:" in output and "ESD MAPE" in output
     result = json.loads((tmp_path / "truth.json").read_text())
     pile = result["piles"][0]
     assert pile["truth_rocks"] == visible and pile["matched"] >= visible - 2

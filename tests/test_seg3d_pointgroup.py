@@ -11,9 +11,17 @@ import sys
 import numpy as np
 import pytest
 import torch
-from agg_seg3d.models.pointgroup import VoxelScene, cluster_by_radius, non_maximum_suppression, proposal_iou_targets
+from agg_seg3d.models.pointgroup import (
+    VoxelScene,
+    cluster_by_radius,
+    grow_orphans,
+    lift_rock_bottoms,
+    load_pointgroup,
+    non_maximum_suppression,
+    proposal_iou_targets,
+)
 from agg_seg3d.models.sparse import SparseDown, SparseUp, SubMConv3d, VoxelHierarchy, _gather_rows
-from agg_seg3d.models.training import TrainConfig, augment_scan
+from agg_seg3d.models.training import TrainConfig, augment_scan, train
 from test_seg3d_baseline import _two_rocks_on_ground
 
 
@@ -92,6 +100,44 @@ def test_clustering_nms_and_score_targets():
     assert kept == [1, 2]             # the 45-voxel one outranks its near-duplicate; the merged one overlaps both
 
 
+def test_left_over_rock_voxels_grow_onto_the_rock_their_offsets_point_to():
+    rng = np.random.default_rng(4)
+    # two touching rocks (x < 0 and x > 0) and a stray blob far away; every voxel's shifted
+    # position lands near its rock's centre, but only the cores were kept as proposals
+    left = rng.uniform([-0.2, -0.1, 0], [0, 0.1, 0.1], (600, 3))
+    right = rng.uniform([0, -0.1, 0], [0.2, 0.1, 0.1], (600, 3))
+    stray = rng.uniform([1.0, 1.0, 0], [1.05, 1.05, 0.05], (50, 3))
+    position = np.r_[left, right, stray]
+    truth = np.r_[np.ones(600, np.int64), np.full(600, 2), np.zeros(50, np.int64)]
+    centres = np.array([[0, 0, 0], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
+    shifted = centres[truth] + rng.normal(0, 0.01, (len(position), 3))
+    shifted[truth == 0] = position[truth == 0]
+    labels = np.where(np.abs(position[:, 0] - centres[truth, 0]) < 0.05, truth, 0)
+    grown = grow_orphans(position, shifted, np.ones(len(position), bool), labels, radius=0.03, max_gap=2.0)
+    assert np.array_equal(grown[truth > 0], truth[truth > 0])
+    assert np.all(grown[truth == 0] == 0)            # nothing within reach: left alone
+    assert np.array_equal(grow_orphans(position, shifted, np.zeros(len(position), bool), labels, 0.03, 2.0), labels)
+
+
+def test_rock_bottoms_in_ground_voxels_rejoin_their_rock_and_the_ground_stays():
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.005), np.arange(-0.5, 0.5, 0.005)), -1).reshape(-1, 2)
+    ground = np.c_[grid, rng.normal(0, 0.001, len(grid))]
+    # a rock standing on the ground: a 10 cm cube's sides from 5 mm up (its lowest points
+    # share the ground's voxel layer, which a voxel labelling gives to the ground)
+    side = rng.uniform(-0.05, 0.05, (4000, 2))
+    height = rng.uniform(0.005, 0.1, 4000)
+    rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
+    xyz = np.r_[ground, rock]
+    labels = np.r_[np.zeros(len(ground), np.int64), np.where(height > 0.015, 1, 0)]
+    lifted = lift_rock_bottoms(xyz, labels, labels == 0, radius=0.02, sigmas=3.0)
+    bottom = len(ground) + np.nonzero(height <= 0.015)[0]
+    assert np.all(lifted[bottom] == 1)
+    assert np.mean(lifted[: len(ground)] > 0) < 0.001
+    assert np.array_equal(lifted[labels > 0], labels[labels > 0])
+    assert np.array_equal(lift_rock_bottoms(xyz, np.zeros_like(labels), labels == 0, 0.02, 3.0), np.zeros_like(labels))
+
+
 def test_voxel_scene_labels_and_augmentation_are_deterministic():
     xyz, truth = _two_rocks_on_ground()
     scene = VoxelScene.from_points(xyz, 0.015)
@@ -129,3 +175,13 @@ def test_tiny_training_resumes_and_its_weights_evaluate(tmp_path):
     assert "pointgroup on 2 piles" in done.stdout
     summary = json.loads((tmp_path / "eval.json").read_text())["summary"]
     assert 0.0 <= summary["point_ap50"] <= 1.0 and summary["seconds"] > 0
+    # the ScoreNet alone fine-tuned on the decoding's proposals: the backbone does not move
+    tuned = tmp_path / "pg_score.pt"
+    train([data], tuned, TrainConfig(epochs=1, warmup_steps=1, score_only=True), init=weights, progress=False,
+          log=lambda *_: None)
+    before, after = load_pointgroup(weights)[0].state_dict(), load_pointgroup(tuned)[0].state_dict()
+    moved = {name for name in before if before[name].is_floating_point() and not torch.equal(before[name], after[name])}
+    assert moved and all(name.startswith("score_net.") for name in moved)
+    assert torch.load(tuned, weights_only=True)["metadata"]["init"] == str(weights)
+    with pytest.raises(ValueError, match="weights to start from"):
+        train([data], tuned, TrainConfig(epochs=1, score_only=True), progress=False)

@@ -86,7 +86,7 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
         partial, completed = pointcloud2_to_xyz(shape.partial), pointcloud2_to_xyz(shape.completed)
         assert len(completed) == 2048 and len(partial) >= 30
         assert np.linalg.norm(completed.mean(axis=0) - partial.mean(axis=0)) < 0.1      # the rock where it was seen
-        assert shape.accepted == (shape.shape_percentage >= 0.75 and shape.instance_score >= 0.95)
+        assert shape.accepted == (shape.shape_percentage >= 0.75 and shape.instance_score >= 0.9)
         assert 0.02 < shape.morphology.equivalent_spherical_diameter_m < 0.3                 # RR3-sized rocks
         assert abs(shape.estimated_mass_kg - 2650.0 * shape.morphology.volume_m3) < 1e-9
         assert shape.volume_correction.factor == 1.0 and shape.corrected_volume_m3 == shape.morphology.volume_m3
@@ -95,7 +95,7 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
     for report in reports:
         assert report.sample_id == "test_pile" and report.sample_size == first.accepted_count
         assert report.rejected_count == len(first.shapes) - first.accepted_count
-        assert report.filters_applied[:2] == ["shape_percentage>=0.75", "instance_score>=0.95"]
+        assert report.filters_applied[:2] == ["shape_percentage>=0.75", "instance_score>=0.9"]
         assert report.filters_applied[0] == "shape_percentage>=0.75" and abs(report.percent_passing[-1] - 100.0) < 1e-9
     cloud = pointcloud2_to_structured(recorded.of("/complete/completed_cloud")[0])
     assert cloud.dtype.names == ("x", "y", "z", "instance_id", "accepted") and len(cloud) == 2048 * first.completed_count

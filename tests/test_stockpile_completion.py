@@ -94,7 +94,7 @@ def test_sp_filter_volume_correction_and_diagnostics(completer):
     assert rocks[1].mass_kg == pytest.approx(rocks[1].morphology.volume_m3 * 2650.0)         # raw stays raw
     esd = analysis.gradations["equivalent_diameter_m"]
     assert esd.sample_size == 2 and esd.rejected == 3
-    assert esd.filters == ["shape_percentage>=0.75", "instance_score>=0.95"]
+    assert esd.filters == ["shape_percentage>=0.75", "instance_score>=0.9"]
     mass = analysis.gradations["mass_kg"]
     assert mass.weighting == "mass" and "volume_correction=1.429" in mass.filters
     assert analysis.summaries["mass_kg"].mean == pytest.approx(np.mean([rocks[1].corrected_mass_kg,

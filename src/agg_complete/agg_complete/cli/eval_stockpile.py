@@ -28,12 +28,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
     parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
     parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
-    parser.add_argument("--sp-threshold", type=float, default=0.75)
+    parser.add_argument("--sp-threshold", type=float, help="default: the analysis' (0.75, the seed's)")
     parser.add_argument("--volume-correction", default="none", help="none, seed_densely_stacked, seed_flat_layered or a factor")
-    parser.add_argument("--min-instance-score", type=float, default=0.95,
-                        help="instances the segmenter scored lower are left out of the statistics")
-    parser.add_argument("--clean-partial", action="store_true",
-                        help="drop statistical outliers of each instance before completing it")
+    parser.add_argument("--min-instance-score", type=float,
+                        help="instances the segmenter scored lower are left out of the statistics (default: the "
+                             "analysis', chosen on the validation piles)")
+    parser.add_argument("--clean-partial", action=argparse.BooleanOptionalAction,
+                        help="drop statistical outliers of each instance before completing it (default: the "
+                             "analysis', on)")
     parser.add_argument("--limit", type=int, help="first N piles of each type only")
     parser.add_argument("--json", type=Path, help="write the per-rock results here")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -54,10 +56,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
     try:
-        config = StockpileConfig(sp_threshold=args.sp_threshold, volume_correction=args.volume_correction,
-                                 clean_partial=args.clean_partial, min_instance_score=args.min_instance_score)
+        given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
+                 "clean_partial": args.clean_partial}
+        config = StockpileConfig(volume_correction=args.volume_correction,
+                                 **{k: v for k, v in given.items() if v is not None})
     except ValueError as error:
         raise UsageError(str(error)) from None
+    args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
     segmenter = None
     if args.segmentation != "truth":
         from agg_seg3d.models.registry import make_segmenter

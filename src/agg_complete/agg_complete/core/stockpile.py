@@ -31,7 +31,7 @@ VOLUME_CORRECTIONS = {
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
     # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
     # the accepted rocks of the validation piles, printed by agg eval stockpile --dataset data/piles_val
-    "sim_validation": (1 / 1.088, "median completed/true volume 1.088 on the simulated validation piles"),
+    "sim_validation": (1 / 0.933, "median completed/true volume 0.933 on the simulated validation piles"),
 }
 
 
@@ -59,14 +59,17 @@ class StockpileConfig:
     min_points: int = 30                 # fewer observed points carry no shape to complete
     volume_correction: str = "none"
     # instances the segmenter is less sure of are mostly two rocks merged or half a rock: their
-    # completions are reported but left out of the statistics, like low-SP ones. 0.95 chosen on
-    # the validation piles (`agg eval stockpile --dataset data/piles_val` prints both tables):
-    # it keeps 197 of 213 SP-accepted rocks and takes the volume MAPE from 30.0% to 22.8%
-    min_instance_score: float = 0.95
-    # drop statistical outliers of each partial before completing it; off by default: on the
-    # validation piles (`agg eval stockpile`, epoch-4 weights) it also trimmed true rock edges,
-    # volume MPE -18% with it instead of +10% without
-    clean_partial: bool = False
+    # completions are reported but left out of the statistics, like low-SP ones. The ScoreNet
+    # predicts the instance's IoU; 0.9 chosen on the 9 validation piles (data/piles_val and
+    # data/piles_val2, `agg eval stockpile --min-instance-score 0 --json`, then by threshold):
+    # it keeps 412 of 752 SP-accepted rocks and takes the volume MAPE from 35.8% to 19.0%
+    # (0.85: 582 rocks, 24.3%; 0.95: 74 rocks, 17.1%)
+    min_instance_score: float = 0.9
+    # drop statistical outliers of each partial before completing it (stray points of a
+    # neighbour stretch the partial's normalisation radius and inflate the completed rock).
+    # On by default: on the validation piles (`agg eval stockpile --dataset data/piles_val
+    # [--no-clean-partial]`, the committed weights) volume MAPE 9.4% with it, 16.3% without
+    clean_partial: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.sp_threshold <= 1.0:

@@ -46,13 +46,14 @@ class ShapeCompletionParameters:
     instances_topic: str = "instances"
     source_cloud_topic: str = ""
     weights: str = ""
-    sp_threshold: float = 0.75
-    min_instance_score: float = 0.95
-    sp_directions: int = 1000
-    specific_gravity: float = 2.65
-    min_points: int = 30
-    volume_correction: str = "none"
-    clean_partial: bool = True
+    # the analysis' defaults, the settings the evaluation measured (one place: StockpileConfig)
+    sp_threshold: float = StockpileConfig.sp_threshold
+    min_instance_score: float = StockpileConfig.min_instance_score
+    sp_directions: int = StockpileConfig.sp_directions
+    specific_gravity: float = StockpileConfig.specific_gravity
+    min_points: int = StockpileConfig.min_points
+    volume_correction: str = StockpileConfig.volume_correction
+    clean_partial: bool = StockpileConfig.clean_partial
     sample_id: str = ""
     max_points_per_rock: int = 200_000
     queue_depth: int = 2

@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--widths", default="16,32,48,64,96", help="backbone channels per U-Net level")
     parser.add_argument("--limit", type=int, help="first N scenes only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--score-only", action="store_true",
+                        help="fine-tune only the ScoreNet of --init on the decoding's own proposals (IoU targets)")
+    parser.add_argument("--init", type=Path, help="weights to start from (with --score-only)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -39,11 +42,17 @@ def run(args: argparse.Namespace) -> int:
         widths = tuple(int(w) for w in args.widths.split(","))
     except ValueError:
         raise UsageError(f"--widths {args.widths!r}: give comma-separated integers, e.g. 16,32,48,64,96") from None
+    if args.score_only and args.init is None:
+        raise UsageError("--score-only fine-tunes existing weights: give --init WEIGHTS (e.g. the committed file)")
+    if args.init is not None and not args.init.is_file():
+        raise UsageError(f"--init {args.init}: no such weights file")
+    if args.init is not None and not args.score_only:
+        raise UsageError("--init is for --score-only; full training starts from scratch")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     config = TrainConfig(epochs=args.epochs, learning_rate=args.learning_rate, warmup_steps=args.warmup,
-                         seed=args.seed, limit_scenes=args.limit)
+                         seed=args.seed, limit_scenes=args.limit, score_only=args.score_only)
     model = PointGroupConfig(voxel_m=args.voxel, widths=widths)
-    metadata = train(args.dataset, args.out, config, model, progress=not args.quiet)
+    metadata = train(args.dataset, args.out, config, model, init=args.init, progress=not args.quiet)
     print(f"wrote {args.out}: {len(pile_files(args.dataset)[: args.limit])} scenes, {len(metadata['history'])} epochs, "
           f"last loss {metadata['history'][-1]['loss']:.3f} ({metadata['device']})")
     return 0

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 import torch
+from agg_core.cloudprep import ground_plane
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -24,7 +25,8 @@ from torch import nn
 from agg_seg3d.models.sparse import SparseDown, SparseResBlock, SparseUp, SubMConv3d, VoxelHierarchy, voxelise
 
 __all__ = ["PointGroupConfig", "PointGroupNet", "PointGroupSegmenter", "VoxelScene", "build_pointgroup",
-           "cluster_by_radius", "load_pointgroup", "non_maximum_suppression", "proposal_iou_targets", "save_pointgroup"]
+           "cluster_by_radius", "cluster_by_radius_levels", "distinct_proposals", "grow_orphans", "lift_rock_bottoms",
+           "load_pointgroup", "non_maximum_suppression", "proposal_iou_targets", "save_pointgroup"]
 
 #: settings of the network itself, kept in the weights file; the others only decode its
 #: output, their defaults are the values chosen on the validation piles (README)
@@ -42,14 +44,20 @@ class PointGroupConfig:
     min_cluster_voxels: int = 8
     min_shifted_neighbours: int = 5                    # > 1: core points only grow Q clusters (DBSCAN)
     extra_shifted_radii_m: tuple[float, ...] = (0.015, 0.03)   # more Q proposals (ScoreNet + NMS choose)
+    extra_shifted_neighbours: tuple[int, ...] = (8,)   # more Q proposals: every radius at these core sizes too
     max_original_cluster_voxels: int = 4000            # larger P clusters are many rocks joined
     foreground_threshold: float = 0.5
     score_threshold: float = 0.09
     nms_iou: float = 0.3
+    duplicate_iou: float = 0.95                        # proposals this alike are scored once (speed)
     min_instance_points: int = 30
     body_radius_m: float = 0.0                         # > 0: keep each rock's largest connected part
     fill_radius_m: float = 0.04                        # > 0: unassigned rock voxels join the nearest rock (Q)
     refine_neighbours: int = 8                         # > 0: border points choose their rock (0: voxel labels)
+    grow_radius_m: float = 0.03                        # > 0: left-over rock voxels grow onto touching rocks
+    grow_max_gap: float = 2.0                          # ... if shifted within this many rock radii of its centre
+    lift_radius_m: float = 0.02                        # > 0: points standing off the ground join the rock this near
+    lift_noise_sigmas: float = 3.0                     # ... standing off = this many ground-noise sigmas above the plane
 
 
 DECODING_FIELDS = tuple(f.name for f in fields(PointGroupConfig) if f.name not in ARCHITECTURE_FIELDS)
@@ -176,38 +184,52 @@ def cluster_by_radius(points: np.ndarray, radius: float, min_size: int, max_size
     cluster (DBSCAN's core points; the rest join their nearest core point or none): in a
     pile the shifted points of touching rocks are joined by thin bridges of badly shifted
     ones, which a plain BFS follows. scipy's KD-tree and connected components do the work."""
+    return cluster_by_radius_levels(points, radius, min_size, max_size, neighbour_levels=(min_neighbours,))
+
+
+def cluster_by_radius_levels(points: np.ndarray, radius: float, min_size: int, max_size: int | None = None, *,
+                             neighbour_levels: tuple[int, ...] = (1,)) -> list[np.ndarray]:
+    """`cluster_by_radius` at several core sizes, the clusters of all in one list: the
+    radius graph (the costly part in the dense shifted space) is built once."""
     if len(points) < max(min_size, 1):
         return []
     tree = cKDTree(points)
-    core = np.arange(len(points))
-    if min_neighbours > 1:
-        core = np.nonzero(tree.query_ball_point(points, radius, return_length=True) >= min_neighbours)[0]
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    neighbours = 1 + np.bincount(pairs.ravel(), minlength=len(points))      # itself included
+    clusters = []
+    for min_neighbours in dict.fromkeys(neighbour_levels):
+        is_core = neighbours >= min_neighbours
+        core = np.nonzero(is_core)[0]
         if len(core) == 0:
-            return []
-    core_tree = cKDTree(points[core]) if len(core) < len(points) else tree
-    pairs = core_tree.query_pairs(radius, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(len(core), len(core)))
-    count, core_component = connected_components(graph, directed=False)
-    component = np.full(len(points), -1)
-    component[core] = core_component
-    if len(core) < len(points):
-        rest = np.setdiff1d(np.arange(len(points)), core, assume_unique=True)
-        distance, nearest = core_tree.query(points[rest], distance_upper_bound=radius)
-        reached = np.isfinite(distance)
-        component[rest[reached]] = core_component[nearest[reached]]
-    members = np.nonzero(component >= 0)[0]
-    order = members[np.argsort(component[members], kind="stable")]
-    groups = np.split(order, np.cumsum(np.bincount(component[members], minlength=count))[:-1])
-    return [g for g in groups if len(g) >= min_size and (max_size is None or len(g) <= max_size)]
+            continue
+        index = np.full(len(points), -1)
+        index[core] = np.arange(len(core))
+        linked = pairs[is_core[pairs[:, 0]] & is_core[pairs[:, 1]]]
+        graph = coo_matrix((np.ones(len(linked), np.int8), (index[linked[:, 0]], index[linked[:, 1]])),
+                           shape=(len(core), len(core)))
+        count, core_component = connected_components(graph, directed=False)
+        component = np.full(len(points), -1)
+        component[core] = core_component
+        if len(core) < len(points):
+            rest = np.nonzero(~is_core)[0]
+            distance, nearest = cKDTree(points[core]).query(points[rest], distance_upper_bound=radius)
+            reached = np.isfinite(distance)
+            component[rest[reached]] = core_component[nearest[reached]]
+        members = np.nonzero(component >= 0)[0]
+        order = members[np.argsort(component[members], kind="stable")]
+        groups = np.split(order, np.cumsum(np.bincount(component[members], minlength=count))[:-1])
+        clusters += [g for g in groups if len(g) >= min_size and (max_size is None or len(g) <= max_size)]
+    return clusters
 
 
 def propose(position: np.ndarray, offset: np.ndarray, rock: np.ndarray, config: PointGroupConfig) -> list[np.ndarray]:
     """Proposals (voxel index arrays) from the rock voxels clustered on Q = P + offset and on P."""
     candidates = np.nonzero(rock)[0]
     shifted = []
+    levels = (config.min_shifted_neighbours, *config.extra_shifted_neighbours)
     for radius in (config.cluster_radius_m, *config.extra_shifted_radii_m):
-        shifted += cluster_by_radius(position[candidates] + offset[candidates], radius, config.min_cluster_voxels,
-                                     min_neighbours=config.min_shifted_neighbours)
+        shifted += cluster_by_radius_levels(position[candidates] + offset[candidates], radius,
+                                            config.min_cluster_voxels, neighbour_levels=levels)
     original = cluster_by_radius(position[candidates], config.cluster_radius_m, config.min_cluster_voxels,
                                  config.max_original_cluster_voxels)
     return [candidates[g] for g in shifted + original]
@@ -235,14 +257,31 @@ def proposal_iou_targets(proposals: list[np.ndarray], voxel_instance: np.ndarray
     return (intersection / np.maximum(sizes + truth_sizes - intersection, 1)).max(axis=1)
 
 
+def _proposal_overlap(proposals: list[np.ndarray], voxels: int) -> np.ndarray:
+    incidence = _incidence(proposals, voxels)
+    intersection = (incidence @ incidence.T).toarray()
+    sizes = np.diag(intersection)
+    return intersection / np.maximum(sizes[:, None] + sizes[None, :] - intersection, 1)
+
+
+def distinct_proposals(proposals: list[np.ndarray], voxels: int, iou: float) -> list[np.ndarray]:
+    """The proposals less alike than `iou` to an earlier one: the radii and core sizes often
+    find the same rock; scoring each copy would double the ScoreNet's work for nothing."""
+    if len(proposals) < 2 or iou >= 1:
+        return proposals
+    overlap = _proposal_overlap(proposals, voxels)
+    kept: list[int] = []
+    for index in range(len(proposals)):
+        if not kept or overlap[index, kept].max() < iou:
+            kept.append(index)
+    return [proposals[i] for i in kept]
+
+
 def non_maximum_suppression(proposals: list[np.ndarray], scores: np.ndarray, voxels: int, iou: float) -> list[int]:
     """Greedy 3D NMS on voxel-set IoU: highest score first, drop proposals overlapping a kept one."""
     if not proposals:
         return []
-    incidence = _incidence(proposals, voxels)
-    intersection = (incidence @ incidence.T).toarray()
-    sizes = np.diag(intersection)
-    overlap = intersection / np.maximum(sizes[:, None] + sizes[None, :] - intersection, 1)
+    overlap = _proposal_overlap(proposals, voxels)
     kept: list[int] = []
     suppressed = np.zeros(len(proposals), bool)
     for index in np.argsort(-scores, kind="stable"):
@@ -282,7 +321,8 @@ class PointGroupSegmenter:
                                                   hierarchy_for(scene, config))
         rock = torch.sigmoid(rock_logit).cpu().numpy() > config.foreground_threshold
         offset_np = offset.double().cpu().numpy()
-        proposals = propose(scene.position, offset_np, rock, config)
+        proposals = distinct_proposals(propose(scene.position, offset_np, rock, config), len(scene.coords),
+                                       config.duplicate_iou)
         if not proposals:
             return labels, np.zeros(0)
         scores = torch.sigmoid(self.model.score(features, scene, proposals)).cpu().numpy()
@@ -312,13 +352,80 @@ class PointGroupSegmenter:
                                                                      distance_upper_bound=config.fill_radius_m)
                 close = np.isfinite(distance)
                 voxel_label[orphans[close]] = voxel_label[assigned[nearest[close]]]
+        if config.grow_radius_m > 0 and kept_scores:
+            voxel_label = grow_orphans(scene.position, scene.position + offset_np, rock, voxel_label,
+                                       config.grow_radius_m, config.grow_max_gap)
         labels = voxel_label[scene.point_voxel]
         if config.refine_neighbours > 0 and kept_scores:
             labels = _refine_points(xyz, labels, scene, voxel_label, offset_np, config.refine_neighbours)
+        if config.lift_radius_m > 0 and kept_scores:
+            labels = lift_rock_bottoms(xyz, labels, ~rock[scene.point_voxel], config.lift_radius_m,
+                                       config.lift_noise_sigmas)
         return labels, np.asarray(kept_scores, np.float64)
 
     def segment(self, xyz: np.ndarray) -> np.ndarray:
         return self.instances(xyz)[0]
+
+
+def grow_orphans(position: np.ndarray, shifted: np.ndarray, rock: np.ndarray, voxel_label: np.ndarray,
+                 radius: float, max_gap: float, neighbours: int = 8, rounds: int = 20) -> np.ndarray:
+    """Region growing of the rocks onto the rock voxels no proposal kept (a large rock's far
+    parts, whose offsets fall short of its centre): an orphan touching labelled voxels
+    (within `radius`, original coordinates) joins, among their rocks, the one whose shifted
+    centre is nearest to its own shifted position in units of that rock's radius (RMS
+    distance of its voxels from their mean), if within `max_gap` radii; repeated while the
+    rocks grow."""
+    voxel_label = voxel_label.copy()
+    count = int(voxel_label.max()) + 1
+    members = np.maximum(np.bincount(voxel_label, minlength=count), 1)[:, None]
+    centres = np.stack([np.bincount(voxel_label, shifted[:, a], count) for a in range(3)], 1) / members
+    means = np.stack([np.bincount(voxel_label, position[:, a], count) for a in range(3)], 1) / members
+    spread = np.sqrt(np.bincount(voxel_label, ((position - means[voxel_label]) ** 2).sum(1), count) / members[:, 0])
+    spread = np.maximum(spread, 1e-3)
+    for _ in range(rounds):
+        assigned, orphans = np.nonzero(voxel_label > 0)[0], np.nonzero(rock & (voxel_label == 0))[0]
+        if not len(orphans) or not len(assigned):
+            break
+        k = min(neighbours, len(assigned))
+        distance, nearest = cKDTree(position[assigned]).query(position[orphans], k=k, distance_upper_bound=radius)
+        distance, nearest = distance.reshape(len(orphans), k), nearest.reshape(len(orphans), k)
+        reached = np.isfinite(distance)
+        candidates = np.where(reached, voxel_label[assigned[np.minimum(nearest, len(assigned) - 1)]], 0)
+        gap = np.linalg.norm(shifted[orphans][:, None, :] - centres[candidates], axis=2) / spread[candidates]
+        gap[~reached] = np.inf
+        best = np.argmin(gap, axis=1)
+        joins = gap[np.arange(len(orphans)), best] < max_gap
+        if not joins.any():
+            break
+        voxel_label[orphans[joins]] = candidates[np.arange(len(orphans)), best][joins]
+    return voxel_label
+
+
+def lift_rock_bottoms(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarray, radius: float,
+                       sigmas: float) -> np.ndarray:
+    """The lowest voxel layer holds the ground and the bottoms of the rocks standing on it;
+    the voxel goes to the ground, the rock's box loses its bottom. Points of ground voxels
+    standing off the ground plane (fitted to the ground voxels' points; off = `sigmas` times
+    the plane inliers' robust spread) join the nearest rock point within `radius`."""
+    candidates = np.nonzero(ground & (labels == 0))[0]
+    rocks = np.nonzero(labels > 0)[0]
+    if len(candidates) < 3 or not len(rocks):
+        return labels
+    found = ground_plane(xyz[candidates], radius / 2)
+    if found is None:
+        return labels
+    normal, d, _ = found
+    height = xyz[candidates] @ normal + d
+    near_plane = np.abs(height) < radius / 2
+    spread = 1.4826 * np.median(np.abs(height[near_plane] - np.median(height[near_plane])))
+    off = candidates[height > max(sigmas * spread, 1e-3)]   # 1 mm: a noiseless (simulated) ground
+    if not len(off):
+        return labels
+    distance, nearest = cKDTree(xyz[rocks]).query(xyz[off], distance_upper_bound=radius)
+    close = np.isfinite(distance)
+    lifted = labels.copy()
+    lifted[off[close]] = labels[rocks[nearest[close]]]
+    return lifted
 
 
 def _refine_points(xyz: np.ndarray, labels: np.ndarray, scene: VoxelScene, voxel_label: np.ndarray,

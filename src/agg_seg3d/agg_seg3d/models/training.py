@@ -21,6 +21,7 @@ from agg_seg3d.models.pointgroup import (
     VoxelScene,
     build_pointgroup,
     hierarchy_for,
+    load_pointgroup,
     proposal_iou_targets,
     propose,
     save_pointgroup,
@@ -40,6 +41,12 @@ class TrainConfig:
     # the ScoreNet learns on PointGroup's plain BFS proposals (one radius, every point grows
     # clusters), whatever the decoding settings of the config say
     score_proposal_radius_m: float = 0.03
+    # score-only fine-tuning (`agg train seg3d --score-only --init W`): the backbone frozen,
+    # the ScoreNet trained on the decoding's own proposals (the model config's radii and
+    # core sizes) against their IoU itself, so that it ranks a clean rock (IoU 0.95) above
+    # the same rock with a piece of its neighbour (0.8), which the clipped targets above
+    # (1 from IoU 0.75) cannot
+    score_only: bool = False
     crop_probability: float = 0.7
     crop_side_m: tuple[float, float] = (1.0, 1.8)
     scale_range: tuple[float, float] = (0.85, 1.2)
@@ -108,6 +115,27 @@ class PileScans(torch.utils.data.Dataset):
         return {"scene": scene, "voxel_label": voxel_label, "offset_target": offset_target.astype(np.float32)}
 
 
+def _sample_proposals(proposals: list[np.ndarray], budget_voxels: int, rng: np.random.Generator) -> list[np.ndarray]:
+    order = rng.permutation(len(proposals))
+    within = np.cumsum([len(proposals[i]) for i in order]) <= budget_voxels
+    return [proposals[i] for i in order[within]] or [proposals[order[0]]]
+
+
+def score_only_loss(model, sample: dict, *, config: TrainConfig, device: str, rng: np.random.Generator) -> torch.Tensor:
+    """ScoreNet loss on the decoding's proposals with the backbone frozen (eval mode)."""
+    scene, voxel_label = sample["scene"], sample["voxel_label"]
+    with torch.no_grad():
+        features, rock_logit, offset = model(torch.from_numpy(scene.features).to(device),
+                                             hierarchy_for(scene, model.config))
+    rock = (torch.sigmoid(rock_logit) > model.config.foreground_threshold).cpu().numpy()
+    proposals = propose(scene.position, offset.double().cpu().numpy(), rock, model.config)
+    if not proposals:         # nothing to score in this crop: a step that changes nothing
+        return sum(p.sum() for p in model.score_net.parameters()) * 0.0
+    proposals = _sample_proposals(proposals, config.max_score_voxels, rng)
+    target = torch.from_numpy(proposal_iou_targets(proposals, voxel_label).astype(np.float32)).to(device)
+    return torch.nn.functional.binary_cross_entropy_with_logits(model.score(features, scene, proposals), target)
+
+
 def pointgroup_loss(model, sample: dict, *, train_score: bool, config: TrainConfig, device: str,
                     rng: np.random.Generator) -> torch.Tensor:
     scene, voxel_label = sample["scene"], sample["voxel_label"]
@@ -128,9 +156,7 @@ def pointgroup_loss(model, sample: dict, *, train_score: bool, config: TrainConf
                                   min_shifted_neighbours=1, extra_shifted_radii_m=())
         proposals = propose(scene.position, offset.detach().double().cpu().numpy(), rock, proposal_config)
         if proposals:
-            order = rng.permutation(len(proposals))
-            budget = np.cumsum([len(proposals[i]) for i in order]) <= config.max_score_voxels
-            proposals = [proposals[i] for i in order[budget]] or [proposals[order[0]]]
+            proposals = _sample_proposals(proposals, config.max_score_voxels, rng)
             iou = proposal_iou_targets(proposals, voxel_label)
             score_target = torch.from_numpy(np.clip((iou - 0.25) / 0.5, 0, 1).astype(np.float32)).to(device)
             loss = loss + functional.binary_cross_entropy_with_logits(model.score(features, scene, proposals),
@@ -139,16 +165,28 @@ def pointgroup_loss(model, sample: dict, *, train_score: bool, config: TrainConf
 
 
 def train(datasets: list[Path], out: Path, config: TrainConfig = TrainConfig(),
-          model_config: PointGroupConfig = PointGroupConfig(), *, progress: bool = True, log=print) -> dict:
+          model_config: PointGroupConfig = PointGroupConfig(), *, init: Path | None = None, progress: bool = True,
+          log=print) -> dict:
+    """Train from scratch, or with `config.score_only` fine-tune the ScoreNet of the weights
+    `init` (their architecture; the backbone stays as it is)."""
     out = Path(out)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
     files = pile_files(datasets)
     if not files:
         raise ValueError(f"no scene_*.npz in {', '.join(map(str, datasets))}")
+    if config.score_only:
+        if init is None:
+            raise ValueError("score-only training fine-tunes existing weights: give the weights to start from")
+        model, model_config, _ = load_pointgroup(init, device=device)
+        model.requires_grad_(False)
+        model.score_net.requires_grad_(True)
+        trained = model.score_net          # run_epochs puts only this in training mode (BatchNorm)
+    else:
+        model = build_pointgroup(model_config, seed=config.seed).to(device)
+        trained = model
     data = PileScans(files, config, model_config)
-    model = build_pointgroup(model_config, seed=config.seed).to(device)
-    optimiser = torch.optim.AdamW(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    optimiser = torch.optim.AdamW(trained.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     total_steps = config.epochs * len(data)
     schedule = warmup_then_drop(optimiser, warmup_steps=config.warmup_steps, total_steps=total_steps)
     score_start = int(config.score_start_fraction * total_steps)
@@ -160,12 +198,16 @@ def train(datasets: list[Path], out: Path, config: TrainConfig = TrainConfig(),
         return (data[int(i)] for i in order)
 
     def loss_of(sample: dict, step: int) -> torch.Tensor:
+        if config.score_only:
+            return score_only_loss(model, sample, config=config, device=device, rng=rng)
         return pointgroup_loss(model, sample, train_score=step >= score_start, config=config, device=device, rng=rng)
 
-    history = run_epochs(model, optimiser, schedule, batches, loss_of, epochs=config.epochs,
+    history = run_epochs(trained, optimiser, schedule, batches, loss_of, epochs=config.epochs,
                          checkpoint_path=checkpoint_path_for(out), seed=config.seed, device=device,
                          progress=progress, log=log)
     metadata = {"datasets": [str(d) for d in datasets], "scenes": len(data), "train": asdict(config),
                 "history": history, "device": device}
+    if init is not None:
+        metadata["init"] = str(init)
     save_pointgroup(out, model.cpu().eval(), model_config, metadata)
     return metadata
