@@ -153,7 +153,7 @@ def pointgroup_loss(model, sample: dict, *, train_score: bool, config: TrainConf
     if train_score:
         rock = (torch.sigmoid(rock_logit) > model.config.foreground_threshold).detach().cpu().numpy()
         proposal_config = replace(model.config, cluster_radius_m=config.score_proposal_radius_m,
-                                  min_shifted_neighbours=1, extra_shifted_radii_m=())
+                                  min_shifted_neighbours=1, extra_shifted_radii_m=(), extra_shifted_neighbours=())
         proposals = propose(scene.position, offset.detach().double().cpu().numpy(), rock, proposal_config)
         if proposals:
             proposals = _sample_proposals(proposals, config.max_score_voxels, rng)
