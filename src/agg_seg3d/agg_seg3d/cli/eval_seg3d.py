@@ -29,6 +29,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--body-radius", type=float, help="pointgroup: keep each rock's largest part at this radius (m; 0 off)")
     parser.add_argument("--score-threshold", type=float, help="pointgroup proposal score kept")
     parser.add_argument("--nms-iou", type=float, help="pointgroup NMS overlap")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="pointgroup: any other decoding setting, e.g. lift_radius_m=0 or "
+                             "extra_shifted_neighbours=none (repeatable; a tuple comma-separated)")
+
+
+def _decoding_settings(assignments: list[str]) -> dict:
+    """FIELD=VALUE pairs typed like PointGroupConfig's fields ('none': an empty tuple)."""
+    from dataclasses import fields
+
+    from agg_seg3d.models.pointgroup import DECODING_FIELDS, PointGroupConfig
+
+    types = {f.name: type(getattr(PointGroupConfig(), f.name)) for f in fields(PointGroupConfig)}
+    settings = {}
+    for assignment in assignments:
+        name, _, text = assignment.partition("=")
+        if name not in DECODING_FIELDS or not text:
+            raise UsageError(f"--set {assignment!r}: give FIELD=VALUE with FIELD one of {', '.join(DECODING_FIELDS)}")
+        kind = types[name]
+        try:
+            if kind is tuple:
+                element = type(getattr(PointGroupConfig(), name)[0]) if getattr(PointGroupConfig(), name) else float
+                settings[name] = () if text == "none" else tuple(element(v) for v in text.split(","))
+            else:
+                settings[name] = kind(text)
+        except ValueError:
+            raise UsageError(f"--set {assignment!r}: {text!r} is not a {kind.__name__}") from None
+    return settings
 
 
 def _row(label: str, s: dict) -> str:
@@ -56,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--extra-radii {args.extra_radii!r}: comma-separated metres, e.g. 0.015,0.03") from None
     decoding = {"cluster_radius_m": args.radius, "extra_shifted_radii_m": extra, "min_shifted_neighbours": args.min_neighbours,
                 "body_radius_m": args.body_radius, "score_threshold": args.score_threshold, "nms_iou": args.nms_iou}
+    if args.model == "pointgroup":
+        decoding.update(_decoding_settings(args.set))
     segmenter = make_segmenter(args.model, args.weights, **(decoding if args.model == "pointgroup" else {}))
     with tqdm(desc="piles", unit="pile", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_piles(args.dataset, segmenter, limit=args.limit, progress=bar.update)
