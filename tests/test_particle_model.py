@@ -11,7 +11,7 @@ import open3d as o3d
 import pytest
 from agg_capture.core.particles import generate_library
 from agg_core.errors import ExitCode
-from agg_recon3d.core.particle_model import build_particle_model
+from agg_recon3d.core.particle_model import build_particle_model, mutual_feature_matches
 from scipy.spatial.transform import Rotation
 
 
@@ -72,3 +72,15 @@ def test_library_add_puts_the_model_beside_the_simulated_rocks(harness, tmp_path
     assert code == ExitCode.USAGE and "exists" in output
     code, output = harness.run_agg("library", "list", "--library", str(library))
     assert code == 0 and "quarry_001" in output and "scanned" in output
+
+
+def test_feature_matches_are_mutual_nearest_neighbours():
+    rng = np.random.default_rng(2)
+    target = rng.normal(size=(200, 33))
+    order = rng.permutation(200)
+    source = target[order] + rng.normal(scale=1e-3, size=(200, 33))
+    # a source feature far from everything matches nothing mutually once a closer one claims its partner
+    source = np.concatenate([source, target[:1] + 0.5])
+    matches = mutual_feature_matches(source, target)
+    assert len(matches) == 200
+    assert (matches[:, 1] == order[matches[:, 0]]).all()

@@ -1,12 +1,14 @@
 """`agg VERB ...`: one module per verb, each with add_arguments(parser) and run(args) -> int.
 
 User errors (AggError) print one line `agg VERB: error: ...` and exit with the error's
-code (agg_core.errors.ExitCode); only unexpected errors print a traceback.
+code (agg_core.errors.ExitCode); only unexpected errors print a traceback, and a crash
+inside a native library (SIGSEGV and the like) prints the Python stack that reached it.
 """
 
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import sys
 
 from agg_core.errors import AggError, ExitCode
@@ -38,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    faulthandler.enable()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

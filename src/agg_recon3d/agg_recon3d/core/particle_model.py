@@ -17,7 +17,7 @@ import numpy as np
 import open3d as o3d
 from agg_core.morphology3d import Morphology3D, morphology_of_mesh, poisson_mesh
 
-__all__ = ["ParticleModel", "ParticleModelConfig", "build_particle_model", "register_side"]
+__all__ = ["ParticleModel", "ParticleModelConfig", "build_particle_model", "mutual_feature_matches", "register_side"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,20 @@ def _prepared(xyz: np.ndarray, voxel: float):
     return cloud, features
 
 
+def mutual_feature_matches(source_features: np.ndarray, target_features: np.ndarray) -> np.ndarray:
+    """(K, 2) index pairs (source, target) that are each other's nearest neighbour in
+    feature space. What Open3D's feature-matching RANSAC does with mutual_filter, computed
+    here single-threaded (scipy): that call's parallel feature search crashed a process
+    with SIGSEGV now and then (isl-org/Open3D#3003); the RANSAC below gets the pairs ready."""
+    from scipy.spatial import cKDTree
+
+    forward = cKDTree(target_features).query(source_features)[1]
+    backward = cKDTree(source_features).query(target_features)[1]
+    source_index = np.arange(len(source_features))
+    mutual = backward[forward] == source_index
+    return np.stack([source_index[mutual], forward[mutual]], axis=1).astype(np.int32)
+
+
 def register_side(side: np.ndarray, model: np.ndarray, config: ParticleModelConfig = ParticleModelConfig()):
     """(4, 4) transform of `side` onto `model`, ICP fitness, inlier RMSE (m)."""
     registration = o3d.pipelines.registration
@@ -57,8 +71,9 @@ def register_side(side: np.ndarray, model: np.ndarray, config: ParticleModelConf
     source, source_features = _prepared(side, config.voxel_m)
     target, target_features = _prepared(model, config.voxel_m)
     distance = config.voxel_m * 2.5
-    coarse = registration.registration_ransac_based_on_feature_matching(
-        source, target, source_features, target_features, True, distance,
+    matches = mutual_feature_matches(np.asarray(source_features.data).T, np.asarray(target_features.data).T)
+    coarse = registration.registration_ransac_based_on_correspondence(
+        source, target, o3d.utility.Vector2iVector(matches), distance,
         registration.TransformationEstimationPointToPoint(False), 3,
         [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9), registration.CorrespondenceCheckerBasedOnDistance(distance)],
         registration.RANSACConvergenceCriteria(config.ransac_iterations, 0.999))
