@@ -84,7 +84,8 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
             assert np.isnan(shape.morphology.volume_m3) and shape.completed.width == 0
             continue
         partial, completed = pointcloud2_to_xyz(shape.partial), pointcloud2_to_xyz(shape.completed)
-        assert len(completed) == 2048 and len(partial) >= 30
+        # accepted rocks are completed from 4 turns of their partial (united), the others from one
+        assert len(completed) == (4 if shape.accepted else 1) * 2048 and len(partial) >= 30
         assert np.linalg.norm(completed.mean(axis=0) - partial.mean(axis=0)) < 0.1      # the rock where it was seen
         assert shape.accepted == (shape.shape_percentage >= 0.75 and shape.instance_score >= 0.9)
         assert 0.02 < shape.morphology.equivalent_spherical_diameter_m < 0.3                 # RR3-sized rocks
@@ -98,7 +99,8 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
         assert report.filters_applied[:2] == ["shape_percentage>=0.75", "instance_score>=0.9"]
         assert report.filters_applied[0] == "shape_percentage>=0.75" and abs(report.percent_passing[-1] - 100.0) < 1e-9
     cloud = pointcloud2_to_structured(recorded.of("/complete/completed_cloud")[0])
-    assert cloud.dtype.names == ("x", "y", "z", "instance_id", "accepted") and len(cloud) == 2048 * first.completed_count
+    assert cloud.dtype.names == ("x", "y", "z", "instance_id", "accepted")
+    assert len(cloud) == 2048 * (first.completed_count + 3 * first.accepted_count)
     problems = "\n".join(s.message for s in recorded.statuses() if not s.name.endswith(": counters"))
     for rock in (900, 901, 903, 904):
         assert f"rock {rock}:" in problems, problems

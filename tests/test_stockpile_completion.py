@@ -61,6 +61,37 @@ def test_completion_is_deterministic_and_in_the_rock_frame(completer, unseen_pai
     assert np.linalg.norm(first[0].mean(axis=0) - partial.mean(axis=0)) < 0.05
 
 
+def test_turned_completions_are_turned_back_onto_the_rock(completer, unseen_pairs):
+    pair = unseen_pairs[0]
+    partial = pair.partial + np.array([3.0, 1.0, 0.5])
+    single, = completer.complete([partial])
+    united, again = completer.complete([partial, partial], views=[4, 1])
+    assert united.shape == (4 * completer.output_points, 3)
+    # one view is the network's own output, and turn 0 no turn (equal but for the batch's float rounding)
+    np.testing.assert_allclose(again, single, atol=1e-6)
+    np.testing.assert_allclose(united[: completer.output_points], single, atol=1e-6)
+    complete = pair.complete + np.array([3.0, 1.0, 0.5])
+    for turn in range(4):
+        # each turned completion lands on the rock where it is, not turned with the input
+        part = united[turn * completer.output_points:(turn + 1) * completer.output_points]
+        assert chamfer_l1_m(part, complete) < 0.003
+    with pytest.raises(ValueError, match="views"):
+        completer.complete([partial], views=[1, 2])
+    with pytest.raises(ValueError, match="completion_views"):
+        StockpileConfig(completion_views=0)
+
+
+def test_only_rocks_that_enter_the_statistics_get_the_extra_views(completer):
+    axes = np.array([0.06, 0.05, 0.04])
+    surface = _ellipsoid_surface(axes, seed=3)
+    seen = surface[surface[:, 2] > -0.5 * axes[2]]
+    analysis = analyse_instances([(1, seen), (2, seen + 0.5)], completer, StockpileConfig(completion_views=3),
+                                 scores={1: 0.99, 2: 0.6})
+    accepted, doubtful = analysis.rocks
+    assert accepted.accepted and len(accepted.completed) == 3 * completer.output_points
+    assert not doubtful.accepted and len(doubtful.completed) == completer.output_points
+
+
 def test_a_rock_seen_from_above_is_measured_within_the_seed_band(completer):
     axes = np.array([0.07, 0.05, 0.04])
     surface = _ellipsoid_surface(axes)

@@ -13,7 +13,10 @@ import sys
 from pathlib import Path
 
 from agg_core.cli.evaluate import add_dataset_arguments
+from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
+
+from agg_complete.core.stockpile import StockpileConfig
 
 HELP = "3D shape completion against the truth of a shape-pair dataset (Chamfer, morphology MAPE)"
 
@@ -25,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_dataset_arguments(parser, made_by="agg sim pairs", models=("snowflake",), unit="pairs")
     parser.add_argument("--split", default="val", choices=("train", "val", "test"))
     parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
+    parser.add_argument("--views", type=int, default=StockpileConfig.completion_views,
+                        help="turns of each partial about the vertical completed and united (default: the "
+                             "stockpile analysis' %(default)s; 1: the network's single output)")
 
 
 def summary_table(summary: dict) -> str:
@@ -46,18 +52,20 @@ def run(args: argparse.Namespace) -> int:
     from agg_complete.core.evaluation import evaluate_pairs, summarise_pairs, truth_morphologies
     from agg_complete.models.training import pair_files
 
+    if not 1 <= args.views <= 16:
+        raise UsageError(f"--views {args.views}: must lie in 1..16")
     files = pair_files(args.dataset, args.split)[: args.limit]
     completer = ShapeCompleter(args.weights)
     truths = truth_morphologies(args.dataset)
     with tqdm(total=len(files), desc="pairs", unit="pair", disable=args.quiet, file=sys.stderr) as bar:
-        results = evaluate_pairs(files, completer, truths, progress=bar.update)
+        results = evaluate_pairs(files, completer, truths, views=args.views, progress=bar.update)
     summary = summarise_pairs(results)
     print(f"split {args.split}: {summary['pairs']} pairs of {summary.get('shapes', 0)} rocks, "
-          f"{completer.output_points} completed points")
+          f"{completer.output_points} completed points x {args.views} view(s)")
     print(summary_table(summary))
     print(f"Chamfer L1 {summary['chamfer_mm']:.3f} mm; worst index MAPE {max(summary[n + '_mape_pct'] for n in _SHORT):.2f}% "
           f"vs the complete cloud, {max(summary['mesh_' + n + '_mape_pct'] for n in _SHORT):.2f}% vs the mesh")
     if args.json:
-        dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "summary": summary,
+        dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "views": args.views, "summary": summary,
                               "pairs": [asdict(r) for r in results]})
     return 0

@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clean-partial", action=argparse.BooleanOptionalAction,
                         help="drop statistical outliers of each instance before completing it (default: the "
                              "analysis', on)")
+    parser.add_argument("--completion-views", type=int,
+                        help="turns of each accepted rock's partial completed and united (default: the analysis' 4)")
     parser.add_argument("--limit", type=int, help="first N piles of each type only")
     parser.add_argument("--json", type=Path, help="write the per-rock results here")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                          "`agg sim piles`)")
     try:
         given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
-                 "clean_partial": args.clean_partial}
+                 "clean_partial": args.clean_partial, "completion_views": args.completion_views}
         config = StockpileConfig(volume_correction=args.volume_correction,
                                  **{k: v for k, v in given.items() if v is not None})
     except ValueError as error:

@@ -43,24 +43,42 @@ class ShapeCompleter:
     def output_points(self) -> int:
         return self.config.output_points
 
-    def complete(self, partials: list[np.ndarray]) -> list[np.ndarray]:
+    def complete(self, partials: list[np.ndarray], views: int | list[int] = 1) -> list[np.ndarray]:
+        """views: per partial (or one for all) how many turns about the vertical it is completed
+        from; the turned completions are turned back and united, (views * M, 3). The network
+        saw every turn in training, and its errors differ from turn to turn: the union of 4
+        halves the ESD, surface and volume MAPE on the validation pairs (`agg eval completion
+        --views`)."""
         import torch
 
         from agg_complete.models.snowflake import denormalise, normalise_partial
 
-        results: list[np.ndarray] = []
+        counts = [int(views)] * len(partials) if np.isscalar(views) else [int(v) for v in views]
+        if len(counts) != len(partials) or min(counts, default=1) < 1:
+            raise ValueError(f"views: one count >= 1 per partial ({len(partials)}), got {views!r}")
+        # every (partial, turn) is one network input
+        jobs = [(index, turn) for index, count in enumerate(counts) for turn in range(count)]
+        outputs: list[list[np.ndarray]] = [[] for _ in partials]
         # the repeats that pad a sparse partial are drawn from a fixed seed: same input, same shape
         rng = np.random.default_rng(self.seed)
-        for start in range(0, len(partials), self.batch_size):
+        for start in range(0, len(jobs), self.batch_size):
             frames, inputs = [], []
-            for partial in partials[start:start + self.batch_size]:
-                normalised, centre, scale = normalise_partial(partial)
-                frames.append((centre, scale))
+            for index, turn in jobs[start:start + self.batch_size]:
+                rotation = _turn_about_vertical(turn, counts[index])
+                normalised, centre, scale = normalise_partial(np.asarray(partials[index], np.float64) @ rotation.T)
+                frames.append((index, rotation, centre, scale))
                 inputs.append(resample_points(normalised, self.config.input_points, rng))
             with torch.no_grad():
                 completed = self.model(torch.as_tensor(np.stack(inputs), device=self.device))[-1].cpu().numpy()
-            results.extend(denormalise(points, centre, scale) for points, (centre, scale) in zip(completed, frames))
-        return results
+            for points, (index, rotation, centre, scale) in zip(completed, frames):
+                outputs[index].append(denormalise(points, centre, scale) @ rotation)
+        return [np.concatenate(parts) for parts in outputs]
+
+
+def _turn_about_vertical(turn: int, turns: int) -> np.ndarray:
+    angle = 2 * np.pi * turn / turns
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def without_stray_points(points: np.ndarray, *, neighbours: int = 20, std_ratio: float = 2.0) -> np.ndarray:

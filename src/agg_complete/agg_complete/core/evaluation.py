@@ -50,7 +50,8 @@ def truth_morphologies(dataset: Path) -> dict[str, Morphology3D]:
     return {particle.particle_id: particle.morphology for particle in library}
 
 
-def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, progress=None) -> list[PairResult]:
+def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, views: int = 1,
+                   progress=None) -> list[PairResult]:
     results = []
     for start in range(0, len(files), completer.batch_size):
         chunk = files[start:start + completer.batch_size]
@@ -59,7 +60,7 @@ def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D]
             with np.load(path) as pair:
                 partials.append(pair["partial"].astype(np.float64))
                 completes.append(pair["complete"].astype(np.float64))
-        for path, completed, complete in zip(chunk, completer.complete(partials), completes):
+        for path, completed, complete in zip(chunk, completer.complete(partials, views), completes):
             shape, _, visibility = path.stem.rsplit("_", 2)
             estimate = measure_completed(completed)
             results.append(PairResult(path.stem, shape, int(visibility[1:]), 1000 * chamfer_l1_m(completed, complete),

@@ -31,7 +31,7 @@ VOLUME_CORRECTIONS = {
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
     # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
     # the accepted rocks of the validation piles, printed by agg eval stockpile --dataset data/piles_val
-    "sim_validation": (1 / 0.933, "median completed/true volume 0.933 on the simulated validation piles"),
+    "sim_validation": (1 / 0.991, "median completed/true volume 0.991 on the simulated validation piles"),
 }
 
 
@@ -70,8 +70,14 @@ class StockpileConfig:
     # On by default: on the validation piles (`agg eval stockpile --dataset data/piles_val
     # [--no-clean-partial]`, the committed weights) volume MAPE 9.4% with it, 16.3% without
     clean_partial: bool = True
+    # a rock that enters the statistics (its SP and score pass) is completed from this many
+    # turns of its partial about the vertical, united (ShapeCompleter.complete); the others,
+    # reported only, from one, which keeps a 200k-point pile within the time budget
+    completion_views: int = 4
 
     def __post_init__(self) -> None:
+        if not 1 <= self.completion_views <= 16:
+            raise ValueError(f"completion_views {self.completion_views}: must lie in [1, 16]")
         if not 0.0 <= self.sp_threshold <= 1.0:
             raise ValueError(f"sp_threshold {self.sp_threshold}: must lie in [0, 1]")
         if not 0.0 <= self.min_instance_score <= 1.0:
@@ -127,6 +133,10 @@ def _degenerate(points: np.ndarray) -> str:
     return ""
 
 
+def _passes_filters(rock: CompletedRock, config: StockpileConfig) -> bool:
+    return bool(rock.shape_percentage >= config.sp_threshold and rock.instance_score >= config.min_instance_score)
+
+
 def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config: StockpileConfig = StockpileConfig(),
                       *, scores: dict[int, float] | None = None) -> StockpileAnalysis:
     """instances: (id, (N, 3) points in m); scores: the segmenter's confidence per id (absent:
@@ -150,7 +160,8 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
         rock.shape_percentage = shape_percentage(points, directions=config.sp_directions)
         to_complete.append(rock)
     inputs = [without_stray_points(r.partial) if config.clean_partial else r.partial for r in to_complete]
-    for rock, completed in zip(to_complete, completer.complete(inputs)):
+    views = [config.completion_views if _passes_filters(r, config) else 1 for r in to_complete]
+    for rock, completed in zip(to_complete, completer.complete(inputs, views)):
         rock.completed = completed
         try:
             rock.morphology = measure_completed(completed)
@@ -160,7 +171,7 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
         rock.mass_kg = rock.morphology.volume_m3 * config.density_kg_m3
         rock.corrected_volume_m3 = rock.morphology.volume_m3 * correction[1]
         rock.corrected_mass_kg = rock.corrected_volume_m3 * config.density_kg_m3
-        rock.accepted = bool(rock.shape_percentage >= config.sp_threshold and rock.instance_score >= config.min_instance_score)
+        rock.accepted = _passes_filters(rock, config)
     analysis = StockpileAnalysis(rocks, correction=correction, sp_threshold=config.sp_threshold)
     analysis.gradations, analysis.summaries = stockpile_gradations(rocks, config, correction[1])
     return analysis

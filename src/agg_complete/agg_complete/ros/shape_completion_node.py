@@ -54,6 +54,7 @@ class ShapeCompletionParameters:
     min_points: int = StockpileConfig.min_points
     volume_correction: str = StockpileConfig.volume_correction
     clean_partial: bool = StockpileConfig.clean_partial
+    completion_views: int = StockpileConfig.completion_views
     sample_id: str = ""
     max_points_per_rock: int = 200_000
     queue_depth: int = 2
@@ -72,6 +73,7 @@ _DESCRIPTIONS = {
     "volume_correction": f"systematic-underestimation correction: {', '.join(VOLUME_CORRECTIONS)} or a factor; "
                          "reported beside the raw values",
     "clean_partial": "drop stray points of each instance (statistical outliers) before completing it",
+    "completion_views": "turns about the vertical each accepted rock is completed from, united (1: one pass)",
     "sample_id": "sample name in the gradation reports (empty: the instances' frame)",
     "max_points_per_rock": "larger instances are thinned (farthest points) before the shape percentage",
     "queue_depth": "instance arrays waiting to be completed; beyond it one is dropped (counted, diagnosed)",
@@ -89,7 +91,8 @@ class ShapeCompletionNode(Node):
             self.config = StockpileConfig(sp_threshold=p.sp_threshold, min_instance_score=p.min_instance_score,
                                           sp_directions=p.sp_directions,
                                           specific_gravity=p.specific_gravity, min_points=p.min_points,
-                                          volume_correction=p.volume_correction, clean_partial=p.clean_partial)
+                                          volume_correction=p.volume_correction, clean_partial=p.clean_partial,
+                                          completion_views=p.completion_views)
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from None
         if p.sp_directions < 10 or p.min_points < 10 or p.max_points_per_rock < p.min_points:
