@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from agg_core.instance_metrics import aabb_iou_matrix, coco_mask_ap, label_iou_matrix, match_instances, score_instances
+from agg_core.instance_metrics import (
+    aabb_iou_matrix,
+    coco_mask_ap,
+    iou_average_precision,
+    label_iou_matrix,
+    match_instances,
+    score_instances,
+)
 
 
 def _labels():
@@ -40,6 +47,10 @@ def test_matching_is_one_to_one_highest_first():
 def test_axis_aligned_box_iou():
     boxes = np.array([[0, 0, 0, 1, 1, 1], [0.5, 0, 0, 1.5, 1, 1]])
     np.testing.assert_allclose(aabb_iou_matrix(boxes[:1], boxes), [[1.0, 1 / 3]])
+    # a segmenter that finds nothing: an empty matrix, not an error
+    assert aabb_iou_matrix(np.zeros((0,)), boxes).shape == (0, 2)
+    assert aabb_iou_matrix(boxes, []).shape == (2, 0) and aabb_iou_matrix([], []).shape == (0, 0)
+    assert iou_average_precision(np.zeros((0, 2)), np.zeros(0)) == {"ap": 0.0, "ap50": 0.0}
 
 
 def test_coco_mask_ap_perfect_and_half():

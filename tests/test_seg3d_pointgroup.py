@@ -185,3 +185,28 @@ def test_tiny_training_resumes_and_its_weights_evaluate(tmp_path):
     assert torch.load(tuned, weights_only=True)["metadata"]["init"] == str(weights)
     with pytest.raises(ValueError, match="weights to start from"):
         train([data], tuned, TrainConfig(epochs=1, score_only=True), progress=False)
+
+
+def test_turn_averaged_network_outputs_turn_with_the_cloud():
+    """Averaged over half turns, the rock probability and offsets of a cloud turned by half a
+    turn are the same, the offsets turned with it: the turned runs are carried back right."""
+    from agg_seg3d.models.registry import make_segmenter
+
+    segmenter = make_segmenter("pointgroup", None, test_time_turns=2)
+    xyz, _ = _two_rocks_on_ground()
+    xyz = xyz + [0.013, -0.007, 0.0]                 # off the voxel grid's origin
+    half_turn = np.diag([-1.0, -1.0, 1.0])
+    outputs = []
+    with torch.inference_mode():
+        for cloud in (xyz, xyz @ half_turn.T):
+            scene = VoxelScene.from_points(cloud, segmenter.config.voxel_m)
+            _, probability, offset = segmenter._network_outputs(cloud, scene)
+            outputs.append((probability[scene.point_voxel], offset[scene.point_voxel]))
+    (probability, offset), (turned_probability, turned_offset) = outputs
+    np.testing.assert_allclose(turned_probability, probability, atol=1e-4)
+    np.testing.assert_allclose(turned_offset, offset @ half_turn.T, atol=1e-5)
+    single = make_segmenter("pointgroup", None, test_time_turns=1)
+    with torch.inference_mode():
+        scene = VoxelScene.from_points(xyz, single.config.voxel_m)
+        _, one_probability, one_offset = single._network_outputs(xyz, scene)
+    assert not np.allclose(one_offset[scene.point_voxel], offset, atol=1e-5)     # the turn does add something

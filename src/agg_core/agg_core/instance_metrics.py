@@ -55,8 +55,10 @@ def label_iou_matrix(predicted: np.ndarray, truth: np.ndarray) -> tuple[np.ndarr
 def aabb_iou_matrix(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """IoU of axis-aligned boxes, each row (min_x, min_y, min_z, max_x, max_y, max_z) (or the
     2D analogue with four columns)."""
-    predicted = np.asarray(predicted, float).reshape(len(predicted), -1)
-    truth = np.asarray(truth, float).reshape(len(truth), -1)
+    # an empty side (no instances) takes its row width from the other (6 when both are empty)
+    width = next((np.shape(boxes)[-1] for boxes in (predicted, truth) if np.size(boxes)), 6)
+    predicted = np.asarray(predicted, float).reshape(-1, width)
+    truth = np.asarray(truth, float).reshape(-1, width)
     d = predicted.shape[1] // 2
     low = np.maximum(predicted[:, None, :d], truth[None, :, :d])
     high = np.minimum(predicted[:, None, d:], truth[None, :, d:])
@@ -149,7 +151,9 @@ def iou_average_precision(iou: np.ndarray, scores: np.ndarray) -> dict[str, floa
     predictions' scores, for instances pycocotools cannot hold (point sets): per threshold,
     predictions by descending score take the best still unmatched truth at IoU >= t, and
     the precision envelope is read at COCO's 101 recall points."""
-    iou = np.asarray(iou, float).reshape(len(scores), -1)
+    iou = np.asarray(iou, float)
+    if iou.ndim != 2 or iou.shape[0] != len(scores):   # (predictions x truth); (0, T) when nothing was found
+        iou = iou.reshape(len(scores), -1)
     truth_count = iou.shape[1]
     if truth_count == 0:
         return {"ap": float("nan"), "ap50": float("nan")}

@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim piles` (or of several)")
     parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
     parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
+    parser.add_argument("--seg-set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="pointgroup decoding setting, as `agg eval seg3d --set` (e.g. test_time_turns=1)")
     parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
     parser.add_argument("--sp-threshold", type=float, help="default: the analysis' (0.75, the seed's)")
     parser.add_argument("--volume-correction", default="none", help="none, seed_densely_stacked, seed_flat_layered or a factor")
@@ -67,9 +69,10 @@ def run(args: argparse.Namespace) -> int:
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
     segmenter = None
     if args.segmentation != "truth":
-        from agg_seg3d.models.registry import make_segmenter
+        from agg_seg3d.models.registry import make_segmenter, parse_decoding_settings
 
-        segmenter = make_segmenter(args.segmentation, args.seg_weights)
+        decoding = parse_decoding_settings(args.seg_set, "--seg-set") if args.segmentation == "pointgroup" else {}
+        segmenter = make_segmenter(args.segmentation, args.seg_weights, **decoding)
     completer = ShapeCompleter(args.weights)
     scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
     piles = []

@@ -34,30 +34,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "extra_shifted_neighbours=none (repeatable; a tuple comma-separated)")
 
 
-def _decoding_settings(assignments: list[str]) -> dict:
-    """FIELD=VALUE pairs typed like PointGroupConfig's fields ('none': an empty tuple)."""
-    from dataclasses import fields
-
-    from agg_seg3d.models.pointgroup import DECODING_FIELDS, PointGroupConfig
-
-    types = {f.name: type(getattr(PointGroupConfig(), f.name)) for f in fields(PointGroupConfig)}
-    settings = {}
-    for assignment in assignments:
-        name, _, text = assignment.partition("=")
-        if name not in DECODING_FIELDS or not text:
-            raise UsageError(f"--set {assignment!r}: give FIELD=VALUE with FIELD one of {', '.join(DECODING_FIELDS)}")
-        kind = types[name]
-        try:
-            if kind is tuple:
-                element = type(getattr(PointGroupConfig(), name)[0]) if getattr(PointGroupConfig(), name) else float
-                settings[name] = () if text == "none" else tuple(element(v) for v in text.split(","))
-            else:
-                settings[name] = kind(text)
-        except ValueError:
-            raise UsageError(f"--set {assignment!r}: {text!r} is not a {kind.__name__}") from None
-    return settings
-
-
 def _row(label: str, s: dict) -> str:
     return (f"{label:14} {100 * s['box_completeness']:9.1f}% {100 * s['box_iou_ap']:9.1f}% "
             f"{100 * s['point_completeness']:8.1f}% {100 * s['point_iou_ap']:8.1f}% {100 * s['point_ap']:6.1f} "
@@ -70,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from agg_seg3d.core.evaluation import dataset_folders, evaluate_piles, summarise_by_kind, summarise_piles
-    from agg_seg3d.models.registry import make_segmenter
+    from agg_seg3d.models.registry import make_segmenter, parse_decoding_settings
 
     if not dataset_folders(args.dataset):
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
@@ -84,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     decoding = {"cluster_radius_m": args.radius, "extra_shifted_radii_m": extra, "min_shifted_neighbours": args.min_neighbours,
                 "body_radius_m": args.body_radius, "score_threshold": args.score_threshold, "nms_iou": args.nms_iou}
     if args.model == "pointgroup":
-        decoding.update(_decoding_settings(args.set))
+        decoding.update(parse_decoding_settings(args.set))
     segmenter = make_segmenter(args.model, args.weights, **(decoding if args.model == "pointgroup" else {}))
     with tqdm(desc="piles", unit="pile", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_piles(args.dataset, segmenter, limit=args.limit, progress=bar.update)

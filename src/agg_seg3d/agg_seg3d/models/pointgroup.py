@@ -58,6 +58,11 @@ class PointGroupConfig:
     grow_max_gap: float = 2.0                          # ... if shifted within this many rock radii of its centre
     lift_radius_m: float = 0.02                        # > 0: points standing off the ground join the rock this near
     lift_noise_sigmas: float = 3.0                     # ... standing off = this many ground-noise sigmas above the plane
+    # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 2 chosen
+    # on the validation piles (`agg eval seg3d --set test_time_turns=N`): box IoU AP +1.1 on
+    # both sets (piles_val 88.5 -> 89.6, piles_val2 85.4 -> 86.5), completeness -0.9 / +1.1;
+    # 4 turns gave no more and take a 200k-point pile past 10 s
+    test_time_turns: int = 2
 
 
 DECODING_FIELDS = tuple(f.name for f in fields(PointGroupConfig) if f.name not in ARCHITECTURE_FIELDS)
@@ -306,6 +311,8 @@ class PointGroupSegmenter:
         if unknown:
             raise ValueError(f"not decoding settings: {', '.join(sorted(unknown))} (choose {', '.join(DECODING_FIELDS)})")
         self.config = replace(config, **{k: v for k, v in decoding.items() if v is not None})
+        if not 1 <= self.config.test_time_turns <= 8:
+            raise ValueError(f"test_time_turns {self.config.test_time_turns}: must lie in 1..8")
         self.model.config = self.config
 
     @torch.inference_mode()
@@ -317,10 +324,8 @@ class PointGroupSegmenter:
         if len(xyz) < config.min_instance_points:
             return labels, np.zeros(0)
         scene = VoxelScene.from_points(xyz, config.voxel_m)
-        features, rock_logit, offset = self.model(torch.from_numpy(scene.features).to(self.device),
-                                                  hierarchy_for(scene, config))
-        rock = torch.sigmoid(rock_logit).cpu().numpy() > config.foreground_threshold
-        offset_np = offset.double().cpu().numpy()
+        features, rock_probability, offset_np = self._network_outputs(xyz, scene)
+        rock = rock_probability > config.foreground_threshold
         proposals = distinct_proposals(propose(scene.position, offset_np, rock, config), len(scene.coords),
                                        config.duplicate_iou)
         if not proposals:
@@ -365,6 +370,35 @@ class PointGroupSegmenter:
 
     def segment(self, xyz: np.ndarray) -> np.ndarray:
         return self.instances(xyz)[0]
+
+    def _network_outputs(self, xyz: np.ndarray, scene: VoxelScene) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+        """(voxel features for the ScoreNet, rock probability (V,), offset (V, 3) m) of the
+        scene; with test_time_turns > 1 the probability and offsets are averaged over the cloud
+        turned about the vertical (the convolutions are not rotation invariant, so each turn
+        errs differently; quarter turns map the voxel grid onto itself), each turn's offsets
+        turned back and carried to the scene's voxels through the points."""
+        config = self.config
+        features, rock_logit, offset = self.model(torch.from_numpy(scene.features).to(self.device),
+                                                  hierarchy_for(scene, config))
+        probability = torch.sigmoid(rock_logit).double().cpu().numpy()
+        offset_np = offset.double().cpu().numpy()
+        turns = int(config.test_time_turns)
+        if turns == 1:
+            return features, probability, offset_np
+        count = np.bincount(scene.point_voxel, minlength=len(scene.coords)).astype(np.float64)
+        for turn in range(1, turns):
+            angle = 2 * np.pi * turn / turns
+            c, s = np.cos(angle), np.sin(angle)
+            rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            turned = VoxelScene.from_points(xyz @ rotation.T, config.voxel_m)
+            _, turned_logit, turned_offset = self.model(torch.from_numpy(turned.features).to(self.device),
+                                                        hierarchy_for(turned, config))
+            point_probability = torch.sigmoid(turned_logit).double().cpu().numpy()[turned.point_voxel]
+            point_offset = turned_offset.double().cpu().numpy()[turned.point_voxel] @ rotation   # turned back
+            probability += np.bincount(scene.point_voxel, point_probability, len(count)) / count
+            offset_np += np.stack([np.bincount(scene.point_voxel, point_offset[:, axis], len(count))
+                                   for axis in range(3)], 1) / count[:, None]
+        return features, probability / turns, offset_np / turns
 
 
 def grow_orphans(position: np.ndarray, shifted: np.ndarray, rock: np.ndarray, voxel_label: np.ndarray,

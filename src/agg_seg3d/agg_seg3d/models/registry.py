@@ -37,3 +37,28 @@ def make_segmenter(model: str, weights: str | Path | None = None, **decoding):
         return PointGroupSegmenter(path, **decoding)
     except ValueError as error:
         raise UsageError(f"model {model}: {error}") from None
+
+
+def parse_decoding_settings(assignments: list[str], option: str = "--set") -> dict:
+    """FIELD=VALUE pairs (a CLI option's) typed like PointGroupConfig's decoding fields ('none':
+    an empty tuple); UsageError naming the option and the fields otherwise."""
+    from dataclasses import fields
+
+    from agg_seg3d.models.pointgroup import DECODING_FIELDS, PointGroupConfig
+
+    types = {f.name: type(getattr(PointGroupConfig(), f.name)) for f in fields(PointGroupConfig)}
+    settings = {}
+    for assignment in assignments:
+        name, _, text = assignment.partition("=")
+        if name not in DECODING_FIELDS or not text:
+            raise UsageError(f"{option} {assignment!r}: give FIELD=VALUE with FIELD one of {', '.join(DECODING_FIELDS)}")
+        kind = types[name]
+        try:
+            if kind is tuple:
+                element = type(getattr(PointGroupConfig(), name)[0]) if getattr(PointGroupConfig(), name) else float
+                settings[name] = () if text == "none" else tuple(element(v) for v in text.split(","))
+            else:
+                settings[name] = kind(text)
+        except ValueError:
+            raise UsageError(f"{option} {assignment!r}: {text!r} is not a {kind.__name__}") from None
+    return settings
