@@ -4,7 +4,8 @@ ch. 9 and 10).
 Subscribes `instances` (agg_msgs/Instance3DArray, e.g. from stockpile_seg3d). Optionally also
 `source_cloud_topic` (the segmented PointCloud2): instances that carry only point indices,
 no points, take theirs from the cloud with the same stamp. Per instance array publishes
-  completed         agg_msgs/CompletedShapeArray: per rock the partial and completed clouds,
+  completed         agg_msgs/CompletedShapeArray: per rock the partial and completed clouds
+                    (an accepted rock's completion is `completion_views` turns united),
                     shape percentage, accepted (SP >= threshold and the instance's score >=
                     min_instance_score), 3D morphology, mass (raw,
                     and corrected when a volume correction is asked), or the diagnostic
@@ -112,7 +113,8 @@ class ShapeCompletionNode(Node):
         if p.source_cloud_topic:
             self.create_subscription(PointCloud2, p.source_cloud_topic, self.on_cloud, reliable)
         self.create_subscription(Instance3DArray, p.instances_topic, self.on_instances, reliable)
-        self.get_logger().info(f"completing {p.instances_topic}: {self.completer.output_points} points per rock, "
+        self.get_logger().info(f"completing {p.instances_topic}: {self.completer.output_points} points per rock and "
+                               f"view ({p.completion_views} views for accepted rocks), "
                                f"SP >= {p.sp_threshold:g}, Gs {p.specific_gravity:g}, volume correction "
                                f"{p.volume_correction}")
 
