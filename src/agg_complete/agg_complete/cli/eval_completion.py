@@ -52,8 +52,10 @@ def run(args: argparse.Namespace) -> int:
     from agg_complete.core.evaluation import evaluate_pairs, summarise_pairs, truth_morphologies
     from agg_complete.models.training import pair_files
 
-    if not 1 <= args.views <= 16:
-        raise UsageError(f"--views {args.views}: must lie in 1..16")
+    try:                  # the same bounds as the stockpile analysis' completion_views
+        StockpileConfig(completion_views=args.views)
+    except ValueError as error:
+        raise UsageError(f"--views: {error}") from None
     files = pair_files(args.dataset, args.split)[: args.limit]
     completer = ShapeCompleter(args.weights)
     truths = truth_morphologies(args.dataset)

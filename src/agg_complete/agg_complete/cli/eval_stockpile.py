@@ -67,11 +67,13 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         raise UsageError(str(error)) from None
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
+    if args.seg_set and args.segmentation != "pointgroup":
+        raise UsageError(f"--seg-set sets pointgroup decoding; --segmentation is {args.segmentation}")
     segmenter = None
     if args.segmentation != "truth":
         from agg_seg3d.models.registry import make_segmenter, parse_decoding_settings
 
-        decoding = parse_decoding_settings(args.seg_set, "--seg-set") if args.segmentation == "pointgroup" else {}
+        decoding = parse_decoding_settings(args.seg_set, "--seg-set")
         segmenter = make_segmenter(args.segmentation, args.seg_weights, **decoding)
     completer = ShapeCompleter(args.weights)
     scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
