@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from agg_core.bag import BagReader
 from agg_core.ros.convert import stamp_to_ns
 from agg_core.testing import read_bag_messages
@@ -132,6 +134,19 @@ def test_input_size_cap_is_a_parameter(harness):
     assert recorded.count("/conveyor/particle_volume") == 0
     messages = [s.message for a in recorded.of("/diagnostics") for s in a.status if not s.name.endswith("counters")]
     assert messages and all("exceeds the cap of 100000 pixels" in m for m in messages if "refused" in m)
+
+
+def test_memory_growth_reads_a_leak_not_the_swing_between_messages():
+    from agg_core.testing.process import memory_report
+
+    rng = np.random.default_rng(0)
+    swinging = list(450_000 + rng.integers(-40_000, 40_000, 200))      # +-40 MiB between messages, no leak
+    swinging[-1] = 490_000                                             # ends on a peak
+    flat = memory_report([300_000] * 20 + swinging, warm_index=20)
+    assert abs(flat["rss_growth_pct"]) < 5.0
+    leaking = memory_report([450_000 + 1_000 * k for k in range(200)], warm_index=0)   # 1 MiB per sample
+    assert leaking["rss_growth_pct"] > 30.0
+    assert memory_report([450_000] * 10, warm_index=None)["rss_growth_pct"] is None
 
 
 def test_sustained_load_drops_by_policy_and_accounts_for_every_image():

@@ -35,7 +35,7 @@ def main() -> int:
     args = parser.parse_args()
 
     from agg_core.bag import BagReader
-    from agg_core.testing.process import resident_kib
+    from agg_core.testing.process import memory_report, resident_kib
     from agg_core.testing.replay import isolated_ros_environment
 
     env = isolated_ros_environment()
@@ -52,7 +52,7 @@ def main() -> int:
                                 env={**os.environ, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     sent = []
     rss = []
-    baseline = None
+    warm_index = None
     try:
         with CliNode("load_recorder") as cli:
             publisher = cli.node.create_publisher(PointCloud2, "/lidar/points",
@@ -72,8 +72,8 @@ def main() -> int:
                 next_due += period
                 while time.monotonic() < next_due:
                     cli.spin_for(min(0.02, max(next_due - time.monotonic(), 0)))
-                if baseline is None and time.monotonic() - start >= warmup:
-                    baseline = resident_kib(recorder.pid)
+                if warm_index is None and time.monotonic() - start >= warmup:
+                    warm_index = len(rss)
                 rss.append(resident_kib(recorder.pid))
             publisher.wait_for_all_acked()
         recorder.send_signal(signal.SIGINT)
@@ -95,9 +95,7 @@ def main() -> int:
         "sent": len(sent), "recorded": len(stamps), "lost": len(set(sent) - set(stamps)),
         "out_of_order": int(sum(1 for a, b in zip(stamps, stamps[1:]) if b < a)),
         "recorder_exit": recorder.returncode,
-        "rss_mib": {"after_warmup": (baseline or 0) / 1024, "end": (rss[-1] if rss else 0) / 1024,
-                    "max": max(rss, default=0) / 1024},
-        "rss_growth_pct": 100 * (rss[-1] / baseline - 1) if baseline and rss else None,
+        **memory_report(rss, warm_index),
         "bag_mb": size / 1e6,
     }
     print(json.dumps(report))

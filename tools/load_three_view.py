@@ -43,7 +43,7 @@ def main() -> int:
 
     from agg_core.ros.convert import image_to_numpy, make_header, numpy_to_image, stamp_to_ns
     from agg_core.testing import read_bag_messages
-    from agg_core.testing.process import resident_kib
+    from agg_core.testing.process import memory_report, resident_kib
     from agg_core.testing.replay import isolated_ros_environment
 
     env = isolated_ros_environment()
@@ -99,7 +99,7 @@ def main() -> int:
             cli.spin_for(2.0)
             rss, start = [], time.monotonic()
             warmup = args.duration / 3 if args.warmup is None else args.warmup
-            baseline = None
+            warm_index = None
             period = 1.0 / args.rate
             index = 0
             next_due = time.monotonic()
@@ -112,8 +112,8 @@ def main() -> int:
                     cli.spin_for(min(0.02, max(next_due - time.monotonic(), 0)))
                 # warm once the node has measured a few rocks too: on a loaded machine the
                 # first measurements (and their allocations) can come after the warm-up time
-                if baseline is None and time.monotonic() - start >= warmup and len(results) >= 5:
-                    baseline = resident_kib(node_process.pid)
+                if warm_index is None and time.monotonic() - start >= warmup and len(results) >= 5:
+                    warm_index = len(rss)
                 rss.append(resident_kib(node_process.pid))
             cli.spin_for(6.0)                                 # the queue drains, the counters update
     finally:
@@ -131,9 +131,7 @@ def main() -> int:
         "latency_s": {"median": float(np.median(latencies)) if latencies else None,
                       "p95": float(np.percentile(latencies, 95)) if latencies else None,
                       "max": float(max(latencies)) if latencies else None},
-        "rss_mib": {"after_warmup": (baseline or 0) / 1024, "end": (rss[-1] if rss else 0) / 1024,
-                    "max": max(rss, default=0) / 1024},
-        "rss_growth_pct": 100 * (rss[-1] / baseline - 1) if baseline and rss else None,
+        **memory_report(rss, warm_index),
     }
     print(json.dumps(report))
     if not report["accounted"] or not results:
