@@ -15,7 +15,7 @@ from agg_seg3d.models.pointgroup import (
     VoxelScene,
     cluster_by_radius,
     grow_orphans,
-    lift_rock_bottoms,
+    settle_ground_contact,
     load_pointgroup,
     non_maximum_suppression,
     proposal_iou_targets,
@@ -130,12 +130,39 @@ def test_rock_bottoms_in_ground_voxels_rejoin_their_rock_and_the_ground_stays():
     rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
     xyz = np.r_[ground, rock]
     labels = np.r_[np.zeros(len(ground), np.int64), np.where(height > 0.015, 1, 0)]
-    lifted = lift_rock_bottoms(xyz, labels, labels == 0, radius=0.02, sigmas=3.0)
+    lifted = settle_ground_contact(xyz, labels, labels == 0, radius=0.02, sigmas=3.0)
     bottom = len(ground) + np.nonzero(height <= 0.015)[0]
     assert np.all(lifted[bottom] == 1)
     assert np.mean(lifted[: len(ground)] > 0) < 0.001
     assert np.array_equal(lifted[labels > 0], labels[labels > 0])
-    assert np.array_equal(lift_rock_bottoms(xyz, np.zeros_like(labels), labels == 0, 0.02, 3.0), np.zeros_like(labels))
+    assert np.array_equal(settle_ground_contact(xyz, np.zeros_like(labels), labels == 0, 0.02, 3.0), np.zeros_like(labels))
+
+
+def test_ground_points_given_to_a_rock_by_its_voxels_return_to_the_ground():
+    rng = np.random.default_rng(4)
+    grid = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.005), np.arange(-0.5, 0.5, 0.005)), -1).reshape(-1, 2)
+    ground = np.c_[grid, rng.normal(0, 0.001, len(grid))]
+    side = rng.uniform(-0.05, 0.05, (4000, 2))
+    height = rng.uniform(0.008, 0.1, 4000)
+    rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
+    xyz = np.r_[ground, rock]
+    # the rock's voxels also hold the ground round its foot (within 1.5 cm of the side)
+    foot = np.abs(ground[:, 1] + 0.05) < 0.015
+    foot &= np.abs(ground[:, 0]) < 0.05
+    labels = np.r_[np.where(foot, 1, 0), np.ones(4000, np.int64)]
+    settled = settle_ground_contact(xyz, labels, labels == 0, radius=0.02, sigmas=3.0, band_sigmas=3.0)
+    assert foot.sum() > 50 and np.mean(settled[: len(ground)][foot] == 0) > 0.97     # 3 sigma: all but a few
+    assert np.all(settled[len(ground):] == 1)                     # 8 mm up: 8 noise sigmas, the rock keeps it
+    untouched = settle_ground_contact(xyz, labels, labels == 0, radius=0.02, sigmas=3.0, band_sigmas=0.0)
+    assert np.array_equal(untouched[len(ground):], labels[len(ground):])
+    # a cloud whose ground was removed: the left-over unlabelled points (a rock's flat top)
+    # fit a plane with the rocks beneath it, which is not the ground: nothing changes
+    top = np.c_[rng.uniform(-0.1, 0.1, (1000, 2)), np.full(1000, 0.2)]
+    below = np.c_[rng.uniform(-0.1, 0.1, (3000, 2)), rng.uniform(0.0, 0.2, 3000)]   # some within 1 mm of it
+    cloud = np.r_[top, below]
+    rock_labels = np.r_[np.zeros(1000, np.int64), np.ones(3000, np.int64)]
+    assert np.array_equal(settle_ground_contact(cloud, rock_labels, rock_labels == 0, 0.02, 3.0, band_sigmas=3.0),
+                          rock_labels)
 
 
 def test_voxel_scene_labels_and_augmentation_are_deterministic():

@@ -25,7 +25,7 @@ from torch import nn
 from agg_seg3d.models.sparse import SparseDown, SparseResBlock, SparseUp, SubMConv3d, VoxelHierarchy, voxelise
 
 __all__ = ["PointGroupConfig", "PointGroupNet", "PointGroupSegmenter", "VoxelScene", "build_pointgroup",
-           "cluster_by_radius", "cluster_by_radius_levels", "distinct_proposals", "grow_orphans", "lift_rock_bottoms",
+           "cluster_by_radius", "cluster_by_radius_levels", "distinct_proposals", "grow_orphans", "settle_ground_contact",
            "load_pointgroup", "non_maximum_suppression", "proposal_iou_targets", "save_pointgroup"]
 
 #: settings of the network itself, kept in the weights file; the others only decode its
@@ -58,6 +58,7 @@ class PointGroupConfig:
     grow_max_gap: float = 2.0                          # ... if shifted within this many rock radii of its centre
     lift_radius_m: float = 0.02                        # > 0: points standing off the ground join the rock this near
     lift_noise_sigmas: float = 3.0                     # ... standing off = this many ground-noise sigmas above the plane
+    ground_band_sigmas: float = 3.0                    # > 0: rock points within this many ground-noise sigmas of the plane go to the ground
     # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 2 chosen
     # on the validation piles (`agg eval seg3d --set test_time_turns=N`): box IoU AP +1.1 on
     # both sets (piles_val 88.5 -> 89.6, piles_val2 85.4 -> 86.5), completeness -0.9 / +1.1;
@@ -363,9 +364,9 @@ class PointGroupSegmenter:
         labels = voxel_label[scene.point_voxel]
         if config.refine_neighbours > 0 and kept_scores:
             labels = _refine_points(xyz, labels, scene, voxel_label, offset_np, config.refine_neighbours)
-        if config.lift_radius_m > 0 and kept_scores:
-            labels = lift_rock_bottoms(xyz, labels, ~rock[scene.point_voxel], config.lift_radius_m,
-                                       config.lift_noise_sigmas)
+        if (config.lift_radius_m > 0 or config.ground_band_sigmas > 0) and kept_scores:
+            labels = settle_ground_contact(xyz, labels, ~rock[scene.point_voxel], config.lift_radius_m,
+                                       config.lift_noise_sigmas, band_sigmas=config.ground_band_sigmas)
         return labels, np.asarray(kept_scores, np.float64)
 
     def segment(self, xyz: np.ndarray) -> np.ndarray:
@@ -435,31 +436,41 @@ def grow_orphans(position: np.ndarray, shifted: np.ndarray, rock: np.ndarray, vo
     return voxel_label
 
 
-def lift_rock_bottoms(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarray, radius: float,
-                       sigmas: float) -> np.ndarray:
-    """The lowest voxel layer holds the ground and the bottoms of the rocks standing on it;
-    the voxel goes to the ground, the rock's box loses its bottom. Points of ground voxels
-    standing off the ground plane (fitted to the ground voxels' points; off = `sigmas` times
-    the plane inliers' robust spread) join the nearest rock point within `radius`."""
+def settle_ground_contact(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarray, radius: float,
+                      sigmas: float, *, band_sigmas: float = 0.0) -> np.ndarray:
+    """Points at the ground contact labelled by their height, not by their voxel. The lowest
+    voxel layer holds the ground and the bottoms of the rocks standing on it: a voxel given to
+    the ground takes the rock's bottom, one given to the rock takes ground points round it,
+    and either way the rock's box is off at its bottom (the side the boxes miss most). The
+    ground plane is fitted to the ground voxels' points, its noise is the plane inliers'
+    robust spread; `radius` > 0: points of ground voxels standing `sigmas` noise above the
+    plane join the nearest rock point within `radius`; `band_sigmas` > 0: rock points within
+    that many noise of the plane go to the ground. Nothing changes where the ground plane is
+    not under the cloud (a cloud whose ground was removed: the plane is then a rock face)."""
     candidates = np.nonzero(ground & (labels == 0))[0]
     rocks = np.nonzero(labels > 0)[0]
     if len(candidates) < 3 or not len(rocks):
         return labels
-    found = ground_plane(xyz[candidates], radius / 2)
+    reach = radius if radius > 0 else 0.02
+    found = ground_plane(xyz[candidates], reach / 2)
     if found is None:
         return labels
     normal, d, _ = found
-    height = xyz[candidates] @ normal + d
-    near_plane = np.abs(height) < radius / 2
-    spread = 1.4826 * np.median(np.abs(height[near_plane] - np.median(height[near_plane])))
-    off = candidates[height > max(sigmas * spread, 1e-3)]   # 1 mm: a noiseless (simulated) ground
-    if not len(off):
+    height = xyz @ normal + d
+    near_plane = np.abs(height[candidates]) < reach / 2
+    if not near_plane.any() or np.mean(height < -reach / 2) > 0.1:
         return labels
-    distance, nearest = cKDTree(xyz[rocks]).query(xyz[off], distance_upper_bound=radius)
-    close = np.isfinite(distance)
-    lifted = labels.copy()
-    lifted[off[close]] = labels[rocks[nearest[close]]]
-    return lifted
+    spread = 1.4826 * np.median(np.abs(height[candidates][near_plane] - np.median(height[candidates][near_plane])))
+    settled = labels.copy()
+    if radius > 0:
+        off = candidates[height[candidates] > max(sigmas * spread, 1e-3)]   # 1 mm: a noiseless (simulated) ground
+        if len(off):
+            distance, nearest = cKDTree(xyz[rocks]).query(xyz[off], distance_upper_bound=radius)
+            close = np.isfinite(distance)
+            settled[off[close]] = labels[rocks[nearest[close]]]
+    if band_sigmas > 0:
+        settled[rocks[np.abs(height[rocks]) < max(band_sigmas * spread, 1e-3)]] = 0
+    return settled
 
 
 def _refine_points(xyz: np.ndarray, labels: np.ndarray, scene: VoxelScene, voxel_label: np.ndarray,
