@@ -15,10 +15,11 @@ from agg_seg3d.models.pointgroup import (
     VoxelScene,
     cluster_by_radius,
     grow_orphans,
-    settle_ground_contact,
     load_pointgroup,
     non_maximum_suppression,
+    outvoted_points_relabelled,
     proposal_iou_targets,
+    settle_ground_contact,
 )
 from agg_seg3d.models.sparse import SparseDown, SparseUp, SubMConv3d, VoxelHierarchy, _gather_rows
 from agg_seg3d.models.training import TrainConfig, augment_scan, train
@@ -163,6 +164,24 @@ def test_ground_points_given_to_a_rock_by_its_voxels_return_to_the_ground():
     rock_labels = np.r_[np.zeros(1000, np.int64), np.ones(3000, np.int64)]
     assert np.array_equal(settle_ground_contact(cloud, rock_labels, rock_labels == 0, 0.02, 3.0, band_sigmas=3.0),
                           rock_labels)
+
+
+def test_points_outvoted_by_their_neighbours_take_the_neighbours_rock():
+    rng = np.random.default_rng(5)
+    left = rng.uniform([-0.1, -0.05, 0.0], [0.0, 0.05, 0.1], (3000, 3))
+    right = rng.uniform([0.01, -0.05, 0.0], [0.11, 0.05, 0.1], (3000, 3))     # 1 cm apart
+    ground = np.c_[rng.uniform(-0.2, 0.2, (2000, 2)), np.zeros(2000)] - [0, 0, 0.05]
+    xyz = np.r_[left, right, ground]
+    truth = np.r_[np.ones(3000, np.int64), np.full(3000, 2), np.zeros(2000, np.int64)]
+    labels = truth.copy()
+    strays = rng.choice(np.arange(3000, 6000), 20, replace=False)       # rock 2's points given to rock 1
+    labels[strays] = 1
+    relabelled = outvoted_points_relabelled(xyz, labels, 4)
+    assert np.array_equal(relabelled, truth)
+    assert np.array_equal(outvoted_points_relabelled(xyz, truth, 4), truth)        # a clean labelling stays
+    unassigned = truth.copy()
+    unassigned[strays] = 0                                               # 0 is never given nor taken
+    assert np.array_equal(outvoted_points_relabelled(xyz, unassigned, 4), unassigned)
 
 
 def test_voxel_scene_labels_and_augmentation_are_deterministic():

@@ -25,8 +25,9 @@ from torch import nn
 from agg_seg3d.models.sparse import SparseDown, SparseResBlock, SparseUp, SubMConv3d, VoxelHierarchy, voxelise
 
 __all__ = ["PointGroupConfig", "PointGroupNet", "PointGroupSegmenter", "VoxelScene", "build_pointgroup",
-           "cluster_by_radius", "cluster_by_radius_levels", "distinct_proposals", "grow_orphans", "settle_ground_contact",
-           "load_pointgroup", "non_maximum_suppression", "proposal_iou_targets", "save_pointgroup"]
+           "cluster_by_radius", "cluster_by_radius_levels", "distinct_proposals", "grow_orphans", "load_pointgroup",
+           "non_maximum_suppression", "outvoted_points_relabelled", "proposal_iou_targets", "save_pointgroup",
+           "settle_ground_contact"]
 
 #: settings of the network itself, kept in the weights file; the others only decode its
 #: output, their defaults are the values chosen on the validation piles (README)
@@ -59,11 +60,13 @@ class PointGroupConfig:
     lift_radius_m: float = 0.02                        # > 0: points standing off the ground join the rock this near
     lift_noise_sigmas: float = 3.0                     # ... standing off = this many ground-noise sigmas above the plane
     ground_band_sigmas: float = 3.0                    # > 0: rock points within this many ground-noise sigmas of the plane go to the ground
-    # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 2 chosen
-    # on the validation piles (`agg eval seg3d --set test_time_turns=N`): box IoU AP +1.1 on
-    # both sets (piles_val 88.5 -> 89.6, piles_val2 85.4 -> 86.5), completeness -0.9 / +1.1;
-    # 4 turns gave no more and take a 200k-point pile past 10 s
-    test_time_turns: int = 2
+    vote_neighbours: int = 4                           # > 0: a rock point outvoted by its nearest points takes their rock
+    # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 3 chosen
+    # on the validation piles (`agg eval seg3d --set test_time_turns=N`, box completeness / IoU
+    # AP): piles_val 90.0 / 90.5 (2 turns) -> 90.3 / 91.0 (3) and 91.1 / 90.5 (4); piles_val2
+    # 92.2 / 88.1 -> 92.3 / 89.1 and 91.8 / 88.3. Turns of a third are not grid-aligned, so
+    # the voxels themselves differ from pass to pass
+    test_time_turns: int = 3
 
 
 DECODING_FIELDS = tuple(f.name for f in fields(PointGroupConfig) if f.name not in ARCHITECTURE_FIELDS)
@@ -367,6 +370,8 @@ class PointGroupSegmenter:
         if (config.lift_radius_m > 0 or config.ground_band_sigmas > 0) and kept_scores:
             labels = settle_ground_contact(xyz, labels, ~rock[scene.point_voxel], config.lift_radius_m,
                                        config.lift_noise_sigmas, band_sigmas=config.ground_band_sigmas)
+        if config.vote_neighbours > 0 and kept_scores:
+            labels = outvoted_points_relabelled(xyz, labels, config.vote_neighbours)
         return labels, np.asarray(kept_scores, np.float64)
 
     def segment(self, xyz: np.ndarray) -> np.ndarray:
@@ -471,6 +476,30 @@ def settle_ground_contact(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarra
     if band_sigmas > 0:
         settled[rocks[np.abs(height[rocks]) < max(band_sigmas * spread, 1e-3)]] = 0
     return settled
+
+
+def outvoted_points_relabelled(xyz: np.ndarray, labels: np.ndarray, neighbours: int) -> np.ndarray:
+    """A rock point whose own rock is outvoted among itself and its `neighbours` nearest
+    points by another rock takes that rock (one pass, every point voting with the labels as
+    they were). Border assignment leaves a few points of a rock inside its neighbour (two,
+    typically), and each stretches the neighbour's box; ground points (0) are never taken
+    from nor given."""
+    rocks = np.nonzero(labels > 0)[0]
+    if not len(rocks) or len(xyz) <= neighbours:
+        return labels
+    _, nearest = cKDTree(xyz).query(xyz[rocks], k=neighbours + 1)      # itself first
+    votes = labels[nearest]
+    own = (votes == labels[rocks][:, None]).sum(axis=1)
+    best, best_count = np.zeros(len(rocks), np.int64), np.zeros(len(rocks), np.int64)
+    for column in range(votes.shape[1]):
+        candidate = votes[:, column]
+        count = (votes == candidate[:, None]).sum(axis=1)
+        better = (candidate > 0) & (count > best_count)
+        best[better], best_count[better] = candidate[better], count[better]
+    relabelled = labels.copy()
+    outvoted = best_count > own
+    relabelled[rocks[outvoted]] = best[outvoted]
+    return relabelled
 
 
 def _refine_points(xyz: np.ndarray, labels: np.ndarray, scene: VoxelScene, voxel_label: np.ndarray,

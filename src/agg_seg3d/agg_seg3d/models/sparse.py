@@ -37,9 +37,21 @@ def voxelise(xyz: np.ndarray, voxel_m: float, batch: np.ndarray | None = None) -
     """(coords (V, 4) int64 [batch, i, j, k], point_to_voxel (N,)) of the occupied voxels."""
     grid = np.floor(np.asarray(xyz, float) / voxel_m).astype(np.int64)
     batch = np.zeros(len(grid), np.int64) if batch is None else np.asarray(batch, np.int64)
-    coords = np.c_[batch, grid]
-    unique, inverse = np.unique(coords, axis=0, return_inverse=True)
-    return unique, inverse.reshape(-1)
+    return unique_rows(np.c_[batch, grid])
+
+
+def unique_rows(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(coords, axis=0, return_inverse=True) of integer (N, 4) rows, the same rows
+    in the same (lexicographic) order, by packing each row into one int64 first: unique over
+    rows sorts them as opaque bytes and took a sixth of a pile's segmentation."""
+    coords = np.asarray(coords, np.int64)
+    shifted = coords - coords.min(axis=0)
+    extent = shifted.max(axis=0) + 1
+    keys = shifted[:, 0]
+    for axis in range(1, coords.shape[1]):
+        keys = keys * extent[axis] + shifted[:, axis]
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return coords[first], inverse.reshape(-1)
 
 
 class VoxelHierarchy:
@@ -70,8 +82,7 @@ class VoxelHierarchy:
             if level == levels - 1:
                 break
             coarse_xyz = np.floor_divide(level_coords[:, 1:], 2)
-            coarse, parent = np.unique(np.c_[level_coords[:, :1], coarse_xyz], axis=0, return_inverse=True)
-            parent = parent.reshape(-1)
+            coarse, parent = unique_rows(np.c_[level_coords[:, :1], coarse_xyz])
             slot_xyz = level_coords[:, 1:] - 2 * coarse_xyz
             slot = slot_xyz[:, 0] * 4 + slot_xyz[:, 1] * 2 + slot_xyz[:, 2]
             children = np.full((len(coarse), 8), len(level_coords), np.int64)
