@@ -31,7 +31,7 @@ VOLUME_CORRECTIONS = {
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
     # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
     # the accepted rocks of the validation piles, printed by agg eval stockpile --dataset data/piles_val
-    "sim_validation": (1 / 0.991, "median completed/true volume 0.991 on the simulated validation piles"),
+    "sim_validation": (1 / 0.966, "median completed/true volume 0.966 on the simulated validation piles"),
 }
 
 
