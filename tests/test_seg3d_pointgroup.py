@@ -21,7 +21,7 @@ from agg_seg3d.models.pointgroup import (
     proposal_iou_targets,
     settle_ground_contact,
 )
-from agg_seg3d.models.sparse import SparseDown, SparseUp, SubMConv3d, VoxelHierarchy, _gather_rows
+from agg_seg3d.models.sparse import SparseDown, SparseUp, SubMConv3d, VoxelHierarchy, _gather_rows, unique_rows
 from agg_seg3d.models.training import TrainConfig, augment_scan, train
 from test_seg3d_baseline import _two_rocks_on_ground
 
@@ -182,6 +182,16 @@ def test_points_outvoted_by_their_neighbours_take_the_neighbours_rock():
     unassigned = truth.copy()
     unassigned[strays] = 0                                               # 0 is never given nor taken
     assert np.array_equal(outvoted_points_relabelled(xyz, unassigned, 4), unassigned)
+
+
+def test_unique_voxel_rows_equal_numpys_row_unique():
+    rng = np.random.default_rng(6)
+    coords = np.c_[rng.integers(0, 3, 5000), rng.integers(-40, 40, (5000, 3))]
+    rows, inverse = unique_rows(coords)
+    expected_rows, expected_inverse = np.unique(coords, axis=0, return_inverse=True)
+    assert np.array_equal(rows, expected_rows) and np.array_equal(inverse, expected_inverse.reshape(-1))
+    empty_rows, empty_inverse = unique_rows(np.zeros((0, 4), np.int64))
+    assert empty_rows.shape == (0, 4) and empty_inverse.shape == (0,)
 
 
 def test_voxel_scene_labels_and_augmentation_are_deterministic():

@@ -369,7 +369,7 @@ class PointGroupSegmenter:
             labels = _refine_points(xyz, labels, scene, voxel_label, offset_np, config.refine_neighbours)
         if (config.lift_radius_m > 0 or config.ground_band_sigmas > 0) and kept_scores:
             labels = settle_ground_contact(xyz, labels, ~rock[scene.point_voxel], config.lift_radius_m,
-                                       config.lift_noise_sigmas, band_sigmas=config.ground_band_sigmas)
+                                           config.lift_noise_sigmas, band_sigmas=config.ground_band_sigmas)
         if config.vote_neighbours > 0 and kept_scores:
             labels = outvoted_points_relabelled(xyz, labels, config.vote_neighbours)
         return labels, np.asarray(kept_scores, np.float64)
@@ -442,7 +442,7 @@ def grow_orphans(position: np.ndarray, shifted: np.ndarray, rock: np.ndarray, vo
 
 
 def settle_ground_contact(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarray, radius: float,
-                      sigmas: float, *, band_sigmas: float = 0.0) -> np.ndarray:
+                          sigmas: float, *, band_sigmas: float = 0.0) -> np.ndarray:
     """Points at the ground contact labelled by their height, not by their voxel. The lowest
     voxel layer holds the ground and the bottoms of the rocks standing on it: a voxel given to
     the ground takes the rock's bottom, one given to the rock takes ground points round it,
@@ -456,7 +456,7 @@ def settle_ground_contact(xyz: np.ndarray, labels: np.ndarray, ground: np.ndarra
     rocks = np.nonzero(labels > 0)[0]
     if len(candidates) < 3 or not len(rocks):
         return labels
-    reach = radius if radius > 0 else 0.02
+    reach = radius if radius > 0 else 0.02          # the plane's inlier band: the lift's default radius
     found = ground_plane(xyz[candidates], reach / 2)
     if found is None:
         return labels

@@ -45,7 +45,9 @@ def unique_rows(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     in the same (lexicographic) order, by packing each row into one int64 first: unique over
     rows sorts them as opaque bytes and took a sixth of a pile's segmentation."""
     coords = np.asarray(coords, np.int64)
-    shifted = coords - coords.min(axis=0)
+    if not len(coords):
+        return coords.reshape(0, coords.shape[1] if coords.ndim == 2 else 4), np.zeros(0, np.int64)
+    shifted = coords - coords.min(axis=0)          # a pile spans far fewer than 2^15 voxels a side
     extent = shifted.max(axis=0) + 1
     keys = shifted[:, 0]
     for axis in range(1, coords.shape[1]):
