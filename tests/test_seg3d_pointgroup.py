@@ -120,16 +120,22 @@ def test_left_over_rock_voxels_grow_onto_the_rock_their_offsets_point_to():
     assert np.array_equal(grow_orphans(position, shifted, np.zeros(len(position), bool), labels, 0.03, 2.0), labels)
 
 
-def test_rock_bottoms_in_ground_voxels_rejoin_their_rock_and_the_ground_stays():
-    rng = np.random.default_rng(3)
+def _rock_side_on_noisy_ground(seed: int, lowest_m: float):
+    """A 1 m ground grid (1 mm noise) and one side of a 10 cm rock from `lowest_m` up:
+    (rng, ground points, rock heights, all points)."""
+    rng = np.random.default_rng(seed)
     grid = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.005), np.arange(-0.5, 0.5, 0.005)), -1).reshape(-1, 2)
     ground = np.c_[grid, rng.normal(0, 0.001, len(grid))]
+    side = rng.uniform(-0.05, 0.05, (4000, 2))
+    height = rng.uniform(lowest_m, 0.1, 4000)
+    rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
+    return rng, ground, height, np.r_[ground, rock]
+
+
+def test_rock_bottoms_in_ground_voxels_rejoin_their_rock_and_the_ground_stays():
     # a rock standing on the ground: a 10 cm cube's sides from 5 mm up (its lowest points
     # share the ground's voxel layer, which a voxel labelling gives to the ground)
-    side = rng.uniform(-0.05, 0.05, (4000, 2))
-    height = rng.uniform(0.005, 0.1, 4000)
-    rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
-    xyz = np.r_[ground, rock]
+    _, ground, height, xyz = _rock_side_on_noisy_ground(3, 0.005)
     labels = np.r_[np.zeros(len(ground), np.int64), np.where(height > 0.015, 1, 0)]
     lifted = settle_ground_contact(xyz, labels, labels == 0, radius=0.02, sigmas=3.0)
     bottom = len(ground) + np.nonzero(height <= 0.015)[0]
@@ -140,13 +146,7 @@ def test_rock_bottoms_in_ground_voxels_rejoin_their_rock_and_the_ground_stays():
 
 
 def test_ground_points_given_to_a_rock_by_its_voxels_return_to_the_ground():
-    rng = np.random.default_rng(4)
-    grid = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.005), np.arange(-0.5, 0.5, 0.005)), -1).reshape(-1, 2)
-    ground = np.c_[grid, rng.normal(0, 0.001, len(grid))]
-    side = rng.uniform(-0.05, 0.05, (4000, 2))
-    height = rng.uniform(0.008, 0.1, 4000)
-    rock = np.c_[side[:, 0], np.full(4000, -0.05), height]
-    xyz = np.r_[ground, rock]
+    rng, ground, _, xyz = _rock_side_on_noisy_ground(4, 0.008)
     # the rock's voxels also hold the ground round its foot (within 1.5 cm of the side)
     foot = np.abs(ground[:, 1] + 0.05) < 0.015
     foot &= np.abs(ground[:, 0]) < 0.05
