@@ -79,6 +79,20 @@ def test_tiny_training_learns_resumes_and_is_deterministic(pairs, tmp_path):
     assert model.config == TINY and metadata["train_pairs"] == first["train_pairs"]
 
 
+def test_a_second_stage_goes_on_from_saved_weights(pairs, tmp_path):
+    """--init: the first stage's weights, its architecture (the config passed is
+    ignored), a fresh schedule; the loss starts where the first stage ended, not from scratch."""
+    first = train(pairs, tmp_path / "first.pt", TrainConfig(epochs=4, batch_size=4, learning_rate=3e-3, warmup_steps=2),
+                  TINY, progress=False, log=lambda *_: None)
+    second = train(pairs, tmp_path / "second.pt", TrainConfig(epochs=1, batch_size=4, learning_rate=1e-3, warmup_steps=1),
+                   SnowflakeConfig(), init=tmp_path / "first.pt", progress=False, log=lambda *_: None)
+    scratch = train(pairs, tmp_path / "scratch.pt", TrainConfig(epochs=1, batch_size=4, learning_rate=1e-3, warmup_steps=1),
+                    TINY, progress=False, log=lambda *_: None)
+    assert second["history"][0]["loss"] < scratch["history"][0]["loss"]
+    assert second["init"]["metadata"]["history"] == first["history"]
+    assert load_snowflake(tmp_path / "second.pt")[0].config == TINY
+
+
 def test_bad_weight_files_are_refused(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(AggError, match="cannot read"):

@@ -92,6 +92,48 @@ def test_only_rocks_that_enter_the_statistics_get_the_extra_views(completer):
     assert not doubtful.accepted and len(doubtful.completed) == completer.output_points
 
 
+def test_the_measured_hull_holds_the_observed_points_unless_told_otherwise(completer):
+    """hull_with_observed: the observed side is measured where it was seen, even where the
+    completion falls short of it (here a partial stretched 20% along x beyond the shape the
+    network would give; the seen part holds the equator, so the whole length)."""
+    from agg_complete.core.completion import measure_completed
+
+    axes = np.array([0.07, 0.05, 0.04])
+    surface = _ellipsoid_surface(axes, seed=4)
+    seen = surface[surface[:, 2] > -0.3 * axes[2]]
+    completed = surface * [0.8, 1.0, 1.0]                     # a completion shorter than what was seen
+    assert measure_completed(completed, seen).longest_dimension_m == pytest.approx(2 * axes[0], rel=0.02)
+    assert measure_completed(completed).longest_dimension_m == pytest.approx(2 * 0.8 * axes[0], rel=0.02)
+    with_observed = analyse_instances([(1, seen)], completer).rocks[0].morphology
+    without = analyse_instances([(1, seen)], completer, StockpileConfig(hull_with_observed=False)).rocks[0].morphology
+    assert with_observed.volume_m3 >= without.volume_m3
+    assert with_observed.longest_dimension_m >= 0.98 * 2 * axes[0]
+
+
+def test_the_outlier_step_keeps_the_sparse_flanks_and_drops_the_strays():
+    """A rock's top seen densely, its flanks sparsely (grazing rays), a neighbour's stray
+    points around it: the default cut (3 sigmas) keeps the whole flank, so the rock's height;
+    2 sigmas cuts the flank's lower part; neither keeps a stray point."""
+    from agg_complete.core.completion import without_stray_points
+
+    grid = np.arange(-0.05, 0.05, 0.002)
+    xx, yy = np.meshgrid(grid, grid)
+    top = np.c_[xx.ravel(), yy.ravel(), np.zeros(xx.size)]
+    top = top[np.hypot(top[:, 0], top[:, 1]) < 0.05]
+    turns, heights = np.meshgrid(np.arange(0, 2 * np.pi, 0.12), np.arange(-0.03, 0, 0.006))
+    flank = np.c_[0.05 * np.cos(turns.ravel()), 0.05 * np.sin(turns.ravel()), heights.ravel()]
+    strays = np.random.default_rng(0).normal(size=(8, 3))
+    strays = 0.09 * strays / np.linalg.norm(strays, axis=1, keepdims=True)
+    partial = np.vstack([top, flank, strays])
+    default = without_stray_points(partial, std_ratio=StockpileConfig.partial_std_ratio)
+    strict = without_stray_points(partial, std_ratio=2.0)
+    for kept in (default, strict):
+        assert not (np.linalg.norm(kept, axis=1) > 0.08).any()
+    assert np.ptp(default[:, 2]) == pytest.approx(0.03, abs=1e-9) and np.ptp(strict[:, 2]) < 0.027
+    with pytest.raises(ValueError, match="partial_std_ratio"):
+        StockpileConfig(partial_std_ratio=0.0)
+
+
 def test_a_rock_seen_from_above_is_measured_within_the_seed_band(completer):
     axes = np.array([0.07, 0.05, 0.04])
     surface = _ellipsoid_surface(axes)

@@ -31,6 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--views", type=int, default=StockpileConfig.completion_views,
                         help="turns of each partial about the vertical completed and united (default: the "
                              "stockpile analysis' %(default)s; 1: the network's single output)")
+    parser.add_argument("--hull-with-observed", action=argparse.BooleanOptionalAction,
+                        default=StockpileConfig.hull_with_observed,
+                        help="measure the hull of the completed and the partial's points, as the stockpile "
+                             "analysis does (default: %(default)s)")
 
 
 def summary_table(summary: dict) -> str:
@@ -60,14 +64,17 @@ def run(args: argparse.Namespace) -> int:
     completer = ShapeCompleter(args.weights)
     truths = truth_morphologies(args.dataset)
     with tqdm(total=len(files), desc="pairs", unit="pair", disable=args.quiet, file=sys.stderr) as bar:
-        results = evaluate_pairs(files, completer, truths, views=args.views, progress=bar.update)
+        results = evaluate_pairs(files, completer, truths, views=args.views,
+                                 hull_with_observed=args.hull_with_observed, progress=bar.update)
     summary = summarise_pairs(results)
     print(f"split {args.split}: {summary['pairs']} pairs of {summary.get('shapes', 0)} rocks, "
-          f"{completer.output_points} completed points x {args.views} view(s)")
+          f"{completer.output_points} completed points x {args.views} view(s)"
+          f"{', hull with the partial' if args.hull_with_observed else ''}")
     print(summary_table(summary))
     print(f"Chamfer L1 {summary['chamfer_mm']:.3f} mm; worst index MAPE {max(summary[n + '_mape_pct'] for n in _SHORT):.2f}% "
           f"vs the complete cloud, {max(summary['mesh_' + n + '_mape_pct'] for n in _SHORT):.2f}% vs the mesh")
     if args.json:
-        dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "views": args.views, "summary": summary,
+        dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "views": args.views,
+                              "hull_with_observed": args.hull_with_observed, "summary": summary,
                               "pairs": [asdict(r) for r in results]})
     return 0

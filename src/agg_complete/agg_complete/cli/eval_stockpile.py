@@ -38,8 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clean-partial", action=argparse.BooleanOptionalAction,
                         help="drop statistical outliers of each instance before completing it (default: the "
                              "analysis', on)")
+    parser.add_argument("--partial-std-ratio", type=float,
+                        help="the outlier step's cut, sigmas of the mean neighbour distance (default: the analysis' 3)")
     parser.add_argument("--completion-views", type=int,
                         help="turns of each accepted rock's partial completed and united (default: the analysis' 4)")
+    parser.add_argument("--hull-with-observed", action=argparse.BooleanOptionalAction,
+                        help="measure the hull of the completed and the observed points (default: the analysis', on)")
     parser.add_argument("--limit", type=int, help="first N piles of each type only")
     parser.add_argument("--json", type=Path, help="write the per-rock results here")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -61,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
                          "`agg sim piles`)")
     try:
         given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
-                 "clean_partial": args.clean_partial, "completion_views": args.completion_views}
+                 "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
+                 "completion_views": args.completion_views,
+                 "hull_with_observed": args.hull_with_observed}
         config = StockpileConfig(volume_correction=args.volume_correction,
                                  **{k: v for k, v in given.items() if v is not None})
     except ValueError as error:

@@ -97,6 +97,12 @@ def without_stray_points(points: np.ndarray, *, neighbours: int = 20, std_ratio:
     return points[np.asarray(kept, np.int64)]
 
 
-def measure_completed(points: np.ndarray) -> Morphology3D:
-    """3D morphology (agg_core, convex hull surface) of a completed rock cloud."""
-    return morphology_of_points(without_stray_points(points))
+def measure_completed(points: np.ndarray, observed: np.ndarray | None = None) -> Morphology3D:
+    """3D morphology (agg_core, convex hull surface) of a completed rock cloud, less its
+    stray points, and with the `observed` points it was completed from when given: they lie
+    on the rock, where the network's output is a smoothed guess (Chamfer training pulls it in
+    from edges and tips), so they keep the hull from coming out thin on the seen side."""
+    kept = without_stray_points(points)
+    if observed is not None and len(observed):
+        kept = np.concatenate([kept, np.asarray(observed, np.float64).reshape(-1, 3)])
+    return morphology_of_points(kept)

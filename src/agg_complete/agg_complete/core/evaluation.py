@@ -51,7 +51,9 @@ def truth_morphologies(dataset: Path) -> dict[str, Morphology3D]:
 
 
 def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, views: int = 1,
-                   progress=None) -> list[PairResult]:
+                   hull_with_observed: bool = True, progress=None) -> list[PairResult]:
+    """Each pair's partial completed (`views` turns) and measured as the stockpile analysis
+    measures (`hull_with_observed`: the partial's points in the hull, measure_completed)."""
     results = []
     for start in range(0, len(files), completer.batch_size):
         chunk = files[start:start + completer.batch_size]
@@ -60,9 +62,9 @@ def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D]
             with np.load(path) as pair:
                 partials.append(pair["partial"].astype(np.float64))
                 completes.append(pair["complete"].astype(np.float64))
-        for path, completed, complete in zip(chunk, completer.complete(partials, views), completes):
+        for path, partial, completed, complete in zip(chunk, partials, completer.complete(partials, views), completes):
             shape, _, visibility = path.stem.rsplit("_", 2)
-            estimate = measure_completed(completed)
+            estimate = measure_completed(completed, partial if hull_with_observed else None)
             results.append(PairResult(path.stem, shape, int(visibility[1:]), 1000 * chamfer_l1_m(completed, complete),
                                       percentage_errors(estimate, morphology_of_points(complete)),
                                       percentage_errors(estimate, truths[shape])))

@@ -31,7 +31,7 @@ VOLUME_CORRECTIONS = {
     "seed_flat_layered": (1 / 0.80, "seed ch. 10: completed volumes ~80% of the truth on flat-layered field piles"),
     # this pipeline's own bias on simulated LiDAR piles: the median completed / true volume of
     # the accepted rocks of the validation piles, printed by agg eval stockpile --dataset data/piles_val
-    "sim_validation": (1 / 0.966, "median completed/true volume 0.966 on the simulated validation piles"),
+    "sim_validation": (1 / 1.055, "median completed/true volume 1.055 on the simulated validation piles"),
 }
 
 
@@ -70,14 +70,25 @@ class StockpileConfig:
     # On by default: on the validation piles (`agg eval stockpile --dataset data/piles_val
     # [--no-clean-partial]`, the committed weights) volume MAPE 9.4% with it, 16.3% without
     clean_partial: bool = True
+    # how far out a point must lie to be dropped (sigmas of the mean neighbour distance). 2
+    # also drops the sparse flanks a scan sees at grazing angles, and with them the rock's
+    # height: on the validation piles (the committed weights, 146 rocks) 2 gave shortest
+    # dimension MAPE 13.2%, 3D FER 16.9%, volume 7.0%; 3 gave 9.1 / 12.4 / 8.2%; 4 6.8 / 9.7 /
+    # 12.0% (volume +10%: the neighbours' strays come back)
+    partial_std_ratio: float = 3.0
     # a rock that enters the statistics (its SP and score pass) is completed from this many
     # turns of its partial about the vertical, united (ShapeCompleter.complete); the others,
     # reported only, from one, which keeps a 200k-point pile within the time budget
     completion_views: int = 4
+    # the observed (cleaned) points join the completed ones in the measured hull
+    # (measure_completed); chosen on the validation piles and the training pairs (README)
+    hull_with_observed: bool = True
 
     def __post_init__(self) -> None:
         if not 1 <= self.completion_views <= 16:
             raise ValueError(f"completion_views {self.completion_views}: must lie in [1, 16]")
+        if not self.partial_std_ratio > 0:
+            raise ValueError(f"partial_std_ratio {self.partial_std_ratio}: must be positive")
         if not 0.0 <= self.sp_threshold <= 1.0:
             raise ValueError(f"sp_threshold {self.sp_threshold}: must lie in [0, 1]")
         if not 0.0 <= self.min_instance_score <= 1.0:
@@ -159,12 +170,13 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
             continue
         rock.shape_percentage = shape_percentage(points, directions=config.sp_directions)
         to_complete.append(rock)
-    inputs = [without_stray_points(r.partial) if config.clean_partial else r.partial for r in to_complete]
+    inputs = [without_stray_points(r.partial, std_ratio=config.partial_std_ratio) if config.clean_partial else r.partial
+              for r in to_complete]
     views = [config.completion_views if _passes_filters(r, config) else 1 for r in to_complete]
-    for rock, completed in zip(to_complete, completer.complete(inputs, views)):
+    for rock, observed, completed in zip(to_complete, inputs, completer.complete(inputs, views)):
         rock.completed = completed
         try:
-            rock.morphology = measure_completed(completed)
+            rock.morphology = measure_completed(completed, observed if config.hull_with_observed else None)
         except (MorphologyError, ValueError) as error:      # qhull raises ValueError subclasses
             rock.diagnostic = f"completed shape not measurable: {error}"
             continue

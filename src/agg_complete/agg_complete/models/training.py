@@ -19,7 +19,8 @@ from agg_core.errors import AggError
 from agg_core.pointsampling import farthest_point_indices, resample_points
 from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
 
-from agg_complete.models.snowflake import SnowflakeConfig, SnowflakeNet, chamfer_l1, normalise_partial, save_snowflake
+from agg_complete.models.snowflake import (SnowflakeConfig, SnowflakeNet, chamfer_l1, load_snowflake, normalise_partial,
+                                           save_snowflake)
 
 __all__ = ["PairSet", "TrainConfig", "load_split", "pair_files", "train"]
 
@@ -101,14 +102,22 @@ def completion_loss(model: SnowflakeNet, partial: torch.Tensor, complete: torch.
 
 
 def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config: SnowflakeConfig = SnowflakeConfig(),
-          *, progress: bool = True, log=print) -> dict:
+          *, init: Path | None = None, progress: bool = True, log=print) -> dict:
+    """Train from random initialisation, or go on from `init` (a saved SnowflakeNet:
+    its architecture replaces `model_config`) with a fresh optimiser and schedule: a second
+    stage after a run whose checkpoint is gone, e.g. the committed weights at a lower rate."""
     torch.manual_seed(config.seed)
     device = "cuda" if torch.cuda.is_available() else "cpu"
+    init_metadata = None
+    if init is not None:
+        model, init_metadata = load_snowflake(init, device=device)
+        model_config = model.config
+    else:
+        model = SnowflakeNet(model_config).to(device)
     files = pair_files(dataset, "train")[: config.limit_pairs]
     if not files:
         raise AggError(f"{dataset}: the train split has no pairs")
     pairs = PairSet(files, model_config)
-    model = SnowflakeNet(model_config).to(device)
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     steps_per_epoch = max(1, len(pairs) // config.batch_size)
     schedule = warmup_then_drop(optimiser, warmup_steps=config.warmup_steps, total_steps=config.epochs * steps_per_epoch)
@@ -127,5 +136,7 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
                          progress=progress, log=log)
     metadata = {"train_config": asdict(config), "dataset": str(dataset), "train_pairs": len(pairs),
                 "history": history, "device": device}
+    if init is not None:      # the stage before, so the file says how it was made
+        metadata["init"] = {"path": str(init), "metadata": init_metadata}
     save_snowflake(out, model.cpu().eval(), metadata)
     return metadata

@@ -55,7 +55,9 @@ class ShapeCompletionParameters:
     min_points: int = StockpileConfig.min_points
     volume_correction: str = StockpileConfig.volume_correction
     clean_partial: bool = StockpileConfig.clean_partial
+    partial_std_ratio: float = StockpileConfig.partial_std_ratio
     completion_views: int = StockpileConfig.completion_views
+    hull_with_observed: bool = StockpileConfig.hull_with_observed
     sample_id: str = ""
     max_points_per_rock: int = 200_000
     queue_depth: int = 2
@@ -74,7 +76,9 @@ _DESCRIPTIONS = {
     "volume_correction": f"systematic-underestimation correction: {', '.join(VOLUME_CORRECTIONS)} or a factor; "
                          "reported beside the raw values",
     "clean_partial": "drop stray points of each instance (statistical outliers) before completing it",
+    "partial_std_ratio": "a point is a stray one beyond this many sigmas of the mean distance to its 20 neighbours",
     "completion_views": "turns about the vertical each accepted rock is completed from, united (1: one pass)",
+    "hull_with_observed": "measure each rock's hull over its completed and its observed points (else completed only)",
     "sample_id": "sample name in the gradation reports (empty: the instances' frame)",
     "max_points_per_rock": "larger instances are thinned (farthest points) before the shape percentage",
     "queue_depth": "instance arrays waiting to be completed; beyond it one is dropped (counted, diagnosed)",
@@ -93,7 +97,9 @@ class ShapeCompletionNode(Node):
                                           sp_directions=p.sp_directions,
                                           specific_gravity=p.specific_gravity, min_points=p.min_points,
                                           volume_correction=p.volume_correction, clean_partial=p.clean_partial,
-                                          completion_views=p.completion_views)
+                                          partial_std_ratio=p.partial_std_ratio,
+                                          completion_views=p.completion_views,
+                                          hull_with_observed=p.hull_with_observed)
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from None
         if p.sp_directions < 10 or p.min_points < 10 or p.max_points_per_rock < p.min_points:
