@@ -7,6 +7,7 @@ import open3d as o3d
 import pytest
 from agg_core.morphology3d import (
     MorphologyError,
+    mesh_volume,
     minimum_volume_box,
     morphology_of_mesh,
     morphology_of_points,
@@ -75,10 +76,25 @@ def test_box_of_points_matches_ellipsoid_axes():
 @pytest.mark.parametrize("method,tolerance", [("convex_hull", 0.01), ("poisson", 0.03)])
 def test_point_cloud_surface_methods(method, tolerance):
     sphere = o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=60)
+    o3d.utility.random.seed(0)                          # Open3D's sampler draws from its own generator
     points = np.asarray(sphere.sample_points_uniformly(8000).points)
     result = morphology_of_points(points, surface_method=method)
     assert result.volume_m3 == pytest.approx(4 / 3 * np.pi * 0.1**3, rel=tolerance)
     assert result.surface_method.startswith(method)
+
+
+def test_a_collapsed_sliver_leaves_the_surface_closed():
+    from agg_core.morphology3d import is_closed, merged_mesh_arrays
+
+    sphere = o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=10)
+    vertices, faces = np.asarray(sphere.vertices).copy(), np.asarray(sphere.triangles).copy()
+    vertices[faces[50][1]] = vertices[faces[50][0]]         # two corners at one place, as Poisson leaves them
+    sphere.vertices = o3d.utility.Vector3dVector(vertices)
+    volume = mesh_volume(vertices, faces)
+    merged_vertices, merged_faces = merged_mesh_arrays(sphere)
+    assert len(merged_vertices) == len(vertices) - 1 and len(merged_faces) == len(faces) - 2
+    assert is_closed(merged_faces) and not is_closed(faces[~np.isin(np.arange(len(faces)), [50])])
+    assert mesh_volume(merged_vertices, merged_faces) == pytest.approx(volume, rel=1e-9)
 
 
 def test_bad_inputs_are_named():

@@ -32,6 +32,7 @@ __all__ = [
     "mesh_volume",
     "minimum_volume_box",
     "morphology_of_mesh",
+    "merged_mesh_arrays",
     "poisson_mesh",
     "morphology_of_points",
     "percentage_errors",
@@ -268,14 +269,22 @@ def poisson_mesh(points: np.ndarray, depth: int, *, scale: float = 1.1) -> tuple
     cloud.normals = o3d.utility.Vector3dVector(normals)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=depth, scale=scale)
-    mesh.remove_degenerate_triangles()
-    mesh.remove_duplicated_vertices()
-    faces = np.asarray(mesh.triangles)
+    vertices, faces = merged_mesh_arrays(mesh)
     # closed edge-manifold is what the volume integral needs; Open3D's is_watertight also
     # demands no self-intersection, which Poisson's near-degenerate triangles often fail
     if len(faces) < 4 or not is_closed(faces):
         return None
-    return np.asarray(mesh.vertices), faces
+    return vertices, faces
+
+
+def merged_mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of an Open3D mesh with coincident vertices merged, then the
+    triangles that merging collapsed (a vertex twice) dropped. In the other order a sliver
+    whose two corners sit at one place survives as a triangle with a repeated vertex and the
+    closed surface reads as open (a fresh-clone CI run lost a Poisson sphere that way)."""
+    mesh.remove_duplicated_vertices()
+    mesh.remove_degenerate_triangles()
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles)
 
 
 # The indices the completion and stockpile validations compare (seed ch. 9 and 10).
