@@ -94,8 +94,8 @@ def test_only_rocks_that_enter_the_statistics_get_the_extra_views(completer):
 
 def test_the_measured_hull_holds_the_observed_points_unless_told_otherwise(completer):
     """hull_with_observed: the observed side is measured where it was seen, even where the
-    completion falls short of it (here a partial stretched 20% along x beyond the shape the
-    network would give; the seen part holds the equator, so the whole length)."""
+    completion falls short of it (here a completion 20% short along x of the seen part, which
+    holds the equator and so the whole length)."""
     from agg_complete.core.completion import measure_completed
 
     axes = np.array([0.07, 0.05, 0.04])

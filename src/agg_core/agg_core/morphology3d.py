@@ -278,7 +278,7 @@ def poisson_mesh(points: np.ndarray, depth: int, *, scale: float = 1.1) -> tuple
 
 
 def merged_mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices, faces) of an Open3D mesh with coincident vertices merged, then the
+    """(vertices, faces) of an Open3D mesh (cleaned in place) with coincident vertices merged, then the
     triangles that merging collapsed (a vertex twice) dropped. In the other order a sliver
     whose two corners sit at one place survives as a triangle with a repeated vertex and the
     closed surface reads as open (a fresh-clone CI run lost a Poisson sphere that way)."""

@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--learning-rate", type=float, default=1e-3, help="AdamW")
     parser.add_argument("--warmup", type=int, default=100, help="linear learning-rate warm-up (steps)")
     parser.add_argument("--init", type=Path,
-                        help="go on from these saved weights (their architecture; fresh optimiser and schedule)")
+                        help="go on from these saved weights (their architecture, so no --output-factors; "
+                             "--preset is ignored; fresh optimiser and schedule)")
     parser.add_argument("--limit", type=int, help="first N training pairs only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -47,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
                          warmup_steps=args.warmup, seed=args.seed, limit_pairs=args.limit)
     if args.init is not None and not args.init.is_file():
         raise UsageError(f"--init {args.init}: no such file")
+    if args.init is not None and args.output_factors:
+        raise UsageError("--output-factors with --init: the saved weights fix the architecture")
     metadata = train(args.dataset, args.out, config, model, init=args.init, progress=not args.quiet)
     print(f"wrote {args.out}: {metadata['train_pairs']} pairs, {len(metadata['history'])} epochs, "
           f"last loss {metadata['history'][-1]['loss']:.4f} ({metadata['device']})")
