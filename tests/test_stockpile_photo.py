@@ -181,3 +181,26 @@ def test_report_writes_pngs_and_a_page(tmp_path):
     text = page.read_text()
     assert "ESD (in.)" in text and "data:image/png;base64," in text and (tmp_path / "overlay.png").is_file()
     assert (tmp_path / "run_equivalent_diameter_m.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_unet_second_stage_goes_on_from_saved_weights_over_several_datasets(tiny_dataset, tmp_path):
+    """--init: the saved U-Net goes on (its own settings, a fresh schedule) and starts below a
+    run from scratch; several datasets train as one (their photos together, in order)."""
+    from agg_segment2d.models.training import StockpileCrops, TrainConfig, train
+    from agg_segment2d.models.unet import UNetConfig, load_unet
+
+    config = TrainConfig(architecture="unet", epochs=3, batch_size=2, learning_rate=3e-3, crop_px=128,
+                         crops_per_image=2, warmup_steps=2)
+    first = train(tiny_dataset, tmp_path / "first.pt", config, UNetConfig(widths=(8, 16, 24)), progress=False,
+                  log=lambda _: None)
+    stage = TrainConfig(**{**config.__dict__, "epochs": 1, "learning_rate": 1e-3})
+    second = train([tiny_dataset, tiny_dataset], tmp_path / "second.pt", stage, UNetConfig(),
+                   init=tmp_path / "first.pt", progress=False, log=lambda _: None)
+    scratch = train(tiny_dataset, tmp_path / "scratch.pt", stage, UNetConfig(widths=(8, 16, 24)), progress=False,
+                    log=lambda _: None)
+    assert second["history"][0]["loss"] < scratch["history"][0]["loss"]
+    assert second["init"]["metadata"]["history"] == first["history"]
+    assert load_unet(tmp_path / "second.pt")[1].widths == (8, 16, 24)       # the saved architecture, not the passed one
+    assert second["dataset"] == [str(tiny_dataset)] * 2
+    one, two = StockpileCrops(tiny_dataset, config), StockpileCrops([tiny_dataset, tiny_dataset], config)
+    assert len(two) == 2 * len(one) and two.images[len(one.images)][1] == one.images[0][1]

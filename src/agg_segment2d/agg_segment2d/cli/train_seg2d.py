@@ -1,7 +1,8 @@
 """Train a stockpile-photo instance model (the distance U-Net, or the seed's Mask R-CNN) on an
 `agg sim images` dataset. Checkpoints every epoch to OUT.ckpt and resumes from it when run
 again; the final float16 weights (under 50 MB) go to OUT with the command's settings and
-the loss history. The committed weights' exact commands are in models/README.md.
+the loss history (and, with --init, the stage before). The committed weights' exact commands
+are in the README (Stockpile photos).
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ DEFAULTS = {"unet": (8, 8, 2e-3, 256, 4), "maskrcnn": (24, 2, 0.01, 512, 1)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim images`")
+    parser.add_argument("--dataset", required=True, type=Path, nargs="+",
+                        help="folder(s) written by `agg sim images` (several: their photos together)")
     parser.add_argument("--out", required=True, type=Path, help="weights file to write (.pt)")
     parser.add_argument("--architecture", choices=sorted(DEFAULTS), default="unet")
     parser.add_argument("--epochs", type=int, help="default: unet 8, maskrcnn 24")
@@ -27,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--crop", type=int, help="training crop size (px); default: unet 256, maskrcnn 512")
     parser.add_argument("--crops-per-image", type=int, help="samples per image per epoch; default: unet 4, maskrcnn 1")
     parser.add_argument("--warmup", type=int, default=300, help="linear learning-rate warm-up (steps)")
+    parser.add_argument("--init", type=Path,
+                        help="go on from these saved weights of --architecture (their model settings; "
+                             "fresh optimiser and schedule)")
     parser.add_argument("--min-size", type=int, default=512, help="maskrcnn: resize (short side, px)")
     parser.add_argument("--limit", type=int, help="first N images only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
@@ -38,8 +43,11 @@ def run(args: argparse.Namespace) -> int:
     from agg_segment2d.models.training import TrainConfig, train
     from agg_segment2d.models.unet import UNetConfig
 
-    if not (args.dataset / "annotations.json").is_file():
-        raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    for folder in args.dataset:
+        if not (folder / "annotations.json").is_file():
+            raise UsageError(f"{folder}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    if args.init is not None and not args.init.is_file():
+        raise UsageError(f"--init {args.init}: no such file")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     epochs, batch, rate, crop, crops = DEFAULTS[args.architecture]
     pick = lambda given, default: default if given is None else given      # noqa: E731
@@ -51,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:
         model = UNetConfig()
-    metadata = train(args.dataset, args.out, config, model, progress=not args.quiet)
+    metadata = train(args.dataset, args.out, config, model, init=args.init, progress=not args.quiet)
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "
           f"({metadata['device']})")
     return 0

@@ -39,12 +39,17 @@ class TrainConfig:
 
 
 class StockpileCrops(torch.utils.data.Dataset):
-    """Augmented (RGB uint8, instance labels) crops of a dataset's photos."""
+    """Augmented (RGB uint8, instance labels) crops of the photos of one or more datasets
+    (several `agg sim images` runs with other seeds bring other rock libraries: more shapes
+    than one library's 30)."""
 
-    def __init__(self, folder: Path, config: TrainConfig):
-        self.folder = Path(folder)
-        coco = json.loads((self.folder / "annotations.json").read_text())
-        self.images = coco["images"][: config.limit_images]
+    def __init__(self, folders: Path | list[Path], config: TrainConfig):
+        folders = [Path(folders)] if isinstance(folders, (str, Path)) else [Path(f) for f in folders]
+        self.images = []               # (folder, image entry), in the order the folders are given
+        for folder in folders:
+            coco = json.loads((folder / "annotations.json").read_text())
+            self.images += [(folder, entry) for entry in coco["images"]]
+        self.images = self.images[: config.limit_images]
         self.config = config
 
     def __len__(self) -> int:
@@ -52,9 +57,9 @@ class StockpileCrops(torch.utils.data.Dataset):
 
     def sample(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng([self.config.seed, index, int(torch.initial_seed()) % 2**31])
-        entry = self.images[index % len(self.images)]
-        rgb = cv2.cvtColor(cv2.imread(str(self.folder / entry["file_name"])), cv2.COLOR_BGR2RGB)
-        labels = cv2.imread(str(self.folder / entry["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
+        folder, entry = self.images[index % len(self.images)]
+        rgb = cv2.cvtColor(cv2.imread(str(folder / entry["file_name"])), cv2.COLOR_BGR2RGB)
+        labels = cv2.imread(str(folder / entry["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
         scale = rng.uniform(*self.config.scale_range)
         if abs(scale - 1) > 0.02:
             size = (max(8, round(rgb.shape[1] * scale)), max(8, round(rgb.shape[0] * scale)))
@@ -108,12 +113,21 @@ def maskrcnn_targets(labels: np.ndarray, min_instance_px: int) -> dict:
             "masks": torch.tensor(np.array(masks, np.uint8).reshape(-1, *labels.shape))}
 
 
-class _MaskRCNNTask:
-    def __init__(self, config: TrainConfig, model_config):
-        from agg_segment2d.models.maskrcnn import MaskRCNNConfig, build_model
+def _start_model(init: Path | None, load, build, model_config, seed: int):
+    """(model, its config, the stage before's metadata): the saved weights `init` to go on
+    from (their own settings; `model_config` ignored), else a fresh seeded model."""
+    if init is None:
+        return build(model_config, seed=seed), model_config, None
+    model, saved_config, metadata = load(init)
+    return model.train(), saved_config, metadata
 
-        self.model_config = model_config or MaskRCNNConfig()
-        self.model = build_model(self.model_config, seed=config.seed)
+
+class _MaskRCNNTask:
+    def __init__(self, config: TrainConfig, model_config, init: Path | None = None):
+        from agg_segment2d.models.maskrcnn import MaskRCNNConfig, build_model, load_model
+
+        self.model, self.model_config, self.init_metadata = _start_model(
+            init, load_model, build_model, model_config or MaskRCNNConfig(), config.seed)
         self.min_instance_px = config.min_instance_px
 
     def collate(self, batch):
@@ -132,11 +146,11 @@ class _MaskRCNNTask:
 
 
 class _UNetTask:
-    def __init__(self, config: TrainConfig, model_config):
-        from agg_segment2d.models.unet import UNetConfig, build_unet
+    def __init__(self, config: TrainConfig, model_config, init: Path | None = None):
+        from agg_segment2d.models.unet import UNetConfig, build_unet, load_unet
 
-        self.model_config = model_config or UNetConfig()
-        self.model = build_unet(self.model_config, seed=config.seed)
+        self.model, self.model_config, self.init_metadata = _start_model(
+            init, load_unet, build_unet, model_config or UNetConfig(), config.seed)
 
     def collate(self, batch):
         from agg_segment2d.models.unet import instance_targets
@@ -167,18 +181,20 @@ class _UNetTask:
         save_unet(out, self.model, self.model_config, metadata)
 
 
-def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config=None,
-          *, progress: bool = True, log=print) -> dict:
+def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConfig(), model_config=None,
+          *, init: Path | None = None, progress: bool = True, log=print) -> dict:
     """Train `config.architecture` (agg_core's loop: checkpoint every epoch to `<out>.ckpt`,
-    resumed from; warm-up then a drop for the last quarter); the final weights go to `out`
-    (float16) with how they were made."""
+    resumed from; warm-up then a drop for the last quarter) from random initialisation, or
+    go on from `init` (saved weights of that architecture, their own model settings; a fresh
+    optimiser and schedule); the final weights go to `out` (float16) with how they were made,
+    the stage before included."""
     if config.architecture not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)
     checkpoint_path = checkpoint_path_for(out)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
-    task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config)
+    task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config, init)
     model = task.model.to(device)
     parameters = [p for p in model.parameters() if p.requires_grad]
     if config.architecture == "unet":
@@ -194,6 +210,10 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
     history = run_epochs(model, optimiser, schedule, lambda epoch: loader, lambda batch, step: task.loss(*batch, device),
                          epochs=config.epochs, checkpoint_path=checkpoint_path, seed=config.seed, device=device,
                          progress=progress, log=log)
-    metadata = {"dataset": str(dataset), "train": asdict(config), "history": history, "device": device}
+    datasets = [str(dataset)] if isinstance(dataset, (str, Path)) else [str(d) for d in dataset]
+    metadata = {"dataset": datasets[0] if len(datasets) == 1 else datasets, "train": asdict(config),
+                "history": history, "device": device}
+    if init is not None:
+        metadata["init"] = {"path": str(init), "metadata": task.init_metadata}
     task.save(out, metadata)
     return metadata
