@@ -98,7 +98,7 @@ def test_bad_weight_files_are_refused(tmp_path):
     with pytest.raises(AggError, match="cannot read"):
         load_snowflake(tmp_path / "junk.pt")
     torch.save({"architecture": "pointgroup"}, tmp_path / "other.pt")
-    with pytest.raises(AggError, match="not SnowflakeNet"):
+    with pytest.raises(AggError, match="not snowflakenet weights"):
         load_snowflake(tmp_path / "other.pt")
     save_snowflake(tmp_path / "ok.pt", SnowflakeNet(TINY))
     assert load_snowflake(tmp_path / "ok.pt")[0].config == TINY

@@ -204,3 +204,19 @@ def test_unet_second_stage_goes_on_from_saved_weights_over_several_datasets(tiny
     assert second["dataset"] == [str(tiny_dataset)] * 2
     one, two = StockpileCrops(tiny_dataset, config), StockpileCrops([tiny_dataset, tiny_dataset], config)
     assert len(two) == 2 * len(one) and two.images[len(one.images)][1] == one.images[0][1]
+
+
+def test_weights_of_another_model_or_junk_are_refused_with_the_file_named(tmp_path):
+    from agg_core.errors import AggError
+    from agg_segment2d.models.maskrcnn import load_model
+    from agg_segment2d.models.registry import default_weights
+    from agg_segment2d.models.unet import load_unet
+
+    with pytest.raises(AggError, match="seg2d_maskrcnn.pt: not unet weights"):
+        load_unet(default_weights("maskrcnn"))
+    with pytest.raises(AggError, match="seg2d_unet.pt: not maskrcnn weights .architecture 'unet'"):
+        load_model(default_weights("unet"))
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(AggError, match="junk.pt: cannot read unet weights"):
+        load_unet(tmp_path / "junk.pt")
+    assert load_unet(default_weights("unet"))[1].widths == (16, 32, 64, 96, 128)

@@ -12,7 +12,38 @@ from pathlib import Path
 import numpy as np
 import torch
 
-__all__ = ["checkpoint_path_for", "run_epochs", "warmup_then_drop"]
+__all__ = ["checkpoint_path_for", "float_state", "half_state", "read_saved_model", "run_epochs", "warmup_then_drop"]
+
+
+def read_saved_model(path, architecture: str, *, device: str = "cpu", unlabelled_ok: bool = False) -> dict:
+    """A weights file as the models' save functions write it ({"architecture", "config",
+    "state_dict", "metadata"}), refused with the file's name and the reason when it cannot be
+    read or holds another network (weights of one model given to another, a checkpoint, junk).
+    `unlabelled_ok`: also files written before the architecture was recorded."""
+    import pickle
+
+    from agg_core.errors import AggError
+
+    try:
+        saved = torch.load(path, map_location=device, weights_only=True)
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as error:
+        raise AggError(f"{path}: cannot read {architecture} weights ({error})") from error
+    found = saved.get("architecture") if isinstance(saved, dict) else type(saved).__name__
+    if not (isinstance(saved, dict) and "state_dict" in saved and "config" in saved
+            and (found == architecture or (found is None and unlabelled_ok))):
+        raise AggError(f"{path}: not {architecture} weights ("
+                       + ("no architecture recorded)" if found is None else f"architecture {found!r})"))
+    return saved
+
+
+def half_state(state_dict: dict) -> dict:
+    """A state dict in float16 for saving: half the size, and every committed file under 50 MB."""
+    return {k: v.half() if v.is_floating_point() else v for k, v in state_dict.items()}
+
+
+def float_state(state_dict: dict) -> dict:
+    """A saved (float16) state dict back in float32 for loading."""
+    return {k: v.float() if v.is_floating_point() else v for k, v in state_dict.items()}
 
 
 def checkpoint_path_for(out: Path) -> Path:

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 import torch
 from agg_core.pointsampling import farthest_point_indices
+from agg_core.training import float_state, half_state, read_saved_model
 from torch import nn
 
 __all__ = [
@@ -281,25 +282,15 @@ def denormalise(points: np.ndarray, centre: np.ndarray, scale: float) -> np.ndar
 
 
 def save_snowflake(path, model: SnowflakeNet, metadata: dict | None = None) -> None:
-    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    state = half_state(model.state_dict())
     torch.save({"architecture": "snowflakenet", "config": asdict(model.config), "state_dict": state,
                 "metadata": metadata or {}}, path)
 
 
 def load_snowflake(path, *, device: str = "cpu") -> tuple[SnowflakeNet, dict]:
-    import pickle
-
-    from agg_core.errors import AggError
-
-    try:
-        saved = torch.load(path, map_location=device, weights_only=False)
-    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as error:
-        raise AggError(f"{path}: cannot read completion weights ({error})") from error
-    if not isinstance(saved, dict) or saved.get("architecture") != "snowflakenet":
-        found = saved.get("architecture") if isinstance(saved, dict) else type(saved).__name__
-        raise AggError(f"{path}: not SnowflakeNet weights (architecture {found!r})")
+    saved = read_saved_model(path, "snowflakenet", device=device)
     known = {f.name for f in fields(SnowflakeConfig)}
     config = SnowflakeConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in saved["config"].items() if k in known})
     model = SnowflakeNet(config)
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in saved["state_dict"].items()})
+    model.load_state_dict(float_state(saved["state_dict"]))
     return model.to(device).eval(), saved.get("metadata", {})

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 import torch
 from agg_core.cloudprep import ground_plane
+from agg_core.training import float_state, half_state, read_saved_model
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -529,17 +530,17 @@ def _refine_points(xyz: np.ndarray, labels: np.ndarray, scene: VoxelScene, voxel
 
 
 def save_pointgroup(path, model: PointGroupNet, config: PointGroupConfig, metadata: dict | None = None) -> None:
-    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    state = half_state(model.state_dict())
     torch.save({"architecture": "pointgroup", "config": asdict(config), "state_dict": state,
                 "metadata": metadata or {}}, path)
 
 
 def load_pointgroup(path, *, device: str = "cpu") -> tuple[PointGroupNet, PointGroupConfig, dict]:
     """The network and its config: architecture from the file, decoding from the defaults."""
-    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    checkpoint = read_saved_model(path, "pointgroup", device=device)
     settings = checkpoint["config"]
     config = PointGroupConfig(voxel_m=float(settings["voxel_m"]), widths=tuple(settings["widths"]),
                               score_widths=tuple(settings["score_widths"]))
     model = build_pointgroup(config)
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in checkpoint["state_dict"].items()})
+    model.load_state_dict(float_state(checkpoint["state_dict"]))
     return model.to(device).eval(), config, checkpoint.get("metadata", {})

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import torch
+from agg_core.training import float_state, half_state, read_saved_model
 from torchvision.models.detection import MaskRCNN
 from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import resnet_fpn_backbone
@@ -66,14 +67,16 @@ def build_model(config: MaskRCNNConfig = MaskRCNNConfig(), *, seed: int = 0) -> 
 
 def save_model(path, model: MaskRCNN, config: MaskRCNNConfig, metadata: dict | None = None) -> None:
     """Weights in float16 (half the size; inference casts back) with the config."""
-    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
-    torch.save({"config": asdict(config), "state_dict": state, "metadata": metadata or {}}, path)
+    state = half_state(model.state_dict())
+    torch.save({"architecture": "maskrcnn", "config": asdict(config), "state_dict": state,
+                "metadata": metadata or {}}, path)
 
 
 def load_model(path, *, device: str = "cpu") -> tuple[MaskRCNN, MaskRCNNConfig, dict]:
-    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    # the committed file predates the architecture label
+    checkpoint = read_saved_model(path, "maskrcnn", device=device, unlabelled_ok=True)
     settings = checkpoint["config"]
     config = MaskRCNNConfig(**{**settings, "anchor_sizes": tuple(settings.get("anchor_sizes", MaskRCNNConfig.anchor_sizes))})
     model = build_model(config)
-    model.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in checkpoint["state_dict"].items()})
+    model.load_state_dict(float_state(checkpoint["state_dict"]))
     return model.to(device).eval(), config, checkpoint.get("metadata", {})

@@ -19,6 +19,7 @@ import scipy.ndimage
 import skimage.morphology
 import skimage.segmentation
 import torch
+from agg_core.training import float_state, half_state, read_saved_model
 from torch import nn
 
 from agg_segment2d.core.instances import Instances
@@ -167,16 +168,16 @@ class UNetSegmenter:
 
 
 def save_unet(path, model: UNet, config: UNetConfig, metadata: dict | None = None) -> None:
-    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    state = half_state(model.state_dict())
     torch.save({"architecture": "unet", "config": asdict(config), "state_dict": state, "metadata": metadata or {}}, path)
 
 
 def load_unet(path, *, device: str = "cpu") -> tuple[UNet, UNetConfig, dict]:
-    checkpoint = torch.load(path, map_location=device, weights_only=True)
+    checkpoint = read_saved_model(path, "unet", device=device)
     # decoding settings of older files are dropped (defaults apply); the widths must match
     known = {f.name for f in fields(UNetConfig)}
     settings = {k: v for k, v in checkpoint["config"].items() if k in known}
     config = UNetConfig(**{**settings, "widths": tuple(settings["widths"])})
     model = build_unet(config)
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in checkpoint["state_dict"].items()})
+    model.load_state_dict(float_state(checkpoint["state_dict"]))
     return model.to(device).eval(), config, checkpoint.get("metadata", {})
