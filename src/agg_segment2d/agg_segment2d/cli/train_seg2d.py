@@ -32,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--init", type=Path,
                         help="go on from these saved weights of --architecture (their model settings; "
                              "fresh optimiser and schedule)")
-    parser.add_argument("--min-size", type=int, default=512, help="maskrcnn: resize (short side, px)")
+    parser.add_argument("--min-size", type=int, default=512,
+                        help="maskrcnn: resize (short side, px); with --init the saved weights' own size is kept")
     parser.add_argument("--limit", type=int, help="first N images only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
