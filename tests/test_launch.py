@@ -143,3 +143,30 @@ def test_every_shipped_graph_validates(graph):
     done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "launch", "--check", str(graph)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_stop_from_a_signal_handler_ends_the_loop_and_any_wait():
+    """request_stop is what the launcher's SIGINT handler calls: from a real signal handler it
+    must end the main loop at once, and later waits must not sleep. (The old Event.set() there
+    could deadlock against the main thread's own Event.wait(): a race no test provokes on
+    demand, so this checks the flag-based stop works, not the race's absence.)"""
+    import os
+    import threading
+
+    from agg_core.launch import Supervisor
+    from agg_core.launch.graph import parse_graph
+
+    sleeper = [sys.executable, "-c", "import time; time.sleep(600)"]
+    graph = parse_graph({"nodes": [{"name": "sleeper", "command": sleeper}]}, base=Path("."))
+    supervisor = Supervisor(graph, grace_s=1.0, output=lambda line: None)
+    previous = signal.signal(signal.SIGUSR1, supervisor.request_stop)
+    try:
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGUSR1)).start()
+        started = time.monotonic()
+        assert supervisor.run() == ExitCode.OK
+        assert time.monotonic() - started < 5.0
+        before = time.monotonic()
+        supervisor._sleep_unless_stopped(30.0)  # already stopped: returns at once
+        assert time.monotonic() - before < 0.5
+    finally:
+        signal.signal(signal.SIGUSR1, previous)

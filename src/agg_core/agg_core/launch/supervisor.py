@@ -73,7 +73,10 @@ class Supervisor:
         self._print_lock = threading.Lock()
         self._output = output or (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
         self._running: dict[str, _Running] = {}
-        self._stop = threading.Event()
+        # A plain flag, not a threading.Event: request_stop runs in a signal handler, and
+        # Event.set() there deadlocks when the signal lands while the main thread holds the
+        # Event's lock inside Event.wait() (seen as a launcher that never exits on SIGINT).
+        self._stop_requested = False
         self._params_dir = Path(tempfile.mkdtemp(prefix="agg-launch-"))
         self.exit_code = ExitCode.OK
         self.failures: list[str] = []
@@ -83,7 +86,16 @@ class Supervisor:
             self._output(line)
 
     def request_stop(self, *_signal_args) -> None:
-        self._stop.set()
+        """Safe to call from a signal handler: it only sets a flag."""
+        self._stop_requested = True
+
+    def _sleep_unless_stopped(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while not self._stop_requested:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            time.sleep(min(remaining, 0.05))
 
     # -- processes ----------------------------------------------------------------------------
     def _start(self, spec: NodeSpec, restarts: int = 0) -> _Running:
@@ -120,10 +132,10 @@ class Supervisor:
         try:
             for spec in self.graph.nodes:
                 self._running[spec.name] = self._start(spec)
-            while not self._stop.is_set():
+            while not self._stop_requested:
                 if not self._poll_once():
                     break
-                self._stop.wait(0.05)
+                self._sleep_unless_stopped(0.05)
         finally:
             self.shutdown()
         return self.exit_code
@@ -141,8 +153,8 @@ class Supervisor:
             self.say(f"[launch] {name} {'died' if died else 'finished'} ({description})")
             wants_restart = spec.restart == "always" or (spec.restart == "on-failure" and died)
             if wants_restart and running.restarts < spec.max_restarts:
-                self._stop.wait(spec.restart_delay_s)
-                if self._stop.is_set():
+                self._sleep_unless_stopped(spec.restart_delay_s)
+                if self._stop_requested:
                     del self._running[name]
                     return False
                 self.say(f"[launch] restarting {name} ({running.restarts + 1}/{spec.max_restarts})")
@@ -157,7 +169,7 @@ class Supervisor:
                 if spec.shutdown_delay_s > 0:
                     # the others finish what the ended node gave them (the last frames of a bag)
                     self.say(f"[launch] {name} ended the graph; stopping in {spec.shutdown_delay_s:g} s")
-                    self._stop.wait(spec.shutdown_delay_s)
+                    self._sleep_unless_stopped(spec.shutdown_delay_s)
                 return False
         return bool(self._running)
 
