@@ -149,6 +149,29 @@ def tiny_dataset(tmp_path_factory):
     return write_disc_dataset(tmp_path_factory.mktemp("images"), ball=True)
 
 
+def test_h_maxima_by_component_equals_skimage_on_the_whole_image():
+    """Bumps of every height (some below h, some touching only diagonally) on a zero
+    background, noise on top: the per-component seeds are skimage's, pixel for pixel."""
+    import scipy.ndimage
+    import skimage.morphology
+    from agg_segment2d.models.unet import h_maxima_by_component
+
+    rng = np.random.default_rng(7)
+    image = np.zeros((160, 200), np.float32)
+    for _ in range(60):
+        y, x, r = rng.integers(5, 155), rng.integers(5, 195), rng.integers(3, 12)
+        yy, xx = np.ogrid[:160, :200]
+        bump = np.clip(1 - np.hypot(yy - y, xx - x) / r, 0, None) * rng.uniform(0.03, 1.0)
+        image = np.maximum(image, bump.astype(np.float32))
+    image[image > 0] += rng.normal(0, 0.01, int((image > 0).sum())).astype(np.float32)
+    image = np.clip(image, 0, None)
+    image[40, 40], image[41, 41] = 0.9, 0.8          # two pixels joined only through a corner
+    for h in (0.05, 0.1, 0.3):
+        expected = skimage.morphology.h_maxima(image, h).astype(bool)
+        assert np.array_equal(h_maxima_by_component(image, h), expected), h
+    assert scipy.ndimage.label(image > 0)[1] > 5      # many components, or the test proves little
+
+
 def test_unet_training_is_seeded_resumes_and_segments(tiny_dataset, tmp_path):
     from agg_segment2d.models.training import TrainConfig, train
 
@@ -204,6 +227,31 @@ def test_unet_second_stage_goes_on_from_saved_weights_over_several_datasets(tiny
     assert second["dataset"] == [str(tiny_dataset)] * 2
     one, two = StockpileCrops(tiny_dataset, config), StockpileCrops([tiny_dataset, tiny_dataset], config)
     assert len(two) == 2 * len(one) and two.images[len(one.images)][1] == one.images[0][1]
+
+
+def test_unet_decoding_setting_is_saved_and_a_finished_run_resaves_with_it(tiny_dataset, tmp_path):
+    """`--seed-h`: stored with the weights; the same finished command with it re-saves the same
+    network at once (the checkpoint is complete), and a later stage inherits it."""
+    import torch
+    from agg_segment2d.models.training import TrainConfig, train
+    from agg_segment2d.models.unet import UNetConfig, load_unet
+
+    config = TrainConfig(architecture="unet", epochs=1, batch_size=2, learning_rate=3e-3, crop_px=128,
+                         crops_per_image=1, warmup_steps=1)
+    out = tmp_path / "unet.pt"
+    train(tiny_dataset, out, config, UNetConfig(widths=(8, 16, 24)), progress=False, log=lambda _: None)
+    before, before_config, _ = load_unet(out)
+    assert before_config.seed_h == UNetConfig().seed_h
+    logged = []
+    train(tiny_dataset, out, config, UNetConfig(widths=(8, 16, 24)), decoding={"seed_h": 0.1}, progress=False,
+          log=logged.append)
+    after, after_config, _ = load_unet(out)
+    assert after_config.seed_h == 0.1 and after_config.widths == (8, 16, 24)
+    assert any("resuming" in line for line in logged) and not any(line.startswith("epoch") for line in logged)
+    for name, tensor in before.state_dict().items():
+        assert torch.equal(tensor, after.state_dict()[name]), name
+    train(tiny_dataset, tmp_path / "stage2.pt", config, init=out, progress=False, log=lambda _: None)
+    assert load_unet(tmp_path / "stage2.pt")[1].seed_h == 0.1
 
 
 def test_weights_of_another_model_or_junk_are_refused_with_the_file_named(tmp_path):

@@ -34,6 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "fresh optimiser and schedule)")
     parser.add_argument("--min-size", type=int, default=512,
                         help="maskrcnn: resize (short side, px); with --init the saved weights' own size is kept")
+    parser.add_argument("--seed-h", type=float,
+                        help="unet: the decoding's seed prominence saved with the weights (default: 0.06, or "
+                             "the --init weights' own); choose it on a validation split with `agg eval seg2d "
+                             "--seed-h`. Decoding only: training is the same, so re-running a finished command "
+                             "with it re-saves the weights at once")
     parser.add_argument("--limit", type=int, help="first N images only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -49,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{folder}: not an images dataset (no annotations.json; make one with `agg sim images`)")
     if args.init is not None and not args.init.is_file():
         raise UsageError(f"--init {args.init}: no such file")
+    if args.seed_h is not None and (args.architecture != "unet" or not 0 < args.seed_h < 1):
+        raise UsageError(f"--seed-h {args.seed_h}: a unet setting between 0 and 1 (the distance is normalised to 1)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     epochs, batch, rate, crop, crops = DEFAULTS[args.architecture]
     pick = lambda given, default: default if given is None else given      # noqa: E731
@@ -60,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:
         model = UNetConfig()
-    metadata = train(args.dataset, args.out, config, model, init=args.init, progress=not args.quiet)
+    decoding = {} if args.seed_h is None else {"seed_h": args.seed_h}
+    metadata = train(args.dataset, args.out, config, model, init=args.init, decoding=decoding,
+                     progress=not args.quiet)
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "
           f"({metadata['device']})")
     return 0

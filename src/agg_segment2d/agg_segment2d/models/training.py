@@ -7,7 +7,7 @@ photos with less surprise. Seeded, resumable from the checkpoint beside the outp
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -182,12 +182,13 @@ class _UNetTask:
 
 
 def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConfig(), model_config=None,
-          *, init: Path | None = None, progress: bool = True, log=print) -> dict:
+          *, init: Path | None = None, decoding: dict | None = None, progress: bool = True, log=print) -> dict:
     """Train `config.architecture` (agg_core's loop: checkpoint every epoch to `<out>.ckpt`,
     resumed from; warm-up then a drop for the last quarter) from random initialisation, or
     go on from `init` (saved weights of that architecture, their own model settings; a fresh
     optimiser and schedule); the final weights go to `out` (float16) with how they were made,
-    the stage before included."""
+    the stage before included. `decoding`: inference-only settings of the model config
+    (the U-Net's seed_h) saved with the weights in place of the fresh or inherited ones."""
     if config.architecture not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)
@@ -195,6 +196,8 @@ def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConf
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
     task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config, init)
+    if decoding:
+        task.model_config = replace(task.model_config, **decoding)
     model = task.model.to(device)
     parameters = [p for p in model.parameters() if p.requires_grad]
     if config.architecture == "unet":

@@ -24,8 +24,8 @@ from torch import nn
 
 from agg_segment2d.core.instances import Instances
 
-__all__ = ["UNetConfig", "UNetSegmenter", "build_unet", "decode_instances", "instance_targets", "load_unet",
-           "save_unet"]
+__all__ = ["UNetConfig", "UNetSegmenter", "build_unet", "decode_instances", "h_maxima_by_component",
+           "instance_targets", "load_unet", "save_unet"]
 
 CLASSES = ("background", "rock", "calibration_ball")
 OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
@@ -98,6 +98,25 @@ def instance_targets(labels: np.ndarray, ball_label: int = 1000) -> tuple[np.nda
     return classes, boundary.astype(np.float32), distance.astype(np.float32)
 
 
+def h_maxima_by_component(image: np.ndarray, h: float) -> np.ndarray:
+    """skimage's h-maxima of a non-negative image, pixel for pixel, computed per 8-connected
+    component of its positive pixels: the zero background between them caps every path at 0,
+    so a component's maxima depend only on its own pixels (a component peaking below h has
+    none, as in the whole-image call whenever any part of the image reaches h). Why by
+    component: the reconstruction behind h-maxima sorts every pixel, background included,
+    and took ~40% of a 1024 x 768 photo's segmentation; on the crops it costs half."""
+    peaks = np.zeros(image.shape, bool)
+    components, _ = scipy.ndimage.label(image > 0, structure=np.ones((3, 3)))
+    for index, box in enumerate(scipy.ndimage.find_objects(components), start=1):
+        own = components[box] == index
+        crop = np.where(own, image[box], 0).astype(np.float32)
+        if crop.max() < h:
+            continue
+        maxima = skimage.morphology.h_maxima(np.pad(crop, 1), h)[1:-1, 1:-1].astype(bool)
+        peaks[box] |= maxima & own
+    return peaks
+
+
 def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     """Instances from the network's (OUTPUTS, H, W) logits: seeds at the distance's maxima
     (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
@@ -114,7 +133,7 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
         distance = scipy.ndimage.gaussian_filter(distance, config.distance_smoothing_px)
     inside = foreground & (boundary <= config.boundary_threshold)
     # float32, not 8 bits: quantising makes plateaus that merge neighbouring seeds
-    peaks = skimage.morphology.h_maxima(np.where(inside, distance, 0).astype(np.float32), config.seed_h).astype(bool) & inside
+    peaks = h_maxima_by_component(np.where(inside, distance, 0).astype(np.float32), config.seed_h) & inside
     seeds, _ = scipy.ndimage.label(peaks)
     labels = skimage.segmentation.watershed(-distance, seeds, mask=foreground)
     ids = np.unique(labels[labels > 0])
