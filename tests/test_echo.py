@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from agg_core.bag import BagWriter, message_definition
 from agg_core.ros.convert import make_header, numpy_to_image
 from agg_core.ros.format import format_message
@@ -76,3 +77,14 @@ def test_echo_agg_msgs_type_with_count_and_field(harness, tmp_path):
     assert code == 0, output
     assert image_echo.wait(30) == 0
     assert "data: '<sequence type: uint8, length: 1200>'" in image_echo.output
+
+
+def test_a_hung_agg_process_shows_its_stacks_when_the_harness_gives_up(harness):
+    """A replay test that times out prints where the process hung (faulthandler on SIGABRT),
+    not only its output."""
+    hung = harness.agg("echo", "/never", "--timeout", "600", name="hung echo")
+    with pytest.raises(AssertionError) as failure:
+        hung.wait(3)
+    assert "hung echo did not exit within 3 s" in str(failure.value)
+    assert "most recent call first" in str(failure.value)
+    assert hung.process.poll() is not None

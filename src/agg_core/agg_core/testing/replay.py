@@ -96,8 +96,9 @@ class AggProcess:
         try:
             code = self.process.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
-            self.kill()
-            raise AssertionError(f"{self.name} did not exit within {timeout_s} s:\n{self.output}") from None
+            self.dump_stacks_and_kill()
+            raise AssertionError(f"{self.name} did not exit within {timeout_s} s (its threads' stacks at the "
+                                 f"end, from faulthandler):\n{self.output}") from None
         self._reader.join(timeout=5.0)
         return code
 
@@ -105,6 +106,18 @@ class AggProcess:
         if self.process.poll() is None:
             os.killpg(self.process.pid, signal.SIGINT)
         return self.wait(timeout_s)
+
+    def dump_stacks_and_kill(self) -> None:
+        """SIGABRT first: `agg` enables faulthandler, which prints every thread's Python stack
+        on it, so a hang shows where it hung (a rare teardown hang was seen only in CI)."""
+        if self.process.poll() is None:
+            try:
+                os.kill(self.process.pid, signal.SIGABRT)
+                self.process.wait(timeout=5)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                pass
+        self.kill()
+        self._reader.join(timeout=5.0)
 
     def kill(self) -> None:
         if self.process.poll() is None:
