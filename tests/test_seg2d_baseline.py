@@ -61,3 +61,17 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path / "x")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "not an images dataset" in missing.stderr
+
+
+def test_the_size_error_compares_instances_above_the_truths_size_floor_and_clear_of_the_border():
+    """The truth holds no rock under MIN_TRUTH_PX, so predicted specks that small are not
+    in the predicted median either (nor is anything cut by the border)."""
+    from agg_segment2d.core.evaluation import MIN_TRUTH_PX, _esd_clear_of_border
+
+    labels = np.zeros((100, 100), np.int32)
+    cv2.circle(labels, (30, 30), 10, 1, -1)                 # a rock
+    labels[60:64, 60:64] = 2                                 # a 16 px speck
+    cv2.circle(labels, (0, 80), 12, 3, -1)                   # cut by the border
+    assert (labels == 2).sum() < MIN_TRUTH_PX
+    esd = _esd_clear_of_border(labels)
+    assert len(esd) == 1 and esd[0] == pytest.approx(2 * np.sqrt((labels == 1).sum() / np.pi))

@@ -142,6 +142,62 @@ def test_instances_decode_back_from_perfect_unet_outputs():
     assert scores.completeness > 0.95 and scores.precision > 0.9
 
 
+def _perfect_outputs(labels: np.ndarray) -> np.ndarray:
+    """The logits a perfect U-Net would give for an instance label image."""
+    classes, boundary, distance = instance_targets(labels)
+
+    def logit(p):
+        p = np.clip(p, 1e-4, 1 - 1e-4)
+        return np.log(p / (1 - p))
+
+    return np.concatenate([np.stack([(classes == k) * 8.0 - 4 for k in range(3)]), logit(boundary)[None],
+                           logit(distance)[None]]).astype(np.float32)
+
+
+def _touching_rocks(shape, spacing, seed):
+    """Discs on a jittered grid, neighbours touching and overlapping a little, as in a pile."""
+    rng = np.random.default_rng(seed)
+    labels = np.zeros(shape, np.int32)
+    grid = ((y, x) for y in range(spacing, shape[0], spacing) for x in range(spacing, shape[1], spacing))
+    for label, (y, x) in enumerate(grid, start=1):
+        jitter = rng.integers(-spacing // 8, spacing // 8 + 1, 2)
+        cv2.circle(labels, (int(x + jitter[0]), int(y + jitter[1])), int(spacing * rng.uniform(0.5, 0.6)), label, -1)
+    return labels
+
+
+def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
+    """`min_side_px`: the network sees the photo enlarged (here an oracle network that answers
+    the truth at whatever size it is shown), and the instances come back at the photo's size,
+    numbered 1..n with their scores, close to the truth; a photo already large enough is left
+    as it is."""
+    import torch
+    from agg_core.instance_metrics import label_iou_matrix, score_instances
+
+    truth = _touching_rocks((150, 210), 16, seed=3)
+    shown = []
+
+    def oracle(tensor):
+        height, width = tensor.shape[2:]
+        shown.append((height, width))
+        work_height, work_width = segmenter.working_size(*truth.shape)     # the photo inside the padding
+        enlarged = cv2.resize(truth, (work_width, work_height), interpolation=cv2.INTER_NEAREST)
+        padded = np.pad(enlarged, ((0, height - work_height), (0, width - work_width)))
+        return torch.from_numpy(_perfect_outputs(padded.astype(np.int64))[None])
+
+    segmenter = object.__new__(UNetSegmenter)
+    segmenter.device, segmenter.model = "cpu", oracle
+    segmenter.config = UNetConfig(min_side_px=300)
+    assert segmenter.working_size(150, 210) == (300, 420) and segmenter.working_size(400, 300) == (400, 300)
+    found = segmenter.segment(np.zeros((150, 210, 3), np.uint8))
+    assert shown == [(304, 432)]                         # enlarged, then padded to a multiple of 16
+    assert found.labels.shape == truth.shape and found.labels.max() == found.count == len(found.scores)
+    scores = score_instances(label_iou_matrix(found.labels, truth)[0])
+    assert scores.ground_truth > 90 and scores.completeness > 0.9 and scores.precision > 0.8
+    segmenter.config = UNetConfig(min_side_px=100)
+    segmenter.segment(np.zeros((150, 210, 3), np.uint8))
+    assert shown[-1] == (160, 224)                       # large enough: only padded
+
+
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
     from test_seg2d_baseline import write_disc_dataset
@@ -230,8 +286,9 @@ def test_unet_second_stage_goes_on_from_saved_weights_over_several_datasets(tiny
 
 
 def test_unet_decoding_setting_is_saved_and_a_finished_run_resaves_with_it(tiny_dataset, tmp_path):
-    """`--seed-h`: stored with the weights; the same finished command with it re-saves the same
-    network at once (the checkpoint is complete), and a later stage inherits it."""
+    """`--seed-h` and `--min-side-px`: stored with the weights; the same finished command with
+    them re-saves the same network at once (the checkpoint is complete), and a later stage
+    inherits them."""
     import torch
     from agg_segment2d.models.training import TrainConfig, train
     from agg_segment2d.models.unet import UNetConfig, load_unet
@@ -241,17 +298,18 @@ def test_unet_decoding_setting_is_saved_and_a_finished_run_resaves_with_it(tiny_
     out = tmp_path / "unet.pt"
     train(tiny_dataset, out, config, UNetConfig(widths=(8, 16, 24)), progress=False, log=lambda _: None)
     before, before_config, _ = load_unet(out)
-    assert before_config.seed_h == UNetConfig().seed_h
+    assert before_config.seed_h == UNetConfig().seed_h and before_config.min_side_px == 720
     logged = []
-    train(tiny_dataset, out, config, UNetConfig(widths=(8, 16, 24)), decoding={"seed_h": 0.1}, progress=False,
-          log=logged.append)
+    train(tiny_dataset, out, config, UNetConfig(widths=(8, 16, 24)), decoding={"seed_h": 0.1, "min_side_px": 0},
+          progress=False, log=logged.append)
     after, after_config, _ = load_unet(out)
-    assert after_config.seed_h == 0.1 and after_config.widths == (8, 16, 24)
+    assert after_config.seed_h == 0.1 and after_config.min_side_px == 0 and after_config.widths == (8, 16, 24)
     assert any("resuming" in line for line in logged) and not any(line.startswith("epoch") for line in logged)
     for name, tensor in before.state_dict().items():
         assert torch.equal(tensor, after.state_dict()[name]), name
     train(tiny_dataset, tmp_path / "stage2.pt", config, init=out, progress=False, log=lambda _: None)
-    assert load_unet(tmp_path / "stage2.pt")[1].seed_h == 0.1
+    inherited = load_unet(tmp_path / "stage2.pt")[1]
+    assert inherited.seed_h == 0.1 and inherited.min_side_px == 0
 
 
 def test_weights_of_another_model_or_junk_are_refused_with_the_file_named(tmp_path):

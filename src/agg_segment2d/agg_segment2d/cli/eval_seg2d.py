@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
     parser.add_argument("--seed-h", type=float, help="unet: prominence of the distance maxima that seed rocks "
                         "(default: the weights' setting; tune it on a validation split, not the test split)")
+    parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
+                        "network (0: never; default: the weights' setting, 720 for the committed ones)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,12 +43,16 @@ def run(args: argparse.Namespace) -> int:
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold)
-    if args.seed_h is not None:
+    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px))
+                if value is not None}
+    if decoding:
         if args.model != "unet":
-            raise UsageError("--seed-h applies to --model unet only")
+            raise UsageError("--seed-h and --min-side-px apply to --model unet only")
+        if decoding.get("min_side_px", 0) < 0:
+            raise UsageError(f"--min-side-px {args.min_side_px}: a pixel count, 0 or more")
         from dataclasses import replace
 
-        segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
+        segmenter.config = replace(segmenter.config, **decoding)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
     print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")

@@ -39,6 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the --init weights' own); choose it on a validation split with `agg eval seg2d "
                              "--seed-h`. Decoding only: training is the same, so re-running a finished command "
                              "with it re-saves the weights at once")
+    parser.add_argument("--min-side-px", type=int,
+                        help="unet: photos with a shorter side are enlarged to it for the network, saved with "
+                             "the weights like --seed-h (default: 720, or the --init weights' own; 0: never)")
+    parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
+                        help="random rescale of each photo before cropping (default 0.75 1.35)")
     parser.add_argument("--limit", type=int, help="first N images only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -56,18 +61,24 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--init {args.init}: no such file")
     if args.seed_h is not None and (args.architecture != "unet" or not 0 < args.seed_h < 1):
         raise UsageError(f"--seed-h {args.seed_h}: a unet setting between 0 and 1 (the distance is normalised to 1)")
+    if args.min_side_px is not None and (args.architecture != "unet" or args.min_side_px < 0):
+        raise UsageError(f"--min-side-px {args.min_side_px}: a unet setting, 0 (never enlarge) or a pixel count")
+    low, high = args.scale_range
+    if not 0 < low <= high:
+        raise UsageError(f"--scale-range {low} {high}: two positive factors, the first not above the second")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     epochs, batch, rate, crop, crops = DEFAULTS[args.architecture]
     pick = lambda given, default: default if given is None else given      # noqa: E731
     config = TrainConfig(architecture=args.architecture, epochs=pick(args.epochs, epochs),
                          batch_size=pick(args.batch_size, batch), learning_rate=pick(args.learning_rate, rate),
                          crop_px=pick(args.crop, crop), crops_per_image=pick(args.crops_per_image, crops),
-                         warmup_steps=args.warmup, seed=args.seed, limit_images=args.limit)
+                         scale_range=(low, high), warmup_steps=args.warmup, seed=args.seed, limit_images=args.limit)
     if args.architecture == "maskrcnn":
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:
         model = UNetConfig()
-    decoding = {} if args.seed_h is None else {"seed_h": args.seed_h}
+    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px))
+                if value is not None}
     metadata = train(args.dataset, args.out, config, model, init=args.init, decoding=decoding,
                      progress=not args.quiet)
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "

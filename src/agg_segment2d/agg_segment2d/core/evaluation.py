@@ -45,10 +45,13 @@ class ImageScores:
 
 
 def _esd_clear_of_border(labels: np.ndarray) -> np.ndarray:
+    """ESD (px) of the instances clear of the border and of the truth's size floor: the truth
+    holds no rock under MIN_TRUTH_PX, so a prediction that small has nothing to compare with
+    and would only pull the predicted median down."""
     ids = np.unique(labels[labels > 0])
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     areas = np.bincount(labels.ravel())
-    return np.array([2 * np.sqrt(areas[i] / np.pi) for i in ids if i not in border])
+    return np.array([2 * np.sqrt(areas[i] / np.pi) for i in ids if i not in border and areas[i] >= MIN_TRUTH_PX])
 
 
 def _score_ball(rgb: np.ndarray, instances, true_ball: np.ndarray) -> tuple[str, float]:

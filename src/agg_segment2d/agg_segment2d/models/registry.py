@@ -22,8 +22,9 @@ def default_weights(model: str) -> Path | None:
 
 
 def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
-                   tile_px: int = 768) -> InstanceSegmenter:
-    """`weights` empty: the committed file for the model."""
+                   tile_px: int = 768, min_side_px: int | None = None) -> InstanceSegmenter:
+    """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
+    smaller photos are enlarged to for the network, None: the weights' own setting."""
     if model not in SEGMENTERS:
         raise UsageError(f"model {model!r}: choose {', '.join(SEGMENTERS)}")
     if model == "watershed":
@@ -35,9 +36,16 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
         raise UsageError(f"model {model}: weights {path} not found (train them with `agg train seg2d "
                          f"--architecture {model}`)")
     if model == "unet":
+        from dataclasses import replace
+
         from agg_segment2d.models.unet import UNetSegmenter
 
-        return UNetSegmenter(path)
+        segmenter = UNetSegmenter(path)
+        if min_side_px is not None:
+            if min_side_px < 0:
+                raise UsageError(f"min_side_px {min_side_px}: 0 (never enlarge) or a pixel count")
+            segmenter.config = replace(segmenter.config, min_side_px=min_side_px)
+        return segmenter
     from agg_segment2d.models.segmenter import MaskRCNNSegmenter
 
     return MaskRCNNSegmenter(path, score_threshold=score_threshold, tile_px=tile_px)

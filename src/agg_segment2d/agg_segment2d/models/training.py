@@ -188,7 +188,7 @@ def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConf
     go on from `init` (saved weights of that architecture, their own model settings; a fresh
     optimiser and schedule); the final weights go to `out` (float16) with how they were made,
     the stage before included. `decoding`: inference-only settings of the model config
-    (the U-Net's seed_h) saved with the weights in place of the fresh or inherited ones."""
+    (the U-Net's seed_h, min_side_px) saved with the weights in place of the fresh or inherited ones."""
     if config.architecture not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)

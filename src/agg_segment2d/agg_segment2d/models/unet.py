@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
+import cv2
 import numpy as np
 import scipy.ndimage
 import skimage.morphology
@@ -37,7 +38,12 @@ class UNetConfig:
     seed_h: float = 0.06            # centre seeds: maxima of the distance at least this prominent ...
     boundary_threshold: float = 0.5  # ... off pixels with a boundary probability above this (1: all)
     distance_smoothing_px: float = 0.0   # Gaussian sigma on the distance before seeding
-    min_area_px: int = 12           # instances smaller than this are dropped
+    min_area_px: int = 12           # instances smaller than this are dropped (native pixels)
+    # photos whose short side is below this are enlarged to it for the network, whose outputs
+    # are then averaged back to the photo's pixels and decoded there (0: never); larger photos
+    # are left as they are. 720 chosen on the validation split: at 640 x 480 the committed
+    # weights reach 88.7 / 83.7% with it against 86.7 / 81.9% without (README)
+    min_side_px: int = 720
 
 
 def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:
@@ -174,15 +180,33 @@ class UNetSegmenter:
         self.model = fuse_for_inference(model)
         self.config = config or stored
 
+    def working_size(self, height: int, width: int) -> tuple[int, int]:
+        """(height, width) the network sees: enlarged so the short side reaches
+        `min_side_px` (as torchvision's detectors resize to their `min_size`), else native."""
+        short = min(height, width)
+        if not self.config.min_side_px or short >= self.config.min_side_px:
+            return height, width
+        factor = self.config.min_side_px / short
+        return round(height * factor), round(width * factor)
+
     @torch.inference_mode()
     def segment(self, rgb: np.ndarray) -> Instances:
         height, width = rgb.shape[:2]
+        work_height, work_width = self.working_size(height, width)
+        scaled = (work_height, work_width) != (height, width)
+        if scaled:
+            rgb = cv2.resize(rgb, (work_width, work_height), interpolation=cv2.INTER_LINEAR)
         multiple = 2 ** (len(self.config.widths) - 1)
-        pad_y, pad_x = -height % multiple, -width % multiple
+        pad_y, pad_x = -work_height % multiple, -work_width % multiple
         image = np.pad(rgb, ((0, pad_y), (0, pad_x), (0, 0)), mode="reflect")
         tensor = torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float().div(255).to(self.device)
         outputs = self.model(tensor[None].contiguous(memory_format=torch.channels_last))
-        outputs = outputs[0, :, :height, :width].float().cpu().numpy()
+        outputs = outputs[0, :, :work_height, :work_width].float().cpu().numpy()
+        if scaled:
+            # decoded at the photo's own pixels: on validation this beat decoding at the working
+            # size and shrinking the labels (88.7 / 83.7% against 87.1 / 80.5%, min side 720)
+            outputs = np.stack([cv2.resize(channel, (width, height), interpolation=cv2.INTER_AREA)
+                                for channel in outputs])
         return decode_instances(outputs, self.config)
 
 

@@ -60,6 +60,7 @@ class Stockpile2DParameters:
     weights: str = ""
     score_threshold: float = 0.7
     tile_px: int = 768
+    min_side_px: int = -1
     ball_diameter_m: float = BALL_DIAMETER_M
     fer_3d: float = 2.0
     specific_gravity: float = 2.65
@@ -79,6 +80,8 @@ _DESCRIPTIONS = {
     "weights": "weights file of the model (empty: the committed weights)",
     "score_threshold": "maskrcnn: confidence kept (seed: 0.7)",
     "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles",
+    "min_side_px": "unet: images with a shorter side are enlarged to it for the network (-1: the weights' "
+                   "setting, 720 for the committed ones; 0: never)",
     "ball_diameter_m": "calibration ball diameter (m); the seed's stockpile ball is 2.25 in. = 0.05715 m",
     "fer_3d": "assumed 3D flat and elongated ratio c/a for the ellipsoid volume (seed: ~2 for riprap)",
     "specific_gravity": "Gs for the mass (mass = volume x Gs x 1000 kg/m^3)",
@@ -104,7 +107,10 @@ class Stockpile2DNode(Node):
         if p.scale_m_per_px < 0 or p.distance_m < 0:
             raise UsageError("parameters scale_m_per_px and distance_m must not be negative")
         self.parameters = p
-        self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px)
+        if p.min_side_px < -1:
+            raise UsageError(f"parameter min_side_px={p.min_side_px}: -1 (the weights' setting), 0 (never) or pixels")
+        self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
+                                        min_side_px=None if p.min_side_px == -1 else p.min_side_px)
         self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
                                   specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
                                   scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
