@@ -198,6 +198,16 @@ def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
     assert shown[-1] == (160, 224)                       # large enough: only padded
 
 
+def test_a_thin_strip_is_not_enlarged_beyond_the_working_pixel_cap():
+    from agg_segment2d.models.unet import MAX_WORKING_PIXELS
+
+    segmenter = object.__new__(UNetSegmenter)
+    segmenter.config = UNetConfig(min_side_px=720)
+    height, width = segmenter.working_size(4, 20000)           # 180 times would be 720 x 3.6 M px
+    assert height * width <= MAX_WORKING_PIXELS * 1.01 and height > 4
+    assert segmenter.working_size(2000, 2000) == (2000, 2000)   # already larger: as it is
+
+
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
     from test_seg2d_baseline import write_disc_dataset

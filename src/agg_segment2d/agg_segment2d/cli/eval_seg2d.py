@@ -42,17 +42,14 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
-    segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold)
-    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px))
-                if value is not None}
-    if decoding:
-        if args.model != "unet":
-            raise UsageError("--seed-h and --min-side-px apply to --model unet only")
-        if decoding.get("min_side_px", 0) < 0:
-            raise UsageError(f"--min-side-px {args.min_side_px}: a pixel count, 0 or more")
+    if (args.seed_h is not None or args.min_side_px is not None) and args.model != "unet":
+        raise UsageError("--seed-h and --min-side-px apply to --model unet only")
+    segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
+                               min_side_px=args.min_side_px)
+    if args.seed_h is not None:
         from dataclasses import replace
 
-        segmenter.config = replace(segmenter.config, **decoding)
+        segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
     print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")

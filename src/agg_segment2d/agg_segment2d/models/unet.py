@@ -30,6 +30,8 @@ __all__ = ["UNetConfig", "UNetSegmenter", "build_unet", "decode_instances", "h_m
 
 CLASSES = ("background", "rock", "calibration_ball")
 OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
+#: no photo is enlarged beyond this many pixels for the network (4 x a 1024 x 768 photo)
+MAX_WORKING_PIXELS = 4 * 1024 * 768
 
 
 @dataclass(frozen=True)
@@ -186,7 +188,11 @@ class UNetSegmenter:
         short = min(height, width)
         if not self.config.min_side_px or short >= self.config.min_side_px:
             return height, width
-        factor = self.config.min_side_px / short
+        # a thin strip (or a large min side) would be enlarged to an enormous image: the
+        # factor stops where the network's input reaches MAX_WORKING_PIXELS
+        factor = min(self.config.min_side_px / short, np.sqrt(MAX_WORKING_PIXELS / (height * width)))
+        if factor <= 1:
+            return height, width
         return round(height * factor), round(width * factor)
 
     @torch.inference_mode()
