@@ -61,6 +61,9 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path / "x")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "not an images dataset" in missing.stderr
+    unet_only = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+                                "--model", "watershed", "--flip-average"], capture_output=True, text=True, timeout=120)
+    assert unet_only.returncode == 2 and "--model unet only" in unet_only.stderr
 
 
 def test_the_size_error_compares_instances_above_the_truths_size_floor_and_clear_of_the_border():

@@ -185,7 +185,7 @@ def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
         return torch.from_numpy(_perfect_outputs(padded.astype(np.int64))[None])
 
     segmenter = object.__new__(UNetSegmenter)
-    segmenter.device, segmenter.model = "cpu", oracle
+    segmenter.device, segmenter.model, segmenter.flip_average = "cpu", oracle, False
     segmenter.config = UNetConfig(min_side_px=300)
     assert segmenter.working_size(150, 210) == (300, 420) and segmenter.working_size(400, 300) == (400, 300)
     found = segmenter.segment(np.zeros((150, 210, 3), np.uint8))
@@ -196,6 +196,36 @@ def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
     segmenter.config = UNetConfig(min_side_px=100)
     segmenter.segment(np.zeros((150, 210, 3), np.uint8))
     assert shown[-1] == (160, 224)                       # large enough: only padded
+
+
+def test_flip_average_mirrors_the_second_pass_back_before_averaging():
+    """`flip_average`: the second pass sees the photo mirrored left to right, and its outputs
+    must be mirrored back: an oracle network that reads the (lopsided) truth from the photo's
+    pixels gives the truth again; averaged unmirrored, the rocks would blur into their mirror
+    images and fail to match."""
+    import torch
+    from agg_core.instance_metrics import label_iou_matrix, score_instances
+
+    truth = _touching_rocks((150, 210), 16, seed=4)
+    truth[:, :40] = 0                                      # lopsided: no rocks on the left
+    photo = np.stack([truth % 256, truth // 256, np.zeros_like(truth)], axis=2).astype(np.uint8)
+    shown = []
+
+    def oracle(tensor):                                    # the labels the photo's pixels spell
+        shown.append(tensor.shape[2:])
+        pixels = (tensor[0, :2].numpy() * 255).round().astype(np.int64)
+        return torch.from_numpy(_perfect_outputs(pixels[0] + 256 * pixels[1])[None])
+
+    segmenter = object.__new__(UNetSegmenter)
+    segmenter.device, segmenter.model, segmenter.flip_average = "cpu", oracle, True
+    segmenter.config = UNetConfig(min_side_px=0)
+    found = segmenter.segment(photo)
+    assert len(shown) == 2                                 # the plain and the mirrored pass
+    scores = score_instances(label_iou_matrix(found.labels, truth)[0])
+    assert scores.ground_truth > 60 and scores.completeness > 0.9 and scores.precision > 0.9   # unmirrored: 0.79
+    assert not found.labels[:, :30].any()
+    segmenter.flip_average = False                         # a mirror-true network: the same as one pass
+    np.testing.assert_array_equal(segmenter.segment(photo).labels, found.labels)
 
 
 def test_a_thin_strip_is_not_enlarged_beyond_the_working_pixel_cap():

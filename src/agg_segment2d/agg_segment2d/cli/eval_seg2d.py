@@ -30,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(default: the weights' setting; tune it on a validation split, not the test split)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
+    parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
+                        "those of the photo mirrored left to right (a second pass; the node's flip_average)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,10 +44,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
-    if (args.seed_h is not None or args.min_side_px is not None) and args.model != "unet":
-        raise UsageError("--seed-h and --min-side-px apply to --model unet only")
+    if (args.seed_h is not None or args.min_side_px is not None or args.flip_average) and args.model != "unet":
+        raise UsageError("--seed-h, --min-side-px and --flip-average apply to --model unet only")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
-                               min_side_px=args.min_side_px)
+                               min_side_px=args.min_side_px, flip_average=args.flip_average)
     if args.seed_h is not None:
         from dataclasses import replace
 

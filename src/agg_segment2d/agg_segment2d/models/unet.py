@@ -176,11 +176,19 @@ def fuse_for_inference(model: UNet) -> UNet:
 class UNetSegmenter:
     name = "unet"
 
-    def __init__(self, weights, *, device: str | None = None, config: UNetConfig | None = None):
+    def __init__(self, weights, *, device: str | None = None, config: UNetConfig | None = None,
+                 flip_average: bool = False):
+        """flip_average: the network also sees the photo mirrored left to right and its outputs
+        (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
+        validation +0.8 / +0.4 points completeness / precision and +2 AP at 640 x 480 and at
+        1024 x 768, for a second network pass (about +0.55 s per 1024 x 768 on 2 cores, over
+        the 1 s budget: off by default). Mirroring top to bottom as well was worse (the
+        renderer's and a real camera's light and gravity have an up)."""
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         model, stored, self.metadata = load_unet(weights, device=self.device)
         self.model = fuse_for_inference(model)
         self.config = config or stored
+        self.flip_average = bool(flip_average)
 
     def working_size(self, height: int, width: int) -> tuple[int, int]:
         """(height, width) the network sees: enlarged so the short side reaches
@@ -202,18 +210,25 @@ class UNetSegmenter:
         scaled = (work_height, work_width) != (height, width)
         if scaled:
             rgb = cv2.resize(rgb, (work_width, work_height), interpolation=cv2.INTER_LINEAR)
-        multiple = 2 ** (len(self.config.widths) - 1)
-        pad_y, pad_x = -work_height % multiple, -work_width % multiple
-        image = np.pad(rgb, ((0, pad_y), (0, pad_x), (0, 0)), mode="reflect")
-        tensor = torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float().div(255).to(self.device)
-        outputs = self.model(tensor[None].contiguous(memory_format=torch.channels_last))
-        outputs = outputs[0, :, :work_height, :work_width].float().cpu().numpy()
+        outputs = self._network_outputs(rgb)
+        if self.flip_average:
+            outputs = (outputs + self._network_outputs(rgb[:, ::-1])[:, :, ::-1]) / 2
         if scaled:
             # decoded at the photo's own pixels: on validation this beat decoding at the working
             # size and shrinking the labels (88.7 / 83.7% against 87.1 / 80.5%, min side 720)
             outputs = np.stack([cv2.resize(channel, (width, height), interpolation=cv2.INTER_AREA)
                                 for channel in outputs])
         return decode_instances(outputs, self.config)
+
+    def _network_outputs(self, rgb: np.ndarray) -> np.ndarray:
+        """(OUTPUTS, H, W) float32 of an (H, W, 3) uint8 photo: padded (reflect) to the
+        network's multiple, run, cropped back."""
+        height, width = rgb.shape[:2]
+        multiple = 2 ** (len(self.config.widths) - 1)
+        image = np.pad(rgb, ((0, -height % multiple), (0, -width % multiple), (0, 0)), mode="reflect")
+        tensor = torch.from_numpy(np.ascontiguousarray(image).transpose(2, 0, 1)).float().div(255).to(self.device)
+        outputs = self.model(tensor[None].contiguous(memory_format=torch.channels_last))
+        return outputs[0, :, :height, :width].float().cpu().numpy()
 
 
 def save_unet(path, model: UNet, config: UNetConfig, metadata: dict | None = None) -> None:
