@@ -134,6 +134,20 @@ def test_the_outlier_step_keeps_the_sparse_flanks_and_drops_the_strays():
         StockpileConfig(partial_std_ratio=0.0)
 
 
+def test_the_completed_clouds_stray_cut_is_the_measurements_and_is_validated():
+    """measure_completed drops completed points beyond `std_ratio` sigmas before the hull: a
+    cut loose enough keeps a far stray point and the hull grows to it."""
+    from agg_complete.core.completion import measure_completed
+
+    completed = _ellipsoid_surface(np.array([0.07, 0.05, 0.04]))
+    with_stray = np.vstack([completed, [[0.0, 0.0, 0.09]]])              # 5 cm above the top
+    assert measure_completed(with_stray).longest_dimension_m == pytest.approx(
+        measure_completed(completed).longest_dimension_m, rel=0.02)
+    assert measure_completed(with_stray, std_ratio=1e6).volume_m3 > 1.05 * measure_completed(completed).volume_m3
+    with pytest.raises(ValueError, match="completed_std_ratio"):
+        StockpileConfig(completed_std_ratio=-1.0)
+
+
 def test_a_rock_seen_from_above_is_measured_within_the_seed_band(completer):
     axes = np.array([0.07, 0.05, 0.04])
     surface = _ellipsoid_surface(axes)

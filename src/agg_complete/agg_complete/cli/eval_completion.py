@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=StockpileConfig.hull_with_observed,
                         help="measure the hull of the completed and the partial's points, as the stockpile "
                              "analysis does (default: %(default)s)")
+    parser.add_argument("--completed-std-ratio", type=float, default=StockpileConfig.completed_std_ratio,
+                        help="the completed cloud's stray-point cut before the hull, sigmas (default: the stockpile "
+                             "analysis' %(default)s)")
 
 
 def summary_table(summary: dict) -> str:
@@ -57,15 +60,16 @@ def run(args: argparse.Namespace) -> int:
     from agg_complete.models.training import pair_files
 
     try:                  # the same bounds as the stockpile analysis' completion_views
-        StockpileConfig(completion_views=args.views)
+        StockpileConfig(completion_views=args.views, completed_std_ratio=args.completed_std_ratio)
     except ValueError as error:
-        raise UsageError(f"--views: {error}") from None
+        raise UsageError(f"--views / --completed-std-ratio: {error}") from None
     files = pair_files(args.dataset, args.split)[: args.limit]
     completer = ShapeCompleter(args.weights)
     truths = truth_morphologies(args.dataset)
     with tqdm(total=len(files), desc="pairs", unit="pair", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_pairs(files, completer, truths, views=args.views,
-                                 hull_with_observed=args.hull_with_observed, progress=bar.update)
+                                 hull_with_observed=args.hull_with_observed, std_ratio=args.completed_std_ratio,
+                                 progress=bar.update)
     summary = summarise_pairs(results)
     print(f"split {args.split}: {summary['pairs']} pairs of {summary.get('shapes', 0)} rocks, "
           f"{completer.output_points} completed points x {args.views} view(s)"
@@ -75,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
           f"vs the complete cloud, {max(summary['mesh_' + n + '_mape_pct'] for n in _SHORT):.2f}% vs the mesh")
     if args.json:
         dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "views": args.views,
+                              "completed_std_ratio": args.completed_std_ratio,
                               "hull_with_observed": args.hull_with_observed, "summary": summary,
                               "pairs": [asdict(r) for r in results]})
     return 0

@@ -44,6 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="turns of each accepted rock's partial completed and united (default: the analysis' 4)")
     parser.add_argument("--hull-with-observed", action=argparse.BooleanOptionalAction,
                         help="measure the hull of the completed and the observed points (default: the analysis', on)")
+    parser.add_argument("--completed-std-ratio", type=float,
+                        help="the completed cloud's stray-point cut before the hull, sigmas (default: the analysis')")
     parser.add_argument("--limit", type=int, help="first N piles of each type only")
     parser.add_argument("--json", type=Path, help="write the per-rock results here")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
                  "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
                  "completion_views": args.completion_views,
-                 "hull_with_observed": args.hull_with_observed}
+                 "hull_with_observed": args.hull_with_observed, "completed_std_ratio": args.completed_std_ratio}
         config = StockpileConfig(volume_correction=args.volume_correction,
                                  **{k: v for k, v in given.items() if v is not None})
     except ValueError as error:

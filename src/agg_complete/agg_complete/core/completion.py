@@ -11,7 +11,8 @@ from agg_core.errors import UsageError
 from agg_core.morphology3d import Morphology3D, morphology_of_points
 from agg_core.pointsampling import resample_points
 
-__all__ = ["WEIGHTS_DIR", "ShapeCompleter", "default_completion_weights", "measure_completed", "without_stray_points"]
+__all__ = ["STRAY_STD_RATIO", "WEIGHTS_DIR", "ShapeCompleter", "default_completion_weights", "measure_completed",
+           "without_stray_points"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 _DEFAULT_WEIGHTS = "completion_snowflake.pt"
@@ -97,12 +98,17 @@ def without_stray_points(points: np.ndarray, *, neighbours: int = 20, std_ratio:
     return points[np.asarray(kept, np.int64)]
 
 
-def measure_completed(points: np.ndarray, observed: np.ndarray | None = None) -> Morphology3D:
+STRAY_STD_RATIO = 2.0
+
+
+def measure_completed(points: np.ndarray, observed: np.ndarray | None = None, *,
+                      std_ratio: float = STRAY_STD_RATIO) -> Morphology3D:
     """3D morphology (agg_core, convex hull surface) of a completed rock cloud, less its
-    stray points, and with the `observed` points it was completed from when given: they lie
-    on the rock, where the network's output is a smoothed guess (Chamfer training pulls it in
-    from edges and tips), so they keep the hull from coming out thin on the seen side."""
-    kept = without_stray_points(points)
+    stray points (beyond `std_ratio` sigmas, without_stray_points), and with the `observed`
+    points it was completed from when given: they lie on the rock, where the network's output
+    is a smoothed guess (Chamfer training pulls it in from edges and tips), so they keep the
+    hull from coming out thin on the seen side."""
+    kept = without_stray_points(points, std_ratio=std_ratio)
     if observed is not None and len(observed):
         kept = np.concatenate([kept, np.asarray(observed, np.float64).reshape(-1, 3)])
     return morphology_of_points(kept)

@@ -17,7 +17,7 @@ from agg_core.errors import AggError
 from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, morphology_of_points, percentage_errors
 from scipy.spatial import cKDTree
 
-from agg_complete.core.completion import measure_completed
+from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed
 
 __all__ = ["PairResult", "chamfer_l1_m", "evaluate_pairs", "summarise_pairs", "truth_morphologies"]
 
@@ -51,7 +51,8 @@ def truth_morphologies(dataset: Path) -> dict[str, Morphology3D]:
 
 
 def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, views: int = 1,
-                   hull_with_observed: bool = True, progress=None) -> list[PairResult]:
+                   hull_with_observed: bool = True, std_ratio: float = STRAY_STD_RATIO,
+                   progress=None) -> list[PairResult]:
     """Each pair's partial completed (`views` turns) and measured as the stockpile analysis
     measures (`hull_with_observed`: the partial's points in the hull, measure_completed)."""
     results = []
@@ -64,7 +65,7 @@ def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D]
                 completes.append(pair["complete"].astype(np.float64))
         for path, partial, completed, complete in zip(chunk, partials, completer.complete(partials, views), completes):
             shape, _, visibility = path.stem.rsplit("_", 2)
-            estimate = measure_completed(completed, partial if hull_with_observed else None)
+            estimate = measure_completed(completed, partial if hull_with_observed else None, std_ratio=std_ratio)
             results.append(PairResult(path.stem, shape, int(visibility[1:]), 1000 * chamfer_l1_m(completed, complete),
                                       percentage_errors(estimate, morphology_of_points(complete)),
                                       percentage_errors(estimate, truths[shape])))

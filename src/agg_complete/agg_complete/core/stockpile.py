@@ -18,7 +18,7 @@ from agg_core.gradation import STANDARD_BINS, Gradation, MetricSummary, gradatio
 from agg_core.morphology3d import Morphology3D, MorphologyError
 from agg_core.units import WATER_DENSITY_KG_M3
 
-from agg_complete.core.completion import measure_completed, without_stray_points
+from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed, without_stray_points
 from agg_complete.core.shape_percentage import DEFAULT_SP_THRESHOLD, shape_percentage
 
 __all__ = ["VOLUME_CORRECTIONS", "CompletedRock", "StockpileAnalysis", "StockpileConfig", "analyse_instances",
@@ -83,12 +83,16 @@ class StockpileConfig:
     # the observed (cleaned) points join the completed ones in the measured hull
     # (measure_completed); chosen on the validation piles and the training pairs (README)
     hull_with_observed: bool = True
+    # the completed cloud's stray points (the point deconvolution's scatter) are dropped
+    # beyond this many sigmas before the hull is measured (measure_completed)
+    completed_std_ratio: float = STRAY_STD_RATIO
 
     def __post_init__(self) -> None:
         if not 1 <= self.completion_views <= 16:
             raise ValueError(f"completion_views {self.completion_views}: must lie in [1, 16]")
-        if not self.partial_std_ratio > 0:
-            raise ValueError(f"partial_std_ratio {self.partial_std_ratio}: must be positive")
+        for name in ("partial_std_ratio", "completed_std_ratio"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} {getattr(self, name)}: must be positive")
         if not 0.0 <= self.sp_threshold <= 1.0:
             raise ValueError(f"sp_threshold {self.sp_threshold}: must lie in [0, 1]")
         if not 0.0 <= self.min_instance_score <= 1.0:
@@ -176,7 +180,8 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
     for rock, observed, completed in zip(to_complete, inputs, completer.complete(inputs, views)):
         rock.completed = completed
         try:
-            rock.morphology = measure_completed(completed, observed if config.hull_with_observed else None)
+            rock.morphology = measure_completed(completed, observed if config.hull_with_observed else None,
+                                                std_ratio=config.completed_std_ratio)
         except (MorphologyError, ValueError) as error:      # qhull raises ValueError subclasses
             rock.diagnostic = f"completed shape not measurable: {error}"
             continue

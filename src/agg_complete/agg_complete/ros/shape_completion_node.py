@@ -58,6 +58,7 @@ class ShapeCompletionParameters:
     partial_std_ratio: float = StockpileConfig.partial_std_ratio
     completion_views: int = StockpileConfig.completion_views
     hull_with_observed: bool = StockpileConfig.hull_with_observed
+    completed_std_ratio: float = StockpileConfig.completed_std_ratio
     sample_id: str = ""
     max_points_per_rock: int = 200_000
     queue_depth: int = 2
@@ -79,6 +80,7 @@ _DESCRIPTIONS = {
     "partial_std_ratio": "a point is a stray one beyond this many sigmas of the mean distance to its 20 neighbours",
     "completion_views": "turns about the vertical each accepted rock is completed from, united (1: one pass)",
     "hull_with_observed": "measure each rock's hull over its completed and its observed points (else completed only)",
+    "completed_std_ratio": "a completed point is a stray one beyond this many sigmas (dropped before the hull)",
     "sample_id": "sample name in the gradation reports (empty: the instances' frame)",
     "max_points_per_rock": "larger instances are thinned (farthest points) before the shape percentage",
     "queue_depth": "instance arrays waiting to be completed; beyond it one is dropped (counted, diagnosed)",
@@ -99,7 +101,8 @@ class ShapeCompletionNode(Node):
                                           volume_correction=p.volume_correction, clean_partial=p.clean_partial,
                                           partial_std_ratio=p.partial_std_ratio,
                                           completion_views=p.completion_views,
-                                          hull_with_observed=p.hull_with_observed)
+                                          hull_with_observed=p.hull_with_observed,
+                                          completed_std_ratio=p.completed_std_ratio)
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from None
         if p.sp_directions < 10 or p.min_points < 10 or p.max_points_per_rock < p.min_points:
