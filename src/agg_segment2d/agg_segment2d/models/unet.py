@@ -181,8 +181,9 @@ class UNetSegmenter:
         """flip_average: the network also sees the photo mirrored left to right and its outputs
         (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
         validation +0.8 / +0.4 points completeness / precision and +2 AP at 640 x 480 and at
-        1024 x 768, for a second network pass (about +0.55 s per 1024 x 768 on 2 cores, over
-        the 1 s budget: off by default). Mirroring top to bottom as well was worse (the
+        1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores: 1.21 s against
+        0.87 s per 1024 x 768 photo, over the 1 s budget: off by default). Mirroring top to
+        bottom as well was worse (the
         renderer's and a real camera's light and gravity have an up)."""
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         model, stored, self.metadata = load_unet(weights, device=self.device)
