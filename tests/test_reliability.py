@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from agg_core.bag import BagReader
 from agg_core.ros.convert import stamp_to_ns
 from agg_core.testing import read_bag_messages
@@ -39,8 +38,10 @@ def test_node_killed_mid_replay_comes_back_with_its_calibration(harness, tmp_pat
         pid = int(re.search(r"pid (\d+)", launch.wait_for_line("started three_view", 30)).group(1))
         launch.wait_for_line("three-view rig on", 60)
         recorder, output = harness.start_recorder(["/conveyor/particle_volume"])
-        # 2.5 s between triplets: calibration, rock o0, o1, o2, calibration, rock ...
-        player = harness.agg("play", str(CONVEYOR_BAG), "--rate", "0.2", "--wait-for-subscribers", "60", name="player")
+        # 5 s between triplets: calibration, rock o0, o1, o2, calibration, rock ... The restarted
+        # node must be up and subscribed before o2, 10 s after the kill; at 2.5 s between
+        # triplets a slow restart (process start, imports, discovery) once missed it in make test
+        player = harness.agg("play", str(CONVEYOR_BAG), "--rate", "0.1", "--wait-for-subscribers", "60", name="player")
         launch.wait_for_line("rock 1 at", 60)
         os.kill(pid, signal.SIGKILL)                                   # mid-replay, after the first rock
         launch.wait_for_line("restarting three_view", 30)

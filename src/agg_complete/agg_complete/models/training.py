@@ -19,8 +19,14 @@ from agg_core.errors import AggError
 from agg_core.pointsampling import farthest_point_indices, resample_points
 from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
 
-from agg_complete.models.snowflake import (SnowflakeConfig, SnowflakeNet, chamfer_l1, load_snowflake, normalise_partial,
-                                           save_snowflake)
+from agg_complete.models.snowflake import (
+    SnowflakeConfig,
+    SnowflakeNet,
+    chamfer_l1,
+    load_snowflake,
+    normalise_partial,
+    save_snowflake,
+)
 
 __all__ = ["PairSet", "TrainConfig", "load_split", "pair_files", "train"]
 

@@ -60,7 +60,8 @@ class PointGroupConfig:
     grow_max_gap: float = 2.0                          # ... if shifted within this many rock radii of its centre
     lift_radius_m: float = 0.02                        # > 0: points standing off the ground join the rock this near
     lift_noise_sigmas: float = 3.0                     # ... standing off = this many ground-noise sigmas above the plane
-    ground_band_sigmas: float = 3.0                    # > 0: rock points within this many ground-noise sigmas of the plane go to the ground
+    # > 0: rock points within this many ground-noise sigmas of the plane go to the ground
+    ground_band_sigmas: float = 3.0
     vote_neighbours: int = 4                           # > 0: a rock point outvoted by its nearest points takes their rock
     # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 3 chosen
     # on the validation piles (`agg eval seg3d --set test_time_turns=N`, box completeness / IoU

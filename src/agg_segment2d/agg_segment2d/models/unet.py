@@ -43,8 +43,8 @@ class UNetConfig:
     min_area_px: int = 12           # instances smaller than this are dropped (native pixels)
     # photos whose short side is below this are enlarged to it for the network, whose outputs
     # are then averaged back to the photo's pixels and decoded there (0: never); larger photos
-    # are left as they are. 720 chosen on the validation split: at 640 x 480 the committed
-    # weights reach 88.7 / 83.7% with it against 86.7 / 81.9% without (README)
+    # are left as they are. 720 chosen on the validation split: at 640 x 480 the stage-4
+    # weights reached 88.7 / 83.7% with it against 86.7 / 81.9% without (README)
     min_side_px: int = 720
 
 
@@ -180,9 +180,9 @@ class UNetSegmenter:
                  flip_average: bool = False):
         """flip_average: the network also sees the photo mirrored left to right and its outputs
         (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
-        validation +0.8 / +0.4 points completeness / precision and +2 AP at 640 x 480 and at
-        1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores: 1.21 s against
-        0.87 s per 1024 x 768 photo, over the 1 s budget: off by default). Mirroring top to
+        validation (stage-4 weights) +0.8 / +0.4 points completeness / precision and +2 AP at
+        640 x 480 and at 1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores:
+        1.27 s against 0.80 s per 1024 x 768 photo, over the 1 s budget: off by default). Mirroring top to
         bottom as well was worse (the
         renderer's and a real camera's light and gravity have an up)."""
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
