@@ -182,9 +182,9 @@ class UNetSegmenter:
         (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
         validation (stage-4 weights) +0.8 / +0.4 points completeness / precision and +2 AP at
         640 x 480 and at 1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores:
-        1.27 s against 0.80 s per 1024 x 768 photo, over the 1 s budget: off by default). Mirroring top to
-        bottom as well was worse (the
-        renderer's and a real camera's light and gravity have an up)."""
+        1.27 s against 0.80 s per 1024 x 768 photo, over the 1 s budget: off by default).
+        Mirroring top to bottom as well was worse (the renderer's and a real camera's light and
+        gravity have an up)."""
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         model, stored, self.metadata = load_unet(weights, device=self.device)
         self.model = fuse_for_inference(model)
