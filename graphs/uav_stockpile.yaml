@@ -20,6 +20,8 @@ nodes:
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
       dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer rock surfaces
+      dense_average: true             # one surface layer (the agreeing views' mean), not each view's noisy copy
+      dense_min_consistent_views: 3   # a point needs 3 agreeing views: less of the noisy shell on rock flanks
       crop_radius_m: 1.2             # the pile and a ring of ground around it
       density_per_m2: 25000.0        # the seed's segmentation density
       remove_ground: true            # the reconstructed ground is not what PointGroup learnt from LiDAR scans

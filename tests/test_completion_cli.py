@@ -63,6 +63,10 @@ def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_pa
 def test_the_commands_name_bad_input(harness, tmp_path):
     code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a piles dataset" in output
+    code, output = harness.run_agg("eval", "stockpile", "--quiet")
+    assert code != 0 and "give --dataset (simulated pile scans) or --uav-seeds" in output
+    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--min-consistent-views", "0", "--quiet")
+    assert code != 0 and "--min-consistent-views: min_consistent_views=0: at least 1" in output
     code, output = harness.run_agg("eval", "completion", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a shape-pair dataset" in output
     code, output = harness.run_agg("train", "completion", "--dataset", str(tmp_path), "--out", str(tmp_path / "w.pt"),

@@ -11,9 +11,16 @@ import pytest
 from agg_capture.core.datasets import orbit_capture
 from agg_capture.core.references import calibration_ball
 from agg_capture.core.sensors import Camera, RenderStyle, SceneGeometry, render
+from agg_recon3d.core.dense import DenseConfig, dense_cpu
 from agg_recon3d.core.keyframes import KeyframeSelector
 from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame
-from agg_recon3d.core.multiview_eval import evaluate_reconstruction, marker_config_from_truth
+from agg_recon3d.core.multiview_eval import (
+    evaluate_metric_cloud,
+    evaluate_reconstruction,
+    label_points_by_rock,
+    marker_config_from_truth,
+    marker_to_world,
+)
 from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct, transform_sfm
 from agg_recon3d.core.sfm import SfmResult, SfmView, run_sfm
 
@@ -58,6 +65,38 @@ def test_ground_removal_and_density_normalisation_for_segmentation(orbit, views,
     assert np.percentile(thinned.xyz[:, 2], 5) > 0.005           # what is left stands on the ground
     cells = np.unique(np.floor(thinned.xyz / (1 / np.sqrt(25_000))).astype(int), axis=0)
     assert len(cells) == len(thinned.xyz)                       # one point per density voxel
+
+
+def test_averaged_fusion_gives_one_thinner_surface_layer(orbit, views, reconstruction):
+    # the same poses fused twice: each view's own points, and the agreeing views' mean
+    metric = transform_sfm(reconstruction.sfm, reconstruction.markers.transform)
+    errors = {}
+    for average in (False, True):
+        dense = dense_cpu(views, metric, DenseConfig(average_consistent=average, voxel=0.002))
+        errors[average] = evaluate_metric_cloud(dense.xyz, {}, orbit.truth(), orbit.surface_mesh())
+    # 3.4 -> 2.5 mm when written
+    assert errors[True]["surface_error_median_mm"] < 0.85 * errors[False]["surface_error_median_mm"]
+    assert errors[True]["surface_error_p95_mm"] < errors[False]["surface_error_p95_mm"]
+
+
+def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):
+    # points on a rock's true surface (and 5 mm off it) take its id, points on the ground 0:
+    # the per-point truth `agg eval stockpile --uav-seeds` and the demo's report match by
+    truth = orbit.truth()
+    origin = marker_to_world(np.zeros((1, 3)), truth)[0]
+    basis = marker_to_world(np.eye(3), truth) - origin
+    def to_marker(world):
+        return (world - origin) @ np.linalg.inv(basis)
+    index = int(np.argmax([i.translation[2] for i in orbit.scene.instances]))     # the top rock: seen, not buried
+    vertices, _ = orbit.scene.instance_mesh(index)
+    centre = vertices.mean(axis=0)
+    outward = (vertices - centre) / np.linalg.norm(vertices - centre, axis=1, keepdims=True)
+    on_rock = np.concatenate([vertices[::10], vertices[::10] + 0.005 * outward[::10]])
+    ground = np.array([[1.4, 1.4, 0.0], [-1.4, 1.3, 0.002]])
+    labels = label_points_by_rock(to_marker(np.concatenate([on_rock, ground])), truth, orbit.scene)
+    rock_id = orbit.scene.instances[index].instance_id
+    assert np.mean(labels[: len(on_rock)] == rock_id) > 0.95
+    assert (labels[len(on_rock):] == 0).all()
 
 
 def test_transforming_the_sfm_keeps_every_projection(reconstruction):

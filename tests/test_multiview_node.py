@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from agg_capture.core.datasets import orbit_capture
 from agg_core.bag import BagWriter, message_definition
 from agg_core.bag.qos import RELIABLE_VOLATILE
@@ -119,11 +120,15 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
     assert counters["received"] == 15 and counters["diagnosed"] == 5 and counters["answered"] == 10
 
 
-def test_a_bad_parameter_stops_the_node_with_the_reason(harness):
+@pytest.mark.parametrize(("parameters", "reason"), [
+    ({"scale_reference": "tape measure"}, "parameter scale_reference='tape measure': choose markers, ball, none"),
+    ({"dense_min_consistent_views": 0}, "parameters: min_consistent_views=0: at least 1"),
+], ids=["scale_reference", "dense_min_consistent_views"])
+def test_a_bad_parameter_stops_the_node_with_the_reason(harness, parameters, reason):
     from agg_core.errors import ExitCode
 
-    graph = _graph(scale_reference="tape measure")
+    graph = _graph(**parameters)
     launch = harness.launch(graph)
     assert launch.wait(60) == ExitCode.NODE_DIED
-    assert "parameter scale_reference='tape measure': choose markers, ball, none" in launch.output
+    assert reason in launch.output
     assert "Traceback" not in launch.output

@@ -35,32 +35,18 @@ def _truth_rocks(lidar_bag: Path) -> dict[int, dict]:
     return {int(r["instance_id"]): r for r in rocks}
 
 
-def _uav_scan(recorded_bag: Path, uav_bag: Path, document: dict):
+def _uav_scan(recorded_bag: Path, document: dict):
     """The reconstructed cloud the graph segmented (recorded /recon/cloud, marker frame) and
-    a true rock id per point: the rock whose true surface is within 5 mm (0: ground or none)."""
-    import open3d as o3d
+    a true rock id per point (label_points_by_rock; 0: ground or none)."""
     from agg_capture.core.datasets import orbit_capture
-    from agg_capture.core.sensors import RENDER_FACES
-    from agg_recon3d.core.multiview_eval import marker_to_world
+    from agg_recon3d.core.multiview_eval import label_points_by_rock
 
     clouds = read_bag_messages(recorded_bag, ["/recon/cloud"]).of("/recon/cloud")
     if not clouds:
         return None
     xyz = pointcloud2_to_xyz(clouds[-1], skip_nans=False).astype(float)
-    world = marker_to_world(xyz, document)
     scene = orbit_capture(**document["capture"], render=False).scene
-    raycaster = o3d.t.geometry.RaycastingScene()
-    ids = []
-    for index, instance in enumerate(scene.instances):
-        vertices, faces = scene.instance_mesh(index, faces=RENDER_FACES)
-        raycaster.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
-        ids.append(instance.instance_id)
-    closest = raycaster.compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
-    distance = np.linalg.norm(closest["points"].numpy() - world, axis=1)
-    labels = np.asarray(ids, np.int64)[closest["geometry_ids"].numpy().astype(np.int64)]
-    # a point belongs to the nearest rock when that rock is nearer than the ground and within
-    # 15 mm (the reconstruction's 95th-percentile surface error), else to the ground
-    return xyz, np.where((distance < 0.015) & (distance < np.abs(world[:, 2])), labels, 0)
+    return xyz, label_points_by_rock(xyz, document, scene)
 
 
 def main() -> int:
@@ -76,7 +62,7 @@ def main() -> int:
         return 1
     document = json.loads((args.lidar_bag / "ground_truth.json").read_text())
     if "capture" in document:            # a UAV orbit: the graph segmented its own reconstruction
-        found = _uav_scan(args.recorded, args.lidar_bag, document)
+        found = _uav_scan(args.recorded, document)
         if found is None:
             print("no /recon/cloud recorded")
             return 1

@@ -5,6 +5,13 @@ rocks and at each shape-percentage level; the SP threshold's row is the headline
 
     agg eval stockpile --dataset data/piles_test
     agg eval stockpile --dataset data/piles_test --segmentation truth
+    agg eval stockpile --uav-seeds 1 2         # simulated UAV orbits, reconstructed first
+
+With --uav-seeds each pile is a simulated UAV orbit (the bundled bag's capture: 24 JPEG
+images of 1024 x 768 on two orbits around a 100-rock RR3 pile, `orbit_capture` with that
+seed; the bag is seed 0), reconstructed as graphs/uav_stockpile.yaml does (markers, full-
+resolution dense stereo, crop, ground removal, 25,000 points/m^2), each point labelled with
+the nearest true rock within 15 mm, then segmented, completed and matched like a scan.
 """
 
 from __future__ import annotations
@@ -24,7 +31,13 @@ _SHORT = {"equivalent_spherical_diameter_m": "ESD", "shortest_dimension_m": "a",
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, help="folder written by `agg sim piles` (or of several)")
+    parser.add_argument("--dataset", type=Path, help="folder written by `agg sim piles` (or of several)")
+    parser.add_argument("--uav-seeds", type=int, nargs="+", metavar="SEED",
+                        help="instead of --dataset: simulated UAV orbits of these seeds, reconstructed first")
+    parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction, default=True,
+                        help="with --uav-seeds: dense fusion averages the agreeing views' points (the UAV graph's)")
+    parser.add_argument("--min-consistent-views", type=int, default=3,
+                        help="with --uav-seeds: dense fusion's agreeing views per point (the UAV graph's 3)")
     parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
     parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
     parser.add_argument("--seg-set", action="append", default=[], metavar="FIELD=VALUE",
@@ -61,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
     from agg_complete.core.stockpile import StockpileConfig
     from agg_complete.core.validation import SP_LEVELS, summarise_rocks, validate_pile
 
-    folders = dataset_folders(args.dataset)
-    if not folders:
+    if (args.dataset is None) == (args.uav_seeds is None):
+        raise UsageError("give --dataset (simulated pile scans) or --uav-seeds (simulated UAV orbits), one of them")
+    folders = dataset_folders(args.dataset) if args.dataset is not None else []
+    if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
     try:
@@ -84,10 +99,17 @@ def run(args: argparse.Namespace) -> int:
         decoding = parse_decoding_settings(args.seg_set, "--seg-set")
         segmenter = make_segmenter(args.segmentation, args.seg_weights, **decoding)
     completer = ShapeCompleter(args.weights)
-    scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
     piles = []
+    if args.uav_seeds is not None:
+        from agg_complete.core.validation import validate_cloud
+
+        for name, xyz, labels, records in _uav_clouds(args):
+            piles.append(validate_cloud(name, "uav_RR3", xyz, labels, records, segmenter, completer, config))
+    scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
     for folder, scene in tqdm(scenes, desc="piles", unit="pile", disable=args.quiet, file=sys.stderr):
         piles.append(validate_pile(scene, pile_kind(folder), segmenter, completer, config))
+    if not piles:
+        raise UsageError("no pile could be evaluated")
     rocks = [rock for pile in piles for rock in pile.rocks]
     levels = sorted(set(SP_LEVELS) | {args.sp_threshold})
     print(f"{'pile':12} {'kind':10} {'truth':>6} {'inst':>6} {'matched':>8} {'accepted':>8} {'seg s':>6} {'compl s':>8}")
@@ -130,3 +152,33 @@ def run(args: argparse.Namespace) -> int:
                               "min_instance_score": args.min_instance_score, "table": table, "unfiltered": unfiltered,
                               "piles": [asdict(p) for p in piles]})
     return 0
+
+
+def _uav_clouds(args: argparse.Namespace):
+    """(name, reconstructed xyz in the marker frame, true rock id per point, truth records) per
+    UAV orbit seed; an orbit that does not reconstruct is reported and skipped."""
+    from agg_capture.core.datasets import orbit_capture
+    from agg_recon3d.core.dense import DenseConfig
+    from agg_recon3d.core.multiview_eval import label_points_by_rock, marker_config_from_truth, orbit_views
+    from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
+
+    try:
+        dense = DenseConfig(scale=1.0, average_consistent=args.dense_average,
+                            min_consistent_views=args.min_consistent_views)
+    except ValueError as error:
+        raise UsageError(f"--min-consistent-views: {error}") from None
+    for seed in args.uav_seeds:
+        capture = orbit_capture(seed, images=24, width=1024, height=768, mix="RR3", rocks=100)
+        truth = capture.truth()
+        # graphs/uav_stockpile.yaml's reconstruction settings
+        config = ReconstructionConfig(dense=dense, markers=marker_config_from_truth(truth), remove_ground=True,
+                                      ground_height_m=0.008, density_per_m2=25000.0, crop_radius_m=1.2)
+        reconstruction = reconstruct(orbit_views(capture), config)
+        if not reconstruction.ok:
+            print(f"uav orbit seed {seed}: not reconstructed: {reconstruction.message}", file=sys.stderr)
+            continue
+        labels = label_points_by_rock(reconstruction.xyz, truth, capture.scene)
+        if not args.quiet:
+            print(f"uav orbit seed {seed}: {len(reconstruction.sfm.registered)}/{len(capture.cameras)} registered, "
+                  f"{len(reconstruction.xyz)} points, {int((labels > 0).sum())} on a true rock", file=sys.stderr)
+        yield f"uav_{seed:03d}", reconstruction.xyz, labels, truth["instances"]

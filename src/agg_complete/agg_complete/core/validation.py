@@ -18,7 +18,7 @@ from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, percentage_err
 
 from agg_complete.core.stockpile import StockpileConfig, analyse_instances
 
-__all__ = ["MatchedRock", "PileValidation", "SP_LEVELS", "summarise_rocks", "validate_pile"]
+__all__ = ["MatchedRock", "PileValidation", "SP_LEVELS", "summarise_rocks", "validate_cloud", "validate_pile"]
 
 SP_LEVELS = (0.0, 0.5, 0.6, 0.7, 0.75, 0.8, 0.85)
 _MORPHOLOGY_FIELDS = {f.name for f in fields(Morphology3D)}
@@ -51,12 +51,22 @@ class PileValidation:
 
 
 def validate_pile(scene: Path, kind: str, segmenter, completer, config: StockpileConfig) -> PileValidation:
-    """segmenter None: the scan's true labels stand in for the segmentation."""
-    from agg_seg3d.core.stockpile_cloud import segment_cloud
-
+    """One `agg sim piles` scan (scene_*.npz and its .json); segmenter None: the scan's true
+    labels stand in for the segmentation."""
     with np.load(scene) as data:
         xyz, truth_labels = data["xyz"].astype(np.float64), data["instance_id"].astype(np.int64)
-    truth = {r["instance_id"]: r for r in json.loads(scene.with_suffix(".json").read_text())["instances"]}
+    records = json.loads(scene.with_suffix(".json").read_text())["instances"]
+    return validate_cloud(scene.stem, kind, xyz, truth_labels, records, segmenter, completer, config)
+
+
+def validate_cloud(name: str, kind: str, xyz: np.ndarray, truth_labels: np.ndarray, records: list[dict], segmenter,
+                   completer, config: StockpileConfig) -> PileValidation:
+    """Any pile cloud with a true rock id per point (0: ground or none) and the rocks' truth
+    records (instance_id, particle_id, morphology, mass_kg): a simulated scan, or a
+    reconstruction labelled from its scene."""
+    from agg_seg3d.core.stockpile_cloud import segment_cloud
+
+    truth = {r["instance_id"]: r for r in records}
     started = time.perf_counter()
     if segmenter is None:
         labels, scores = truth_labels.copy(), {}
@@ -71,7 +81,7 @@ def validate_pile(scene: Path, kind: str, segmenter, completer, config: Stockpil
     analysis = analyse_instances(instances, completer, config, scores=scores)
     seconds_complete = time.perf_counter() - started
     by_id = {rock.instance_id: rock for rock in analysis.rocks}
-    result = PileValidation(scene.stem, kind, len(truth_ids), len(predicted_ids), 0, analysis.completed_count,
+    result = PileValidation(name, kind, len(truth_ids), len(predicted_ids), 0, analysis.completed_count,
                             seconds_segment, seconds_complete)
     for p, t, value in pairs:
         rock = by_id[int(predicted_ids[p])]
@@ -81,7 +91,7 @@ def validate_pile(scene: Path, kind: str, segmenter, completer, config: Stockpil
         true_morphology = Morphology3D(**{k: v for k, v in record["morphology"].items() if k in _MORPHOLOGY_FIELDS})
         errors = percentage_errors(rock.morphology, true_morphology)
         errors["mass_kg"] = 100.0 * (rock.mass_kg / float(record["mass_kg"]) - 1.0)
-        result.rocks.append(MatchedRock(scene.stem, int(truth_ids[t]), record["particle_id"], rock.shape_percentage,
+        result.rocks.append(MatchedRock(name, int(truth_ids[t]), record["particle_id"], rock.shape_percentage,
                                         value, rock.accepted, rock.instance_score, errors,
                                         100.0 * (rock.corrected_volume_m3 / true_morphology.volume_m3 - 1)))
     result.matched = len(result.rocks)

@@ -38,6 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", type=Path, help="with --results: the replayed bag's folder (its ground_truth.json)")
     parser.add_argument("--namespace", default="/recon", help="with --results: the node's namespace")
     parser.add_argument("--dense-scale", type=float, default=0.5, help="image scale for dense stereo")
+    parser.add_argument("--min-consistent-views", type=int, default=2,
+                        help="dense fusion: other views whose depth must agree before a point is kept")
+    parser.add_argument("--dense-average", action="store_true",
+                        help="dense fusion: each kept point is the mean of the agreeing views' points")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
@@ -63,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
     print(_header())
     for folder in folders:
         views, truth = load_orbit(folder)
-        config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=DenseConfig(scale=args.dense_scale),
+        dense = DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
+                            average_consistent=args.dense_average)
+        config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=dense,
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
         reconstruction = reconstruct(views, config)
@@ -85,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
         mean["scale_error_pct"] = float(np.mean([abs(r["scale_error_pct"]) for r in rows if "scale_error_pct" in r]))
     print(_format(mean) + "   (scale error: mean of absolute values)")
     print(f"{len(rows)} orbits of {rows[0]['images']} images {rows[0]['width']}x{rows[0]['height']}; dense scale "
-          f"{args.dense_scale}; surface error = distance of every reconstructed point to the true surface, "
+          f"{args.dense_scale}, fusion {'averaged' if args.dense_average else 'single views'}, "
+          f"{args.min_consistent_views} consistent views; surface error = distance of every reconstructed point to "
+          "the true surface, "
           "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm")
     if args.json:
         dump_json(args.json, {"orbits": rows, "mean": mean, "dense_scale": args.dense_scale,

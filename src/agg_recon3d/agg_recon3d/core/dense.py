@@ -11,7 +11,10 @@ CPU path, per reference image:
    averaged);
 4. fusion with a geometric consistency check: a pixel's 3D point is kept only when at least
    `min_consistent_views` other views' depth maps see the same depth there (relative
-   tolerance), which removes the mismatches SGBM makes on occlusions and textureless areas.
+   tolerance), which removes the mismatches SGBM makes on occlusions and textureless areas;
+   with `average_consistent` the kept point is the mean of its own and the agreeing views'
+   points (as COLMAP's stereo fusion does), so the surface comes out as one layer rather
+   than one noisy copy per view.
 No maintained library offers CPU multi-view stereo from known poses in Python (OpenMVS and
 COLMAP's CPU fallback are not packaged here), hence this composition of OpenCV steps.
 """
@@ -40,6 +43,12 @@ class DenseConfig:
     min_consistent_views: int = 2        # other views that must agree with a point
     depth_tolerance: float = 0.005       # relative depth agreement for consistency
     max_disparities: int = 384           # cap of the SGBM search range (px at `scale`)
+    # fused point = mean of the agreeing views' points: more accurate, less complete. On the
+    # simulated orbits (`agg eval recon --dataset data/orbits_test [--dense-average]`) surface
+    # error median / p95 3.67 / 11.1 -> 3.35 / 10.0 mm but completeness at 5 mm 82.9 -> 62.9%
+    # (each view's scatter also reaches true surface that the mean misses); through the stockpile
+    # chain the thinner rock surfaces give better sizes (graphs/uav_stockpile.yaml turns it on)
+    average_consistent: bool = False
     voxel: float = 0.0                   # output thinning edge in pose units (0: none)
 
     def __post_init__(self):
@@ -47,6 +56,10 @@ class DenseConfig:
             raise ValueError(f"scale={self.scale}: 0.1-1")
         if self.block_size % 2 == 0 or self.block_size < 3:
             raise ValueError(f"block_size={self.block_size}: odd, at least 3")
+        if self.min_consistent_views < 1:
+            raise ValueError(f"min_consistent_views={self.min_consistent_views}: at least 1")
+        if not 0 < self.depth_tolerance < 0.1:
+            raise ValueError(f"depth_tolerance={self.depth_tolerance}: relative, in (0, 0.1)")
 
 
 @dataclass
@@ -214,6 +227,10 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
         cam = np.stack([(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z], axis=1)
         world = (cam - sfm.translations[name]) @ sfm.rotations[name]      # R^T (x - t)
         support = np.zeros(len(world), int)
+        # the agreeing views' own points are averaged into the fused one (COLMAP's fusion does
+        # the same): depth noise shrinks by the square root of the support instead of every
+        # view adding its own noisy copy of the surface (a thick shell)
+        fused_sum = world.copy()
         for other, other_depth in depths.items():
             if other == name:
                 continue
@@ -229,7 +246,15 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
             seen = other_depth[vo[index].astype(int), uo[index].astype(int)]
             agree = np.abs(seen - zo[index]) <= config.depth_tolerance * zo[index]
             support[index[agree]] += 1
+            if config.average_consistent:
+                hit = index[agree]
+                pixel_x, pixel_y, other_z = uo[hit], vo[hit], seen[agree]
+                other_cam = np.stack([(pixel_x - k2[0, 2]) * other_z / k2[0, 0],
+                                      (pixel_y - k2[1, 2]) * other_z / k2[1, 1], other_z], axis=1)
+                fused_sum[hit] += (other_cam - sfm.translations[other]) @ sfm.rotations[other]
         keep = support >= config.min_consistent_views
+        if config.average_consistent:
+            world = fused_sum / (support[:, None] + 1)
         xyz_all.append(world[keep])
         rgb_all.append(rgb[v[keep], u[keep]])
         support_all.append(support[keep])

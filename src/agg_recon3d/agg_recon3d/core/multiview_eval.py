@@ -23,8 +23,12 @@ from agg_recon3d.core.markers import MarkerConfig, marker_frame_transform
 from agg_recon3d.core.reconstruction import Reconstruction
 from agg_recon3d.core.sfm import SfmView
 
-__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "load_orbit", "marker_config_from_truth",
-           "marker_to_world"]
+__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "label_points_by_rock", "load_orbit",
+           "marker_config_from_truth", "marker_to_world", "orbit_views"]
+
+# a reconstructed point belongs to the nearest true rock within this distance (about the
+# reconstruction's 95th-percentile surface error), else to the ground
+ROCK_LABEL_DISTANCE_M = 0.015
 
 
 def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
@@ -39,6 +43,38 @@ def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
         views.append(SfmView(camera["name"], cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.asarray(camera["k"], float),
                              stamp_ns=index))
     return views, truth
+
+
+def orbit_views(capture, jpeg_quality: int | None = 95) -> list[SfmView]:
+    """The renders of an `orbit_capture` as SfM views in flight order, JPEG-compressed and
+    decoded first (as a UAV camera and the bundled bag deliver them; None: lossless)."""
+    views = []
+    for index, (camera, output) in enumerate(zip(capture.cameras, capture.renders)):
+        rgb = output["rgb"]
+        if jpeg_quality is not None:
+            _, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+            rgb = cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        views.append(SfmView(camera.name, rgb, np.asarray(camera.k, float), stamp_ns=index))
+    return views
+
+
+def label_points_by_rock(xyz: np.ndarray, truth: dict, scene) -> np.ndarray:
+    """A true rock id per reconstructed point (marker ground frame): the nearest rock of the
+    pile `scene` when it is within ROCK_LABEL_DISTANCE_M and nearer than the ground, else 0.
+    The per-point truth a reconstruction lacks, for matching its instances to the rocks."""
+    from agg_capture.core.sensors import RENDER_FACES
+
+    world = marker_to_world(np.asarray(xyz, float), truth)
+    raycaster = o3d.t.geometry.RaycastingScene()
+    ids = []
+    for index, instance in enumerate(scene.instances):
+        vertices, faces = scene.instance_mesh(index, faces=RENDER_FACES)
+        raycaster.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
+        ids.append(instance.instance_id)
+    closest = raycaster.compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
+    distance = np.linalg.norm(closest["points"].numpy() - world, axis=1)
+    labels = np.asarray(ids, np.int64)[closest["geometry_ids"].numpy().astype(np.int64)]
+    return np.where((distance < ROCK_LABEL_DISTANCE_M) & (distance < np.abs(world[:, 2])), labels, 0)
 
 
 def marker_config_from_truth(truth: dict, base: MarkerConfig = MarkerConfig()) -> MarkerConfig:

@@ -81,6 +81,9 @@ class MultiviewParameters:
     max_image_size: int = 1600
     dense_method: str = "auto"
     dense_scale: float = 0.5
+    dense_min_consistent_views: int = 2
+    dense_depth_tolerance: float = 0.005
+    dense_average: bool = False
     voxel_m: float = 0.002
     remove_ground: bool = False
     ground_height_m: float = 0.01
@@ -112,6 +115,10 @@ _DESCRIPTIONS = {
     "max_image_size": "SIFT runs on images downscaled to this longest side (px)",
     "dense_method": "dense stereo: auto (COLMAP patch-match when pycolmap has CUDA, else CPU SGBM + fusion), cpu, colmap",
     "dense_scale": "CPU dense stereo: image scale (1: full resolution, slower)",
+    "dense_min_consistent_views": "CPU dense stereo: other views whose depth must agree before a point is kept",
+    "dense_depth_tolerance": "CPU dense stereo: relative depth agreement between views (0.005: 5 mm at 1 m)",
+    "dense_average": "CPU dense stereo: each kept point is the mean of the agreeing views' points (one surface "
+                     "layer: more accurate, less complete)",
     "voxel_m": "fused points merged per voxel of this edge (m)",
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
@@ -152,7 +159,9 @@ class MultiviewReconstructionNode(Node):
         try:
             self.config = ReconstructionConfig(
                 sfm=SfmConfig(matching=p.matching, max_image_size=p.max_image_size),
-                dense=DenseConfig(scale=p.dense_scale), scale_reference=p.scale_reference, dense_method=p.dense_method,
+                dense=DenseConfig(scale=p.dense_scale, min_consistent_views=p.dense_min_consistent_views,
+                                  depth_tolerance=p.dense_depth_tolerance, average_consistent=p.dense_average),
+                scale_reference=p.scale_reference, dense_method=p.dense_method,
                 markers=MarkerConfig(layout=p.marker_layout, blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
                                      marker_height_m=p.marker_height_m, turntable_side_m=p.turntable_side_m),
                 ball_diameter_m=p.ball_diameter_m, voxel_m=p.voxel_m, remove_ground=p.remove_ground,
