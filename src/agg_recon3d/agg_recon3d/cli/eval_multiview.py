@@ -63,12 +63,15 @@ def run(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: no orbit_*/truth.json (make one with `agg sim orbits`)")
     folders = folders[: args.limit] if args.limit else folders
+    try:
+        dense = DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
+                            average_consistent=args.dense_average)
+    except ValueError as error:
+        raise UsageError(f"dense stereo options: {error}") from None
     rows = []
     print(_header())
     for folder in folders:
         views, truth = load_orbit(folder)
-        dense = DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
-                            average_consistent=args.dense_average)
         config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=dense,
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
