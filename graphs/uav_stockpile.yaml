@@ -19,6 +19,7 @@ nodes:
       blue_yellow_m: 2.2627
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
+      sfm_threads: 1                 # the same poses on every run (threaded matching/BA differ slightly), ~10 s more
       dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer rock surfaces
       dense_average: true             # one surface layer (the agreeing views' mean), not each view's noisy copy
       dense_min_consistent_views: 3   # a point needs 3 agreeing views: less of the noisy shell on rock flanks

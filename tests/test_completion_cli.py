@@ -5,6 +5,7 @@ on a simulated pile with its per-rock truth (true labels and PointGroup), and th
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -65,8 +66,17 @@ def test_the_commands_name_bad_input(harness, tmp_path):
     assert code != 0 and "not a piles dataset" in output
     code, output = harness.run_agg("eval", "stockpile", "--quiet")
     assert code != 0 and "give --dataset (simulated pile scans) or --uav-seeds" in output
-    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--min-consistent-views", "0", "--quiet")
+    uav_graph = str(Path(__file__).resolve().parents[1] / "graphs" / "uav_stockpile.yaml")
+    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", uav_graph,
+                                   "--min-consistent-views", "0", "--quiet")
     assert code != 0 and "--min-consistent-views: min_consistent_views=0: at least 1" in output
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tmp_path), "--no-dense-average", "--quiet")
+    assert code != 0 and "they need --uav-seeds" in output
+    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "none.yaml"))
+    assert code != 0 and "--graph" in output and "none.yaml" in output
+    (tmp_path / "lidar.yaml").write_text("nodes:\n  - name: idle\n    command: [sleep, '1']\n")
+    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "lidar.yaml"))
+    assert code != 0 and "has 0 multiview_reconstruction nodes" in output
     code, output = harness.run_agg("eval", "completion", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a shape-pair dataset" in output
     code, output = harness.run_agg("train", "completion", "--dataset", str(tmp_path), "--out", str(tmp_path / "w.pt"),

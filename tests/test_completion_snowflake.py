@@ -4,6 +4,8 @@ resumes from its checkpoint, deterministic by seed), weights round trip, bad wei
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -17,7 +19,8 @@ from agg_complete.models.snowflake import (
     normalise_partial,
     save_snowflake,
 )
-from agg_complete.models.training import TrainConfig, load_split, pair_files, train
+from agg_complete.models.training import TrainConfig, load_split, pair_files, support_gap, train
+from agg_core.directions import fibonacci_directions
 from agg_core.errors import AggError
 
 TINY = SnowflakeConfig(input_points=256, encoder_points=(64, 16), neighbours=8, shape_code=32, seeds=16,
@@ -46,6 +49,25 @@ def test_chamfer_is_zero_for_equal_clouds_and_grows_with_an_offset():
     assert float(chamfer_l1(cloud, cloud)) == pytest.approx(0.0, abs=1e-3)     # cdist by matrix products
     shifted = cloud + torch.tensor([0.1, 0.0, 0.0])
     assert 0.0 < float(chamfer_l1(cloud, shifted)) <= 0.1 + 1e-6
+
+
+def test_support_gap_measures_the_hull_extents(pairs, tmp_path):
+    """Zero for the same hull (an interior point added changes nothing), the scale gap for
+    a scaled cloud, and blind to what Chamfer sees: a cloud thinned inside its hull."""
+    directions = torch.as_tensor(fibonacci_directions(256), dtype=torch.float32)
+    cube = torch.tensor([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])[None]
+    with_interior = torch.cat([cube, torch.zeros(1, 1, 3)], dim=1)
+    assert float(support_gap(cube, with_interior, directions)) == pytest.approx(0.0, abs=1e-6)
+    support = (cube @ directions.T).max(dim=1).values.mean()
+    assert float(support_gap(1.1 * cube, cube, directions)) == pytest.approx(0.1 * float(support), rel=1e-5)
+    with pytest.raises(AggError, match="support_weight"):
+        train(Path("unused"), Path("unused.pt"), TrainConfig(support_weight=-1.0), TINY, progress=False)
+    config = TrainConfig(epochs=1, batch_size=4, learning_rate=3e-3, warmup_steps=2)
+    plain = train(pairs, tmp_path / "plain.pt", config, TINY, progress=False, log=lambda *_: None)
+    extents = train(pairs, tmp_path / "extents.pt", TrainConfig(**{**config.__dict__, "support_weight": 1.0}), TINY,
+                    progress=False, log=lambda *_: None)
+    assert extents["train_config"]["support_weight"] == 1.0
+    assert extents["history"][0]["loss"] > plain["history"][0]["loss"]       # the term adds to the same batches
 
 
 def test_normalisation_round_trips_and_bounds_the_partial():

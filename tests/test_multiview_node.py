@@ -123,7 +123,8 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
 @pytest.mark.parametrize(("parameters", "reason"), [
     ({"scale_reference": "tape measure"}, "parameter scale_reference='tape measure': choose markers, ball, none"),
     ({"dense_min_consistent_views": 0}, "parameters: min_consistent_views=0: at least 1"),
-], ids=["scale_reference", "dense_min_consistent_views"])
+    ({"sfm_threads": 0}, "parameters: threads=0: -1 (every core) or a positive count"),
+], ids=["scale_reference", "dense_min_consistent_views", "sfm_threads"])
 def test_a_bad_parameter_stops_the_node_with_the_reason(harness, parameters, reason):
     from agg_core.errors import ExitCode
 

@@ -34,10 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", type=Path, help="folder written by `agg sim piles` (or of several)")
     parser.add_argument("--uav-seeds", type=int, nargs="+", metavar="SEED",
                         help="instead of --dataset: simulated UAV orbits of these seeds, reconstructed first")
-    parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction, default=True,
-                        help="with --uav-seeds: dense fusion averages the agreeing views' points (the UAV graph's)")
-    parser.add_argument("--min-consistent-views", type=int, default=3,
-                        help="with --uav-seeds: dense fusion's agreeing views per point (the UAV graph's 3)")
+    parser.add_argument("--graph", type=Path, default=Path("graphs/uav_stockpile.yaml"),
+                        help="with --uav-seeds: the graph whose multiview_reconstruction parameters reconstruct the "
+                             "orbits (default graphs/uav_stockpile.yaml)")
+    parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction,
+                        help="with --uav-seeds: dense fusion averages the agreeing views' points (default: the graph's)")
+    parser.add_argument("--min-consistent-views", type=int,
+                        help="with --uav-seeds: dense fusion's agreeing views per point (default: the graph's)")
     parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
     parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
     parser.add_argument("--seg-set", action="append", default=[], metavar="FIELD=VALUE",
@@ -76,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
 
     if (args.dataset is None) == (args.uav_seeds is None):
         raise UsageError("give --dataset (simulated pile scans) or --uav-seeds (simulated UAV orbits), one of them")
+    if args.uav_seeds is None and (args.dense_average is not None or args.min_consistent_views is not None):
+        raise UsageError("--dense-average and --min-consistent-views set the UAV orbits' reconstruction: "
+                         "they need --uav-seeds")
+    reconstruction = _graph_reconstruction(args) if args.uav_seeds is not None else None
     folders = dataset_folders(args.dataset) if args.dataset is not None else []
     if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
@@ -103,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     if args.uav_seeds is not None:
         from agg_complete.core.validation import validate_cloud
 
-        for name, xyz, labels, records in _uav_clouds(args):
+        for name, xyz, labels, records in _uav_clouds(args, reconstruction):
             piles.append(validate_cloud(name, "uav_RR3", xyz, labels, records, segmenter, completer, config))
     scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
     for folder, scene in tqdm(scenes, desc="piles", unit="pile", disable=args.quiet, file=sys.stderr):
@@ -154,25 +161,48 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _uav_clouds(args: argparse.Namespace):
-    """(name, reconstructed xyz in the marker frame, true rock id per point, truth records) per
-    UAV orbit seed; an orbit that does not reconstruct is reported and skipped."""
-    from agg_capture.core.datasets import orbit_capture
-    from agg_recon3d.core.dense import DenseConfig
-    from agg_recon3d.core.multiview_eval import label_points_by_rock, marker_config_from_truth, orbit_views
-    from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
+def _graph_reconstruction(args: argparse.Namespace):
+    """ReconstructionParameters of the graph's multiview_reconstruction node (its inline
+    parameters over the node's defaults), with the command line's overrides."""
+    from dataclasses import fields, replace
+
+    from agg_core.errors import AggError
+    from agg_core.launch.graph import load_graph
+    from agg_recon3d.core.reconstruction import ReconstructionParameters
 
     try:
-        dense = DenseConfig(scale=1.0, average_consistent=args.dense_average,
-                            min_consistent_views=args.min_consistent_views)
+        graph = load_graph(args.graph)
+    except (AggError, OSError) as error:
+        raise UsageError(f"--graph {args.graph}: {error}") from None
+    nodes = [n for n in graph.nodes if n.ros and n.command and n.command[-1].endswith("multiview_reconstruction")]
+    if len(nodes) != 1:
+        raise UsageError(f"--graph {args.graph}: has {len(nodes)} multiview_reconstruction nodes, need one")
+    known = {f.name for f in fields(ReconstructionParameters)}
+    parameters = ReconstructionParameters(**{k: v for k, v in nodes[0].parameters.items() if k in known})
+    overrides = {"dense_average": args.dense_average, "dense_min_consistent_views": args.min_consistent_views}
+    parameters = replace(parameters, **{k: v for k, v in overrides.items() if v is not None})
+    try:
+        parameters.config()
     except ValueError as error:
-        raise UsageError(f"--min-consistent-views: {error}") from None
+        raise UsageError(f"--graph {args.graph} / --min-consistent-views: {error}") from None
+    return parameters
+
+
+def _uav_clouds(args: argparse.Namespace, parameters):
+    """(name, reconstructed xyz in the marker frame, true rock id per point, truth records) per
+    UAV orbit seed, reconstructed with the graph's settings and the scene's true marker
+    distances; an orbit that does not reconstruct is reported and skipped."""
+    from dataclasses import replace
+
+    from agg_capture.core.datasets import orbit_capture
+    from agg_recon3d.core.multiview_eval import label_points_by_rock, marker_config_from_truth, orbit_views
+    from agg_recon3d.core.reconstruction import reconstruct
+
     for seed in args.uav_seeds:
         capture = orbit_capture(seed, images=24, width=1024, height=768, mix="RR3", rocks=100)
         truth = capture.truth()
-        # graphs/uav_stockpile.yaml's reconstruction settings
-        config = ReconstructionConfig(dense=dense, markers=marker_config_from_truth(truth), remove_ground=True,
-                                      ground_height_m=0.008, density_per_m2=25000.0, crop_radius_m=1.2)
+        base = parameters.config()
+        config = replace(base, markers=marker_config_from_truth(truth, base.markers))
         reconstruction = reconstruct(orbit_views(capture), config)
         if not reconstruction.ok:
             print(f"uav orbit seed {seed}: not reconstructed: {reconstruction.message}", file=sys.stderr)

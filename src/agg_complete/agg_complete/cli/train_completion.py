@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--init", type=Path,
                         help="go on from these saved weights (their architecture, so no --output-factors; "
                              "--preset is ignored; fresh optimiser and schedule)")
+    parser.add_argument("--support-weight", type=float, default=0.0,
+                        help="weight of the support-function (hull extent) term beside the Chamfer loss (0: off)")
     parser.add_argument("--limit", type=int, help="first N training pairs only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -45,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--output-factors {args.output_factors!r}: give comma-separated integers, e.g. 1,4,8") from None
     args.out.parent.mkdir(parents=True, exist_ok=True)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, learning_rate=args.learning_rate,
-                         warmup_steps=args.warmup, seed=args.seed, limit_pairs=args.limit)
+                         warmup_steps=args.warmup, seed=args.seed, limit_pairs=args.limit,
+                         support_weight=args.support_weight)
     if args.init is not None and not args.init.is_file():
         raise UsageError(f"--init {args.init}: no such file")
     if args.init is not None and args.output_factors:

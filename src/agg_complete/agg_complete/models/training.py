@@ -4,7 +4,11 @@ test: rocks never trained on). Augmentation for clouds that come out of a stockp
 rather than the pair generator: rotation about the vertical and mirror, the partial thinned
 to a random 10-100% of its points (then repeated back to the input size, as inference does
 with sparse instances) and jittered. Loss: L1 Chamfer distance of every stage (seeds, P1 ..
-Pn) against farthest-point samples of the complete cloud of the same size, as SnowflakeNet.
+Pn) against farthest-point samples of the complete cloud of the same size, as SnowflakeNet;
+optionally plus a support-function term on the completion (`support_weight`): the L1 gap of
+the two clouds' extents along fixed directions. Chamfer distance is an average and barely
+feels a missing tip, while the measured dimensions a, b, c are box extents, i.e. support
+functions of the hull; the term trains the extents directly.
 The loop (checkpoint, resume, schedule, progress) is agg_core's."""
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from agg_core.directions import fibonacci_directions
 from agg_core.errors import AggError
 from agg_core.pointsampling import farthest_point_indices, resample_points
 from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
@@ -42,6 +47,8 @@ class TrainConfig:
     jitter: float = 0.005                           # of the normalised radius
     seed: int = 0
     limit_pairs: int | None = None
+    support_weight: float = 0.0                     # 0: Chamfer only (the committed weights' loss)
+    support_directions: int = 256
 
 
 def load_split(dataset: Path) -> dict:
@@ -102,9 +109,20 @@ def stage_targets(complete: torch.Tensor, stages: list[torch.Tensor]) -> list[to
     return [complete[:, : stage.shape[1]] for stage in stages]
 
 
-def completion_loss(model: SnowflakeNet, partial: torch.Tensor, complete: torch.Tensor) -> torch.Tensor:
+def support_gap(a: torch.Tensor, b: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
+    """Mean absolute difference of the support functions max_i p_i . d of clouds a (B, N, 3)
+    and b (B, M, 3) over unit `directions` (K, 3) -> (B,). Over all directions this is the
+    mean gap between the two convex hulls' extents."""
+    return ((a @ directions.T).max(dim=1).values - (b @ directions.T).max(dim=1).values).abs().mean(dim=1)
+
+
+def completion_loss(model: SnowflakeNet, partial: torch.Tensor, complete: torch.Tensor, *,
+                    support_weight: float = 0.0, directions: torch.Tensor | None = None) -> torch.Tensor:
     stages = model(partial)
-    return sum(chamfer_l1(stage, target).mean() for stage, target in zip(stages, stage_targets(complete, stages)))
+    loss = sum(chamfer_l1(stage, target).mean() for stage, target in zip(stages, stage_targets(complete, stages)))
+    if support_weight > 0:
+        loss = loss + support_weight * support_gap(stages[-1], complete, directions).mean()
+    return loss
 
 
 def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_config: SnowflakeConfig = SnowflakeConfig(),
@@ -112,6 +130,9 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
     """Train from random initialisation, or go on from `init` (a saved SnowflakeNet:
     its architecture replaces `model_config`) with a fresh optimiser and schedule: a second
     stage after a run whose checkpoint is gone, e.g. the committed weights at a lower rate."""
+    if config.support_weight < 0 or config.support_directions < 3:
+        raise AggError(f"support_weight {config.support_weight} / support_directions {config.support_directions}: "
+                       "need a weight >= 0 and at least 3 directions")
     torch.manual_seed(config.seed)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     init_metadata = None
@@ -137,7 +158,12 @@ def train(dataset: Path, out: Path, config: TrainConfig = TrainConfig(), model_c
             yield (torch.as_tensor(np.stack([p for p, _ in chosen])).to(device),
                    torch.as_tensor(np.stack([c for _, c in chosen])).to(device))
 
-    history = run_epochs(model, optimiser, schedule, batches, lambda batch, step: completion_loss(model, *batch),
+    directions = torch.as_tensor(fibonacci_directions(config.support_directions), dtype=torch.float32).to(device)
+
+    def loss_of(batch, step):
+        return completion_loss(model, *batch, support_weight=config.support_weight, directions=directions)
+
+    history = run_epochs(model, optimiser, schedule, batches, loss_of,
                          epochs=config.epochs, checkpoint_path=checkpoint_path_for(out), seed=config.seed, device=device,
                          progress=progress, log=log)
     metadata = {"train_config": asdict(config), "dataset": str(dataset), "train_pairs": len(pairs),

@@ -29,7 +29,8 @@ from agg_recon3d.core.markers import (
 )
 from agg_recon3d.core.sfm import SfmConfig, SfmResult, SfmView, run_sfm
 
-__all__ = ["SCALE_REFERENCES", "Reconstruction", "ReconstructionConfig", "reconstruct", "transform_sfm"]
+__all__ = ["SCALE_REFERENCES", "Reconstruction", "ReconstructionConfig", "ReconstructionParameters", "reconstruct",
+           "transform_sfm"]
 
 SCALE_REFERENCES = ("markers", "ball", "none")
 
@@ -55,6 +56,46 @@ class ReconstructionConfig:
             raise ValueError(f"scale_reference={self.scale_reference!r}: one of {', '.join(SCALE_REFERENCES)}")
         if self.dense_method not in ("auto", "cpu", "colmap"):
             raise ValueError(f"dense_method={self.dense_method!r}: auto, cpu or colmap")
+
+
+@dataclass(frozen=True)
+class ReconstructionParameters:
+    """The reconstruction's flat, user-facing settings: the multi-view node's parameters and a
+    graph file's, with the node's defaults. `config()` builds the nested configuration, so
+    the node and the evaluation of a graph (`agg eval stockpile --uav-seeds`) read a graph's
+    settings the same way."""
+    scale_reference: str = "markers"
+    marker_layout: str = "field"
+    blue_red_m: float = 1.6
+    blue_yellow_m: float = 2.2627
+    marker_height_m: float = 0.10
+    turntable_side_m: float = 0.25
+    ball_diameter_m: float = 0.05715
+    matching: str = "auto"
+    max_image_size: int = 1600
+    sfm_threads: int = -1             # -1: every core; 1: the same poses every run (COLMAP's threads race)
+    dense_method: str = "auto"
+    dense_scale: float = 0.5
+    dense_min_consistent_views: int = 2
+    dense_depth_tolerance: float = 0.005
+    dense_average: bool = False
+    voxel_m: float = 0.002
+    remove_ground: bool = False
+    ground_height_m: float = 0.01
+    density_per_m2: float = 0.0
+    crop_radius_m: float = 0.0
+
+    def config(self) -> ReconstructionConfig:
+        """The nested configuration; ValueError names a bad setting."""
+        return ReconstructionConfig(
+            sfm=SfmConfig(matching=self.matching, max_image_size=self.max_image_size, threads=self.sfm_threads),
+            dense=DenseConfig(scale=self.dense_scale, min_consistent_views=self.dense_min_consistent_views,
+                              depth_tolerance=self.dense_depth_tolerance, average_consistent=self.dense_average),
+            scale_reference=self.scale_reference, dense_method=self.dense_method,
+            markers=MarkerConfig(layout=self.marker_layout, blue_red_m=self.blue_red_m, blue_yellow_m=self.blue_yellow_m,
+                                 marker_height_m=self.marker_height_m, turntable_side_m=self.turntable_side_m),
+            ball_diameter_m=self.ball_diameter_m, voxel_m=self.voxel_m, remove_ground=self.remove_ground,
+            ground_height_m=self.ground_height_m, density_per_m2=self.density_per_m2, crop_radius_m=self.crop_radius_m)
 
 
 @dataclass

@@ -49,6 +49,8 @@ class SfmConfig:
     def __post_init__(self):
         if self.matching not in ("auto", "sequential", "exhaustive"):
             raise ValueError(f"matching={self.matching!r}: auto, sequential or exhaustive")
+        if self.threads == 0 or self.threads < -1:
+            raise ValueError(f"threads={self.threads}: -1 (every core) or a positive count")
 
 
 @dataclass

@@ -55,40 +55,21 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_srvs.srv import Trigger
 
 from agg_msgs.msg import ReconstructionReport
-from agg_recon3d.core.dense import DenseConfig
 from agg_recon3d.core.keyframes import KeyframeConfig, KeyframeSelector
-from agg_recon3d.core.markers import MarkerConfig
-from agg_recon3d.core.reconstruction import SCALE_REFERENCES, Reconstruction, ReconstructionConfig, reconstruct
-from agg_recon3d.core.sfm import SfmConfig, SfmView
+from agg_recon3d.core.reconstruction import SCALE_REFERENCES, Reconstruction, ReconstructionParameters, reconstruct
+from agg_recon3d.core.sfm import SfmView
 
 
 @dataclass(frozen=True)
-class MultiviewParameters:
+class MultiviewParameters(ReconstructionParameters):
+    """The reconstruction's settings (agg_recon3d.core) and the node's own: topics, batching,
+    keyframes, limits."""
     camera: str = "uav/camera"
     compressed: bool = False
     use_masks: bool = False
     frame_id: str = "marker_ground"
-    scale_reference: str = "markers"
-    marker_layout: str = "field"
-    blue_red_m: float = 1.6
-    blue_yellow_m: float = 2.2627
-    marker_height_m: float = 0.10
-    turntable_side_m: float = 0.25
-    ball_diameter_m: float = 0.05715
     reconstruct_after_images: int = 0
     reconstruct_after_idle_s: float = 3.0
-    matching: str = "auto"
-    max_image_size: int = 1600
-    dense_method: str = "auto"
-    dense_scale: float = 0.5
-    dense_min_consistent_views: int = 2
-    dense_depth_tolerance: float = 0.005
-    dense_average: bool = False
-    voxel_m: float = 0.002
-    remove_ground: bool = False
-    ground_height_m: float = 0.01
-    density_per_m2: float = 0.0
-    crop_radius_m: float = 0.0
     min_sharpness_ratio: float = 0.5
     min_motion: float = 0.02
     max_keyframes: int = 100
@@ -113,6 +94,8 @@ _DESCRIPTIONS = {
     "reconstruct_after_idle_s": "reconstruct when no image came for this long: the end of the stream (0: off)",
     "matching": "SfM matching: auto (exhaustive up to 40 images, else sequential), sequential, exhaustive",
     "max_image_size": "SIFT runs on images downscaled to this longest side (px)",
+    "sfm_threads": "SfM threads (-1: every core; 1: the same poses on every run, about 1.6x slower SfM; "
+                   "multi-threaded matching and bundle adjustment differ slightly from run to run)",
     "dense_method": "dense stereo: auto (COLMAP patch-match when pycolmap has CUDA, else CPU SGBM + fusion), cpu, colmap",
     "dense_scale": "CPU dense stereo: image scale (1: full resolution, slower)",
     "dense_min_consistent_views": "CPU dense stereo: other views whose depth must agree before a point is kept",
@@ -157,15 +140,7 @@ class MultiviewReconstructionNode(Node):
             raise UsageError("parameters reconstruct_after_images and reconstruct_after_idle_s must not be negative")
         self.parameters = p
         try:
-            self.config = ReconstructionConfig(
-                sfm=SfmConfig(matching=p.matching, max_image_size=p.max_image_size),
-                dense=DenseConfig(scale=p.dense_scale, min_consistent_views=p.dense_min_consistent_views,
-                                  depth_tolerance=p.dense_depth_tolerance, average_consistent=p.dense_average),
-                scale_reference=p.scale_reference, dense_method=p.dense_method,
-                markers=MarkerConfig(layout=p.marker_layout, blue_red_m=p.blue_red_m, blue_yellow_m=p.blue_yellow_m,
-                                     marker_height_m=p.marker_height_m, turntable_side_m=p.turntable_side_m),
-                ball_diameter_m=p.ball_diameter_m, voxel_m=p.voxel_m, remove_ground=p.remove_ground,
-                ground_height_m=p.ground_height_m, density_per_m2=p.density_per_m2, crop_radius_m=p.crop_radius_m)
+            self.config = p.config()
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from error
         self.keyframe_config = KeyframeConfig(p.min_sharpness_ratio, p.min_motion, p.max_keyframes)
