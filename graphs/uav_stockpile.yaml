@@ -44,6 +44,12 @@ nodes:
       sp_threshold: 0.75
       specific_gravity: 2.65
       volume_correction: none
+      # a stereo surface is a shell of depth noise: each rock's points are cleaned harder and
+      # moved onto their 40-neighbour plane before completion, so the hull does not grow with
+      # the noise (chosen on simulated orbits seeds 1-2, `agg eval stockpile --uav-seeds 1 2`
+      # with --partial-std-ratio / --smooth-partial-neighbours; README)
+      partial_std_ratio: 1.5
+      smooth_partial_neighbours: 40
       sample_id: uav_stockpile
   - name: recorder
     package: agg_capture

@@ -41,8 +41,11 @@ def test_eval_stockpile_with_true_labels_and_with_pointgroup(harness, tiny_pile,
     row = next(r for r in result["table"]["all"] if r["sp_level"] == 0.75)
     assert 0 < row["rocks"] <= pile["matched"]
     assert row["equivalent_spherical_diameter_m_mape_pct"] < 25          # a working chain, not a target
-    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--quiet", timeout_s=600)
+    assert "analysis settings other than the defaults: none" in output
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--smooth-partial-neighbours",
+                                   "20", "--quiet", timeout_s=600)
     assert code == 0 and "segmentation pointgroup" in output, output
+    assert "analysis settings other than the defaults: smooth_partial_neighbours=20" in output
 
 
 def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_path):
@@ -77,6 +80,12 @@ def test_the_commands_name_bad_input(harness, tmp_path):
     (tmp_path / "lidar.yaml").write_text("nodes:\n  - name: idle\n    command: [sleep, '1']\n")
     code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "lidar.yaml"))
     assert code != 0 and "has 0 multiview_reconstruction nodes" in output
+    # the UAV orbits are analysed with the graph's shape_completion settings: a bad one is named
+    bad_setting = Path(uav_graph).read_text().replace("smooth_partial_neighbours: 40", "smooth_partial_neighbours: 2")
+    assert "smooth_partial_neighbours: 2" in bad_setting
+    (tmp_path / "bad.yaml").write_text(bad_setting)
+    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "bad.yaml"))
+    assert code != 0 and "bad.yaml" in output and "smooth_partial_neighbours 2" in output, output
     code, output = harness.run_agg("eval", "completion", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a shape-pair dataset" in output
     code, output = harness.run_agg("train", "completion", "--dataset", str(tmp_path), "--out", str(tmp_path / "w.pt"),

@@ -13,7 +13,7 @@ from agg_capture.core.references import calibration_ball
 from agg_capture.core.sensors import Camera, RenderStyle, SceneGeometry, render
 from agg_recon3d.core.dense import DenseConfig, dense_cpu
 from agg_recon3d.core.keyframes import KeyframeSelector
-from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame
+from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame, triangulate
 from agg_recon3d.core.multiview_eval import (
     evaluate_metric_cloud,
     evaluate_reconstruction,
@@ -148,6 +148,25 @@ def test_marker_frame_from_three_crosses():
         detection.pop("yellow")
     missing = solve_marker_frame(sfm, detections, config)
     assert not missing.ok and "yellow marker found in 0 registered images" in missing.message
+
+
+def test_a_wrong_blob_in_one_image_does_not_cost_the_marker():
+    # eight views on a ring, one detection 574 px off (simulated orbit seed 1 had such a one:
+    # least squares over all views then dropping the worst view found no point at all)
+    k = np.array([[800.0, 0, 512], [0, 800, 384], [0, 0, 1]])
+    marker = np.array([-1.0, 1.2, 0.05])
+    projections, uvs = [], []
+    for angle in np.linspace(0, 2 * np.pi, 9)[:-1]:
+        w2c = Camera.from_fov(1024, 768, 60, [3 * np.cos(angle), 3 * np.sin(angle), 2.5], [0, 0, 0]).world_to_camera
+        projections.append(k @ w2c[:3])
+        uvw = projections[-1] @ np.append(marker, 1.0)
+        uvs.append(uvw[:2] / uvw[2])
+    uvs[0] = uvs[0] + [574.0, 0.0]
+    point, residual_px, views = triangulate(projections, uvs, 3.0)
+    assert views == 7 and residual_px < 1e-6
+    np.testing.assert_allclose(point, marker, atol=1e-6)
+    # two views that disagree give no point
+    assert triangulate(projections[:2], uvs[:2], 3.0) is None
 
 
 def test_the_blue_ball_is_not_taken_for_the_blue_marker(orbit):

@@ -134,6 +134,34 @@ def test_the_outlier_step_keeps_the_sparse_flanks_and_drops_the_strays():
         StockpileConfig(partial_std_ratio=0.0)
 
 
+def test_smoothing_a_noisy_surface_takes_the_noise_out_of_the_hull():
+    """A rock's surface with stereo-like depth noise (2.5 mm along the normal): its hull's
+    volume grows by far more than the true rock's; each point moved onto its neighbours'
+    plane brings the surface back to one layer and the volume near the truth. The smoothing
+    is off by default (LiDAR scans) and its neighbour count validated."""
+    from agg_complete.core.completion import projected_to_local_planes
+
+    axes = np.array([0.07, 0.05, 0.04])
+    exact = _ellipsoid_surface(axes, count=4000)
+    normals = exact / axes**2
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    noisy = exact + normals * np.random.default_rng(1).normal(scale=0.0025, size=(len(exact), 1))
+    true_volume = 4 / 3 * np.pi * np.prod(axes)
+    smoothed = projected_to_local_planes(noisy, 40)
+
+    def off_surface_m(points):        # distance to the ellipsoid along the radius, approximately
+        return np.abs(1 - 1 / np.linalg.norm(points / axes, axis=1)) * np.linalg.norm(points, axis=1)
+
+    assert np.median(off_surface_m(smoothed)) < 0.5 * np.median(off_surface_m(noisy))
+    noisy_error = morphology_of_points(noisy).volume_m3 / true_volume - 1
+    smoothed_error = morphology_of_points(smoothed).volume_m3 / true_volume - 1
+    assert noisy_error > 0.08 and abs(smoothed_error) < 0.5 * noisy_error
+    assert projected_to_local_planes(noisy[:10], 40).shape == (10, 3)          # too few points: unchanged
+    assert StockpileConfig().smooth_partial_neighbours == 0
+    with pytest.raises(ValueError, match="smooth_partial_neighbours"):
+        StockpileConfig(smooth_partial_neighbours=2)
+
+
 def test_the_completed_clouds_stray_cut_is_the_measurements_and_is_validated():
     """measure_completed drops completed points beyond `std_ratio` sigmas before the hull: a
     cut loose enough keeps a far stray point and the hull grows to it."""

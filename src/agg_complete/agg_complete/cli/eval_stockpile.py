@@ -11,7 +11,8 @@ With --uav-seeds each pile is a simulated UAV orbit (the bundled bag's capture: 
 images of 1024 x 768 on two orbits around a 100-rock RR3 pile, `orbit_capture` with that
 seed; the bag is seed 0), reconstructed as graphs/uav_stockpile.yaml does (markers, full-
 resolution dense stereo, crop, ground removal, 25,000 points/m^2), each point labelled with
-the nearest true rock within 15 mm, then segmented, completed and matched like a scan.
+the nearest true rock within 15 mm, then segmented, completed and matched like a scan, with
+the graph's shape_completion settings (the flags override them).
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="instead of --dataset: simulated UAV orbits of these seeds, reconstructed first")
     parser.add_argument("--graph", type=Path, default=Path("graphs/uav_stockpile.yaml"),
                         help="with --uav-seeds: the graph whose multiview_reconstruction parameters reconstruct the "
-                             "orbits (default graphs/uav_stockpile.yaml)")
+                             "orbits and whose shape_completion parameters analyse them, under the flags below "
+                             "(default graphs/uav_stockpile.yaml)")
     parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction,
                         help="with --uav-seeds: dense fusion averages the agreeing views' points (default: the graph's)")
     parser.add_argument("--min-consistent-views", type=int,
@@ -47,7 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pointgroup decoding setting, as `agg eval seg3d --set` (e.g. test_time_turns=1)")
     parser.add_argument("--weights", type=Path, help="completion weights (default: the committed file)")
     parser.add_argument("--sp-threshold", type=float, help="default: the analysis' (0.75, the seed's)")
-    parser.add_argument("--volume-correction", default="none", help="none, seed_densely_stacked, seed_flat_layered or a factor")
+    parser.add_argument("--volume-correction",
+                        help="none, seed_densely_stacked, seed_flat_layered or a factor (default: none; with "
+                             "--uav-seeds the graph's)")
     parser.add_argument("--min-instance-score", type=float,
                         help="instances the segmenter scored lower are left out of the statistics (default: the "
                              "analysis', chosen on the validation piles)")
@@ -56,6 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "analysis', on)")
     parser.add_argument("--partial-std-ratio", type=float,
                         help="the outlier step's cut, sigmas of the mean neighbour distance (default: the analysis' 3)")
+    parser.add_argument("--smooth-partial-neighbours", type=int,
+                        help="move each partial's points onto the plane of this many neighbours, 0: off (default: "
+                             "the analysis' 0; with --uav-seeds the graph's)")
     parser.add_argument("--completion-views", type=int,
                         help="turns of each accepted rock's partial completed and united (default: the analysis' 4)")
     parser.add_argument("--hull-with-observed", action=argparse.BooleanOptionalAction,
@@ -68,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict
+    from dataclasses import asdict, fields
 
     from agg_seg3d.core.evaluation import dataset_folders, pile_kind
     from tqdm import tqdm
@@ -87,15 +94,18 @@ def run(args: argparse.Namespace) -> int:
     if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
+    settings = _graph_completion_settings(args) if args.uav_seeds is not None else {}
+    given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
+             "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
+             "smooth_partial_neighbours": args.smooth_partial_neighbours, "completion_views": args.completion_views,
+             "hull_with_observed": args.hull_with_observed, "completed_std_ratio": args.completed_std_ratio,
+             "volume_correction": args.volume_correction}
+    settings.update({k: v for k, v in given.items() if v is not None})
     try:
-        given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
-                 "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
-                 "completion_views": args.completion_views,
-                 "hull_with_observed": args.hull_with_observed, "completed_std_ratio": args.completed_std_ratio}
-        config = StockpileConfig(volume_correction=args.volume_correction,
-                                 **{k: v for k, v in given.items() if v is not None})
-    except ValueError as error:
-        raise UsageError(str(error)) from None
+        config = StockpileConfig(**settings)
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.uav_seeds else ''}: "
+                         f"{error}") from None
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
     if args.seg_set and args.segmentation != "pointgroup":
         raise UsageError(f"--seg-set sets pointgroup decoding; --segmentation is {args.segmentation}")
@@ -124,7 +134,11 @@ def run(args: argparse.Namespace) -> int:
         kept = sum(1 for r in pile.rocks if r.accepted)
         print(f"{pile.pile:12} {pile.kind:10} {pile.truth_rocks:6d} {pile.instances:6d} {pile.matched:8d} {kept:8d} "
               f"{pile.seconds_segment:6.1f} {pile.seconds_complete:8.1f}")
-    print(f"\nMAPE % (MPE %) of the completed rocks matched to the truth, segmentation {args.segmentation}")
+    changed = {f.name: getattr(config, f.name) for f in fields(StockpileConfig)
+               if getattr(config, f.name) != f.default}
+    print(f"\nanalysis settings other than the defaults: "
+          f"{', '.join(f'{k}={v}' for k, v in changed.items()) or 'none'}")
+    print(f"MAPE % (MPE %) of the completed rocks matched to the truth, segmentation {args.segmentation}")
     print(f"{'SP >=':6} {'rocks':>6}" + "".join(f"{_SHORT[n]:>14}" for n in _SHORT) + f"{'vol corr':>10}")
     table = {}
     unfiltered = {}
@@ -161,24 +175,31 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _graph_reconstruction(args: argparse.Namespace):
-    """ReconstructionParameters of the graph's multiview_reconstruction node (its inline
-    parameters over the node's defaults), with the command line's overrides."""
-    from dataclasses import fields, replace
-
+def _graph_node_parameters(args: argparse.Namespace, executable: str) -> dict:
+    """The inline parameters of the --graph's one node running `executable`."""
     from agg_core.errors import AggError
     from agg_core.launch.graph import load_graph
-    from agg_recon3d.core.reconstruction import ReconstructionParameters
 
     try:
         graph = load_graph(args.graph)
     except (AggError, OSError) as error:
         raise UsageError(f"--graph {args.graph}: {error}") from None
-    nodes = [n for n in graph.nodes if n.ros and n.command and n.command[-1].endswith("multiview_reconstruction")]
+    nodes = [n for n in graph.nodes if n.ros and n.command and n.command[-1].endswith(executable)]
     if len(nodes) != 1:
-        raise UsageError(f"--graph {args.graph}: has {len(nodes)} multiview_reconstruction nodes, need one")
+        raise UsageError(f"--graph {args.graph}: has {len(nodes)} {executable} nodes, need one")
+    return dict(nodes[0].parameters)
+
+
+def _graph_reconstruction(args: argparse.Namespace):
+    """ReconstructionParameters of the graph's multiview_reconstruction node (its inline
+    parameters over the node's defaults), with the command line's overrides."""
+    from dataclasses import fields, replace
+
+    from agg_recon3d.core.reconstruction import ReconstructionParameters
+
+    given = _graph_node_parameters(args, "multiview_reconstruction")
     known = {f.name for f in fields(ReconstructionParameters)}
-    parameters = ReconstructionParameters(**{k: v for k, v in nodes[0].parameters.items() if k in known})
+    parameters = ReconstructionParameters(**{k: v for k, v in given.items() if k in known})
     overrides = {"dense_average": args.dense_average, "dense_min_consistent_views": args.min_consistent_views}
     parameters = replace(parameters, **{k: v for k, v in overrides.items() if v is not None})
     try:
@@ -186,6 +207,17 @@ def _graph_reconstruction(args: argparse.Namespace):
     except ValueError as error:
         raise UsageError(f"--graph {args.graph} / --min-consistent-views: {error}") from None
     return parameters
+
+
+def _graph_completion_settings(args: argparse.Namespace) -> dict:
+    """The StockpileConfig fields the graph's shape_completion node sets inline: the UAV
+    orbits are analysed as the graph analyses them."""
+    from dataclasses import fields
+
+    from agg_complete.core.stockpile import StockpileConfig
+
+    known = {f.name for f in fields(StockpileConfig)}
+    return {k: v for k, v in _graph_node_parameters(args, "shape_completion").items() if k in known}
 
 
 def _uav_clouds(args: argparse.Namespace, parameters):

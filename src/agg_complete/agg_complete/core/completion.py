@@ -98,6 +98,27 @@ def without_stray_points(points: np.ndarray, *, neighbours: int = 20, std_ratio:
     return points[np.asarray(kept, np.int64)]
 
 
+def projected_to_local_planes(points: np.ndarray, neighbours: int) -> np.ndarray:
+    """Each point moved onto the least-squares plane of its `neighbours` nearest points
+    (itself included): a surface with depth noise, such as a multi-view stereo one, comes
+    out as one thin layer. A convex hull takes the outermost points of a noisy shell, so a
+    rock's volume grows with the noise (simulated UAV orbits: +22% at 2.8 mm of noise). The
+    first step of a moving-least-squares projection (PCL's MLS, polynomial order 1); by
+    hand because Open3D has no MLS and its normals come without the neighbourhood centroid."""
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, np.float64).reshape(-1, 3)
+    if neighbours < 3 or len(points) <= neighbours:
+        return points
+    _, index = cKDTree(points).query(points, neighbours)
+    neighbourhood = points[index]
+    centroid = neighbourhood.mean(axis=1)
+    offsets = neighbourhood - centroid[:, None]
+    _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", offsets, offsets))
+    normal = vectors[:, :, 0]                     # the smallest spread's direction
+    return points - np.sum((points - centroid) * normal, axis=1, keepdims=True) * normal
+
+
 STRAY_STD_RATIO = 2.0
 
 

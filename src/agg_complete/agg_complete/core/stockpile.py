@@ -18,7 +18,8 @@ from agg_core.gradation import STANDARD_BINS, Gradation, MetricSummary, gradatio
 from agg_core.morphology3d import Morphology3D, MorphologyError
 from agg_core.units import WATER_DENSITY_KG_M3
 
-from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed, without_stray_points
+from agg_complete.core.completion import (STRAY_STD_RATIO, measure_completed, projected_to_local_planes,
+                                         without_stray_points)
 from agg_complete.core.shape_percentage import DEFAULT_SP_THRESHOLD, shape_percentage
 
 __all__ = ["VOLUME_CORRECTIONS", "CompletedRock", "StockpileAnalysis", "StockpileConfig", "analyse_instances",
@@ -76,6 +77,12 @@ class StockpileConfig:
     # dimension MAPE 13.2%, 3D FER 16.9%, volume 7.0%; 3 gave 9.1 / 12.4 / 8.2%; 4 6.8 / 9.7 /
     # 12.0% (volume +10%: the neighbours' strays come back)
     partial_std_ratio: float = 3.0
+    # each (cleaned) partial's points moved onto the plane of this many neighbours before it
+    # is completed and measured (projected_to_local_planes; 0: off). For the depth noise of
+    # stereo clouds: graphs/uav_stockpile.yaml sets 40 (README). Off for LiDAR scans: on the
+    # validation piles (146 accepted rocks) 40 took ESD MAPE 2.7 -> 3.4%, volume 8.2 -> 9.4%
+    # (it shaves real relief); 20 gave 2.5 / 7.3%, not yet checked on other piles
+    smooth_partial_neighbours: int = 0
     # a rock that enters the statistics (its SP and score pass) is completed from this many
     # turns of its partial about the vertical, united (ShapeCompleter.complete); the others,
     # reported only, from one, which keeps a 200k-point pile within the time budget
@@ -90,6 +97,8 @@ class StockpileConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.completion_views <= 16:
             raise ValueError(f"completion_views {self.completion_views}: must lie in [1, 16]")
+        if self.smooth_partial_neighbours != 0 and not 3 <= self.smooth_partial_neighbours <= 1000:
+            raise ValueError(f"smooth_partial_neighbours {self.smooth_partial_neighbours}: 0 (off) or in [3, 1000]")
         for name in ("partial_std_ratio", "completed_std_ratio"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} {getattr(self, name)}: must be positive")
@@ -152,6 +161,16 @@ def _passes_filters(rock: CompletedRock, config: StockpileConfig) -> bool:
     return bool(rock.shape_percentage >= config.sp_threshold and rock.instance_score >= config.min_instance_score)
 
 
+def _prepared_partial(points: np.ndarray, config: StockpileConfig) -> np.ndarray:
+    """What the network completes and the hull includes: the partial less its stray points,
+    smoothed when asked."""
+    if config.clean_partial:
+        points = without_stray_points(points, std_ratio=config.partial_std_ratio)
+    if config.smooth_partial_neighbours:
+        points = projected_to_local_planes(points, config.smooth_partial_neighbours)
+    return points
+
+
 def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config: StockpileConfig = StockpileConfig(),
                       *, scores: dict[int, float] | None = None) -> StockpileAnalysis:
     """instances: (id, (N, 3) points in m); scores: the segmenter's confidence per id (absent:
@@ -174,8 +193,7 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
             continue
         rock.shape_percentage = shape_percentage(points, directions=config.sp_directions)
         to_complete.append(rock)
-    inputs = [without_stray_points(r.partial, std_ratio=config.partial_std_ratio) if config.clean_partial else r.partial
-              for r in to_complete]
+    inputs = [_prepared_partial(r.partial, config) for r in to_complete]
     views = [config.completion_views if _passes_filters(r, config) else 1 for r in to_complete]
     for rock, observed, completed in zip(to_complete, inputs, completer.complete(inputs, views)):
         rock.completed = completed

@@ -56,6 +56,7 @@ class ShapeCompletionParameters:
     volume_correction: str = StockpileConfig.volume_correction
     clean_partial: bool = StockpileConfig.clean_partial
     partial_std_ratio: float = StockpileConfig.partial_std_ratio
+    smooth_partial_neighbours: int = StockpileConfig.smooth_partial_neighbours
     completion_views: int = StockpileConfig.completion_views
     hull_with_observed: bool = StockpileConfig.hull_with_observed
     completed_std_ratio: float = StockpileConfig.completed_std_ratio
@@ -78,6 +79,8 @@ _DESCRIPTIONS = {
                          "reported beside the raw values",
     "clean_partial": "drop stray points of each instance (statistical outliers) before completing it",
     "partial_std_ratio": "a point is a stray one beyond this many sigmas of the mean distance to its 20 neighbours",
+    "smooth_partial_neighbours": "each rock's points moved onto the plane of this many neighbours before completion "
+                                 "(noisy stereo surfaces; 0: off)",
     "completion_views": "turns about the vertical each accepted rock is completed from, united (1: one pass)",
     "hull_with_observed": "measure each rock's hull over its completed and its observed points (else completed only)",
     "completed_std_ratio": "a completed point is a stray one beyond this many sigmas (dropped before the hull)",
@@ -100,6 +103,7 @@ class ShapeCompletionNode(Node):
                                           specific_gravity=p.specific_gravity, min_points=p.min_points,
                                           volume_correction=p.volume_correction, clean_partial=p.clean_partial,
                                           partial_std_ratio=p.partial_std_ratio,
+                                          smooth_partial_neighbours=p.smooth_partial_neighbours,
                                           completion_views=p.completion_views,
                                           hull_with_observed=p.hull_with_observed,
                                           completed_std_ratio=p.completed_std_ratio)

@@ -4,8 +4,8 @@ not in a line, their blue-red and blue-yellow distances measured with a tape.
 
 Each block's cross is found in every image (colour blob -> its hull -> the dark cross
 pixels inside it, so a blue block is never confused with the blue calibration ball, which
-has no cross), triangulated from the SfM poses (linear DLT, views with large reprojection
-residuals dropped), and the scale taken from the two measured distances; their
+has no cross), triangulated from the SfM poses (linear DLT by consensus of view pairs,
+views that disagree left out), and the scale taken from the two measured distances; their
 disagreement is the scale residual. The frame: origin on the ground under the blue cross,
 x towards red, z up (the side of the cameras), in metres.
 
@@ -156,27 +156,58 @@ def _detect_labels(hsv: np.ndarray, config: MarkerConfig) -> dict[str, MarkerDet
 
 
 def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reprojection_px: float):
-    """Linear (DLT) triangulation, dropping the worst view while its residual exceeds the
-    limit; returns (point, residual px, views used) or None with fewer than 2 views.
+    """Linear (DLT) triangulation by consensus: every pair of views proposes a point, the
+    one the most views reproject within the limit wins (ties: the smaller mean residual),
+    refined over those views; returns (point, mean residual px, views used) or None when no
+    two views agree. A wrong blob in a few images (a yellow rock, a half-hidden marker)
+    drags a least-squares point away from every view, and dropping the worst view of it
+    then drops good ones (simulated orbit seed 1: 7 of 8 yellow detections within 1.5 px,
+    the eighth 574 px off, and greedy dropping found no point).
     By hand: OpenCV's triangulatePoints takes two views only, and pycolmap triangulates
     its own tracks, not points detected outside its feature pipeline."""
-    projections, uvs = list(projections), list(uvs)
-    while len(projections) >= 2:
-        rows = []
-        for p, (u, v) in zip(projections, uvs):
-            rows.append(u * p[2] - p[0])
-            rows.append(v * p[2] - p[1])
-        _, _, vt = np.linalg.svd(np.asarray(rows))
-        point = vt[-1, :3] / vt[-1, 3]
-        residuals = []
-        for p, uv in zip(projections, uvs):
-            x = p @ np.append(point, 1.0)
-            residuals.append(np.linalg.norm(x[:2] / x[2] - uv) if x[2] > 0 else np.inf)
-        worst = int(np.argmax(residuals))
-        if residuals[worst] <= max_reprojection_px:
-            return point, float(np.mean(residuals)), len(projections)
-        del projections[worst], uvs[worst]
-    return None
+    projections = [np.asarray(p, float) for p in projections]
+    uvs = [np.asarray(uv, float) for uv in uvs]
+    best = None                                   # (views, -mean residual, inlier indices)
+    for i in range(len(projections)):
+        for j in range(i + 1, len(projections)):
+            point = _dlt([projections[i], projections[j]], [uvs[i], uvs[j]])
+            if point is None:
+                continue
+            residuals = _reprojection_residuals(point, projections, uvs)
+            inliers = np.flatnonzero(residuals <= max_reprojection_px)
+            if len(inliers) < 2:
+                continue
+            key = (len(inliers), -float(residuals[inliers].mean()))
+            if best is None or key > best[:2]:
+                best = (*key, inliers)
+    if best is None:
+        return None
+    inliers = best[2]
+    point = _dlt([projections[k] for k in inliers], [uvs[k] for k in inliers])
+    residuals = _reprojection_residuals(point, projections, uvs) if point is not None else None
+    if residuals is None or not (residuals[inliers] <= max_reprojection_px).all():
+        return None
+    return point, float(residuals[inliers].mean()), len(inliers)
+
+
+def _dlt(projections: list[np.ndarray], uvs: list[np.ndarray]) -> np.ndarray | None:
+    rows = []
+    for p, (u, v) in zip(projections, uvs):
+        rows.append(u * p[2] - p[0])
+        rows.append(v * p[2] - p[1])
+    _, _, vt = np.linalg.svd(np.asarray(rows))
+    if abs(vt[-1, 3]) < 1e-12:                    # a point at infinity: parallel rays
+        return None
+    return vt[-1, :3] / vt[-1, 3]
+
+
+def _reprojection_residuals(point: np.ndarray, projections: list[np.ndarray], uvs: list[np.ndarray]) -> np.ndarray:
+    """Pixel distance per view; infinite where the point lies behind the camera."""
+    residuals = []
+    for p, uv in zip(projections, uvs):
+        x = p @ np.append(point, 1.0)
+        residuals.append(np.linalg.norm(x[:2] / x[2] - uv) if x[2] > 0 else np.inf)
+    return np.asarray(residuals)
 
 
 def frame_transform(origin, towards_x, plane_points, above, scale: float, height_m: float) -> np.ndarray:
