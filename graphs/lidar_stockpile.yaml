@@ -25,6 +25,10 @@ nodes:
       sp_threshold: 0.75             # seed ch. 10: rocks seen less are reported, not counted
       specific_gravity: 2.65
       volume_correction: none        # or seed_densely_stacked / seed_flat_layered / a factor
+      # each rock's points moved onto their 10-neighbour plane before completion: the scan's
+      # range noise out of the hull (chosen on the validation piles, data/piles_val and
+      # data/piles_val2, `agg eval stockpile --smooth-partial-neighbours K`; README)
+      smooth_partial_neighbours: 10
       sample_id: lidar_stockpile
       queue_depth: 4
   - name: recorder

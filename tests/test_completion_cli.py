@@ -42,10 +42,16 @@ def test_eval_stockpile_with_true_labels_and_with_pointgroup(harness, tiny_pile,
     assert 0 < row["rocks"] <= pile["matched"]
     assert row["equivalent_spherical_diameter_m_mape_pct"] < 25          # a working chain, not a target
     assert "analysis settings other than the defaults: none" in output
-    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--smooth-partial-neighbours",
-                                   "20", "--quiet", timeout_s=600)
+    # with --graph the pile is analysed as that graph's shape_completion node would, the flags over it
+    lidar_graph = str(Path(__file__).resolve().parents[1] / "graphs" / "lidar_stockpile.yaml")
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--graph", lidar_graph,
+                                   "--quiet", timeout_s=600)
     assert code == 0 and "segmentation pointgroup" in output, output
-    assert "analysis settings other than the defaults: smooth_partial_neighbours=20" in output
+    assert "analysis settings other than the defaults: smooth_partial_neighbours=10" in output
+    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--graph", lidar_graph,
+                                   "--smooth-partial-neighbours", "0", "--segmentation", "truth", "--quiet",
+                                   timeout_s=600)
+    assert code == 0 and "analysis settings other than the defaults: none" in output, output
 
 
 def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_path):

@@ -1,9 +1,9 @@
 """Stockpile graph benchmark: seconds from a 200k-point scan played into the LiDAR graph
-(stockpile_seg3d -> shape_completion, committed weights, the same nodes and transport as
-graphs/lidar_stockpile.yaml) until the completed rocks are published, and the completion
+(stockpile_seg3d -> shape_completion, committed weights, the same nodes, parameters and
+transport as graphs/lidar_stockpile.yaml) until the completed rocks are published, and the completion
 node's share of it.
 
-    make bench            (or .venv/bin/python tools/bench_stockpile.py [--rocks 150 --passes 2])
+    make bench            (or .venv/bin/python tools/bench_stockpile.py [--rocks 150 --passes 2 --graph G])
 
 The scan is one simulated 15-LiDAR RR3 pile (`agg sim piles`, seed 7, about 220k points),
 made in a temporary folder first. Target: at most 60 s on a 2-core machine.
@@ -24,12 +24,15 @@ from agg_core.testing import ReplayHarness, isolated_ros_environment
 from agg_core.testing.bags import _write_sensor_bag
 
 TOPIC = "/lidar/merged/points"
+REPO = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--rocks", type=int, default=150)
     parser.add_argument("--passes", type=int, default=2)
+    parser.add_argument("--graph", type=Path, default=REPO / "graphs" / "lidar_stockpile.yaml",
+                        help="the graph whose stockpile_seg3d and shape_completion parameters are benchmarked")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="agg-bench-") as folder:
         work = Path(folder)
@@ -39,11 +42,12 @@ def main() -> None:
         bag = _write_sensor_bag(work / "scan", TOPIC, "sensor_msgs/msg/PointCloud2", 1, 1.0, 1_700_000_000_000_000_000,
                                 lambda _i, stamp: xyz_to_pointcloud2(xyz, make_header("map", stamp)))
         harness = ReplayHarness(work, isolated_ros_environment())
+        shipped = _graph_parameters(args.graph)
         graph = {"name": "bench_stockpile", "nodes": [
             {"name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
-             "parameters": {"cloud_topic": TOPIC}},
+             "parameters": {**shipped["stockpile_seg3d"], "cloud_topic": TOPIC}},
             {"name": "shape_completion", "package": "agg_complete", "executable": "shape_completion",
-             "namespace": "complete", "parameters": {"instances_topic": "/seg3d/instances"}}]}
+             "namespace": "complete", "parameters": {**shipped["shape_completion"], "instances_topic": "/seg3d/instances"}}]}
         print(f"== stockpile graph: one RR3 pile of {args.rocks} rocks, {len(xyz):,} points, {args.passes} passes")
         try:
             launch = harness.launch(graph)
@@ -63,6 +67,13 @@ def main() -> None:
             print(f"  scan -> completed rocks: {np.mean(seconds):.1f} s per pile (max {np.max(seconds):.1f}; target 60 s)")
         finally:
             harness.close()
+
+
+def _graph_parameters(path: Path) -> dict[str, dict]:
+    """The shipped graph's inline parameters per node name: the benchmark runs its settings."""
+    from agg_core.launch.graph import load_graph
+
+    return {node.name: dict(node.parameters) for node in load_graph(path).nodes}
 
 
 def _wait_for_nth(process, text: str, count: int, timeout_s: float = 300.0) -> str:

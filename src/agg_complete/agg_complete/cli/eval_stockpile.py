@@ -5,6 +5,7 @@ rocks and at each shape-percentage level; the SP threshold's row is the headline
 
     agg eval stockpile --dataset data/piles_test
     agg eval stockpile --dataset data/piles_test --segmentation truth
+    agg eval stockpile --dataset data/piles_test --graph graphs/lidar_stockpile.yaml   # as the graph
     agg eval stockpile --uav-seeds 1 2         # simulated UAV orbits, reconstructed first
 
 With --uav-seeds each pile is a simulated UAV orbit (the bundled bag's capture: 24 JPEG
@@ -35,10 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", type=Path, help="folder written by `agg sim piles` (or of several)")
     parser.add_argument("--uav-seeds", type=int, nargs="+", metavar="SEED",
                         help="instead of --dataset: simulated UAV orbits of these seeds, reconstructed first")
-    parser.add_argument("--graph", type=Path, default=Path("graphs/uav_stockpile.yaml"),
-                        help="with --uav-seeds: the graph whose multiview_reconstruction parameters reconstruct the "
-                             "orbits and whose shape_completion parameters analyse them, under the flags below "
-                             "(default graphs/uav_stockpile.yaml)")
+    parser.add_argument("--graph", type=Path,
+                        help="the graph whose shape_completion parameters analyse the piles, under the flags below "
+                             "(with --dataset: e.g. graphs/lidar_stockpile.yaml, default none: the analysis' "
+                             "defaults); with --uav-seeds its multiview_reconstruction parameters also reconstruct "
+                             "the orbits (default graphs/uav_stockpile.yaml)")
     parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction,
                         help="with --uav-seeds: dense fusion averages the agreeing views' points (default: the graph's)")
     parser.add_argument("--min-consistent-views", type=int,
@@ -89,12 +91,14 @@ def run(args: argparse.Namespace) -> int:
     if args.uav_seeds is None and (args.dense_average is not None or args.min_consistent_views is not None):
         raise UsageError("--dense-average and --min-consistent-views set the UAV orbits' reconstruction: "
                          "they need --uav-seeds")
+    if args.uav_seeds is not None and args.graph is None:
+        args.graph = Path("graphs/uav_stockpile.yaml")
     reconstruction = _graph_reconstruction(args) if args.uav_seeds is not None else None
     folders = dataset_folders(args.dataset) if args.dataset is not None else []
     if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
-    settings = _graph_completion_settings(args) if args.uav_seeds is not None else {}
+    settings = _graph_completion_settings(args) if args.graph is not None else {}
     given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
              "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
              "smooth_partial_neighbours": args.smooth_partial_neighbours, "completion_views": args.completion_views,
@@ -104,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = StockpileConfig(**settings)
     except (TypeError, ValueError) as error:
-        raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.uav_seeds else ''}: "
+        raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.graph else ''}: "
                          f"{error}") from None
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
     if args.seg_set and args.segmentation != "pointgroup":

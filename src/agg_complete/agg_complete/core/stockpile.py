@@ -78,10 +78,13 @@ class StockpileConfig:
     # 12.0% (volume +10%: the neighbours' strays come back)
     partial_std_ratio: float = 3.0
     # each (cleaned) partial's points moved onto the plane of this many neighbours before it
-    # is completed and measured (projected_to_local_planes; 0: off). For the depth noise of
-    # stereo clouds: graphs/uav_stockpile.yaml sets 40 (README). Off for LiDAR scans: on the
-    # validation piles (146 accepted rocks) 40 took ESD MAPE 2.7 -> 3.4%, volume 8.2 -> 9.4%
-    # (it shaves real relief); 20 gave 2.5 / 7.3%, not yet checked on other piles
+    # is completed and measured (projected_to_local_planes; 0: off, the analysis' default: how
+    # much to smooth depends on the sensor's noise, so each rig's graph sets it (README).
+    # graphs/uav_stockpile.yaml: 40, for the depth noise of stereo clouds. graphs/
+    # lidar_stockpile.yaml: 10; on the LiDAR validation piles (data/piles_val, 146 accepted
+    # rocks; data/piles_val2, 287) ESD MAPE 2.7 -> 2.1% and 3.4 -> 2.9%, volume 8.2 -> 6.1%
+    # and 10.7 -> 8.7%, 3D FER 12.4 -> 13.1% and 11.7 -> 11.5%, surface area 5.3 -> 8.3% and
+    # 6.3 -> 9.1%; 20 and 40 shaved real relief (volume MPE +4.5 -> -4.7 and -7.8%)
     smooth_partial_neighbours: int = 0
     # a rock that enters the statistics (its SP and score pass) is completed from this many
     # turns of its partial about the vertical, united (ShapeCompleter.complete); the others,
