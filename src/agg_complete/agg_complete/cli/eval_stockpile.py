@@ -53,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sp-threshold", type=float, help="default: the analysis' (0.75, the seed's)")
     parser.add_argument("--volume-correction",
                         help="none, seed_densely_stacked, seed_flat_layered or a factor (default: none; with "
-                             "--uav-seeds the graph's)")
+                             "--graph the graph's)")
     parser.add_argument("--min-instance-score", type=float,
                         help="instances the segmenter scored lower are left out of the statistics (default: the "
                              "analysis', chosen on the validation piles)")
@@ -64,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the outlier step's cut, sigmas of the mean neighbour distance (default: the analysis' 3)")
     parser.add_argument("--smooth-partial-neighbours", type=int,
                         help="move each partial's points onto the plane of this many neighbours, 0: off (default: "
-                             "the analysis' 0; with --uav-seeds the graph's)")
+                             "the analysis' 0; with --graph the graph's)")
     parser.add_argument("--completion-views", type=int,
                         help="turns of each accepted rock's partial completed and united (default: the analysis' 4)")
     parser.add_argument("--hull-with-observed", action=argparse.BooleanOptionalAction,

@@ -110,13 +110,22 @@ def projected_to_local_planes(points: np.ndarray, neighbours: int) -> np.ndarray
     points = np.asarray(points, np.float64).reshape(-1, 3)
     if neighbours < 3 or len(points) <= neighbours:
         return points
-    _, index = cKDTree(points).query(points, neighbours)
-    neighbourhood = points[index]
-    centroid = neighbourhood.mean(axis=1)
-    offsets = neighbourhood - centroid[:, None]
-    _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", offsets, offsets))
-    normal = vectors[:, :, 0]                     # the smallest spread's direction
-    return points - np.sum((points - centroid) * normal, axis=1, keepdims=True) * normal
+    tree = cKDTree(points)
+    projected = np.empty_like(points)
+    # in chunks: a neighbourhood array of a 200k-point rock at 40 neighbours would be ~200 MB
+    for start in range(0, len(points), _PROJECTION_CHUNK):
+        chunk = points[start:start + _PROJECTION_CHUNK]
+        neighbourhood = points[tree.query(chunk, neighbours)[1]]
+        centroid = neighbourhood.mean(axis=1)
+        offsets = neighbourhood - centroid[:, None]
+        _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", offsets, offsets))
+        normal = vectors[:, :, 0]                 # the smallest spread's direction
+        projected[start:start + len(chunk)] = chunk - np.sum((chunk - centroid) * normal, axis=1,
+                                                             keepdims=True) * normal
+    return projected
+
+
+_PROJECTION_CHUNK = 20_000
 
 
 STRAY_STD_RATIO = 2.0

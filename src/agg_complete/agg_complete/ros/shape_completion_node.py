@@ -80,7 +80,7 @@ _DESCRIPTIONS = {
     "clean_partial": "drop stray points of each instance (statistical outliers) before completing it",
     "partial_std_ratio": "a point is a stray one beyond this many sigmas of the mean distance to its 20 neighbours",
     "smooth_partial_neighbours": "each rock's points moved onto the plane of this many neighbours before completion "
-                                 "(noisy stereo surfaces; 0: off)",
+                                 "(depth noise; the graphs: UAV 40, LiDAR 10; 0: off)",
     "completion_views": "turns about the vertical each accepted rock is completed from, united (1: one pass)",
     "hull_with_observed": "measure each rock's hull over its completed and its observed points (else completed only)",
     "completed_std_ratio": "a completed point is a stray one beyond this many sigmas (dropped before the hull)",
