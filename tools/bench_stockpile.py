@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from agg_capture.core.datasets import write_piles
+from agg_core.errors import AggError
+from agg_core.launch.graph import inline_parameters, load_graph
 from agg_core.ros.convert import make_header, xyz_to_pointcloud2
 from agg_core.testing import ReplayHarness, isolated_ros_environment
 from agg_core.testing.bags import _write_sensor_bag
@@ -42,7 +44,11 @@ def main() -> None:
         bag = _write_sensor_bag(work / "scan", TOPIC, "sensor_msgs/msg/PointCloud2", 1, 1.0, 1_700_000_000_000_000_000,
                                 lambda _i, stamp: xyz_to_pointcloud2(xyz, make_header("map", stamp)))
         harness = ReplayHarness(work, isolated_ros_environment())
-        shipped = _graph_parameters(args.graph)
+        try:
+            shipped = {executable: inline_parameters(load_graph(args.graph), executable)
+                       for executable in ("stockpile_seg3d", "shape_completion")}
+        except AggError as error:
+            raise SystemExit(f"--graph: {error}") from None
         graph = {"name": "bench_stockpile", "nodes": [
             {"name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
              "parameters": {**shipped["stockpile_seg3d"], "cloud_topic": TOPIC}},
@@ -67,13 +73,6 @@ def main() -> None:
             print(f"  scan -> completed rocks: {np.mean(seconds):.1f} s per pile (max {np.max(seconds):.1f}; target 60 s)")
         finally:
             harness.close()
-
-
-def _graph_parameters(path: Path) -> dict[str, dict]:
-    """The shipped graph's inline parameters per node name: the benchmark runs its settings."""
-    from agg_core.launch.graph import load_graph
-
-    return {node.name: dict(node.parameters) for node in load_graph(path).nodes}
 
 
 def _wait_for_nth(process, text: str, count: int, timeout_s: float = 300.0) -> str:

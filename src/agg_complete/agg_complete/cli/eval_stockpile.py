@@ -182,16 +182,12 @@ def run(args: argparse.Namespace) -> int:
 def _graph_node_parameters(args: argparse.Namespace, executable: str) -> dict:
     """The inline parameters of the --graph's one node running `executable`."""
     from agg_core.errors import AggError
-    from agg_core.launch.graph import load_graph
+    from agg_core.launch.graph import inline_parameters, load_graph
 
     try:
-        graph = load_graph(args.graph)
+        return inline_parameters(load_graph(args.graph), executable)
     except (AggError, OSError) as error:
-        raise UsageError(f"--graph {args.graph}: {error}") from None
-    nodes = [n for n in graph.nodes if n.ros and n.command and n.command[-1].endswith(executable)]
-    if len(nodes) != 1:
-        raise UsageError(f"--graph {args.graph}: has {len(nodes)} {executable} nodes, need one")
-    return dict(nodes[0].parameters)
+        raise UsageError(f"--graph: {error}") from None
 
 
 def _graph_reconstruction(args: argparse.Namespace):

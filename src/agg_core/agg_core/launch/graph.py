@@ -35,7 +35,7 @@ import yaml
 
 from agg_core.errors import GraphFileError
 
-__all__ = ["Graph", "NodeSpec", "load_graph", "resolve_executable"]
+__all__ = ["Graph", "NodeSpec", "inline_parameters", "load_graph", "resolve_executable"]
 
 _RESTART_POLICIES = ("never", "on-failure", "always")
 _ON_EXIT = ("continue", "shutdown")
@@ -175,3 +175,12 @@ def load_graph(path: str | Path) -> Graph:
     graph = parse_graph(document, base=path.parent, source=str(path))
     graph.path = path
     return graph
+
+
+def inline_parameters(graph: Graph, executable: str) -> dict[str, Any]:
+    """The inline parameters of the graph's one ROS node running `executable` (a tool that
+    runs or measures what a shipped graph runs takes its settings from here)."""
+    nodes = [n for n in graph.nodes if n.ros and n.command and n.command[-1].endswith(executable)]
+    if len(nodes) != 1:
+        raise GraphFileError(f"{graph.path or graph.name}: has {len(nodes)} {executable} nodes, need one")
+    return dict(nodes[0].parameters)
