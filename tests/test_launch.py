@@ -145,7 +145,6 @@ def test_every_shipped_graph_validates(graph):
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-
 def test_inline_parameters_of_a_graph_node():
     """The settings tools take from a shipped graph: the one node running an executable."""
     from agg_core.errors import GraphFileError
@@ -156,6 +155,7 @@ def test_inline_parameters_of_a_graph_node():
     assert completion["smooth_partial_neighbours"] == 10 and completion["sp_threshold"] == 0.75
     with pytest.raises(GraphFileError, match="has 0 multiview_reconstruction nodes, need one"):
         inline_parameters(graph, "multiview_reconstruction")
+
 
 def test_stop_from_a_signal_handler_ends_the_loop_and_any_wait():
     """request_stop is what the launcher's SIGINT handler calls: from a real signal handler it

@@ -36,6 +36,10 @@ def test_library_is_deterministic_and_summarised(harness, tmp_path):
     library = json.loads((tmp_path / "a" / "library.json").read_text())
     assert len(library["particles"]) == 3
     assert (tmp_path / "a" / "RR3_0000.ply").is_file() and list((tmp_path / "a").glob("RR3_0000_lod*.ply"))
+    # `agg sim` capped numpy's loops at AVX2 (the same bytes on AVX2 and AVX-512 machines) and says so
+    platform = json.loads((tmp_path / "a" / "dataset.json").read_text())["platform"]
+    assert platform["numpy_simd_at_most_avx2"] is True and platform["numpy"] == np.__version__
+    assert "AVX-512" not in output
 
 
 def test_pile_scenes(harness, tmp_path):

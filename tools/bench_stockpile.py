@@ -36,6 +36,12 @@ def main() -> None:
     parser.add_argument("--graph", type=Path, default=REPO / "graphs" / "lidar_stockpile.yaml",
                         help="the graph whose stockpile_seg3d and shape_completion parameters are benchmarked")
     args = parser.parse_args()
+    try:  # before the pile is made: a wrong --graph should not cost its minutes
+        shipped_graph = load_graph(args.graph)
+        shipped = {executable: inline_parameters(shipped_graph, executable)
+                   for executable in ("stockpile_seg3d", "shape_completion")}
+    except (AggError, OSError) as error:
+        raise SystemExit(f"--graph: {error}") from None
     with tempfile.TemporaryDirectory(prefix="agg-bench-") as folder:
         work = Path(folder)
         write_piles(work / "pile", 1, 7, mix="RR3", rocks=args.rocks)
@@ -44,11 +50,6 @@ def main() -> None:
         bag = _write_sensor_bag(work / "scan", TOPIC, "sensor_msgs/msg/PointCloud2", 1, 1.0, 1_700_000_000_000_000_000,
                                 lambda _i, stamp: xyz_to_pointcloud2(xyz, make_header("map", stamp)))
         harness = ReplayHarness(work, isolated_ros_environment())
-        try:
-            shipped = {executable: inline_parameters(load_graph(args.graph), executable)
-                       for executable in ("stockpile_seg3d", "shape_completion")}
-        except AggError as error:
-            raise SystemExit(f"--graph: {error}") from None
         graph = {"name": "bench_stockpile", "nodes": [
             {"name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
              "parameters": {**shipped["stockpile_seg3d"], "cloud_topic": TOPIC}},

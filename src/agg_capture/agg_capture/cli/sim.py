@@ -68,8 +68,16 @@ def _progress(total: int, label: str, quiet: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    from agg_core.numeric_platform import numpy_simd_at_most_avx2
+
     from agg_capture.core import datasets
     from agg_capture.core.particles import format_library_summary
+
+    if not numpy_simd_at_most_avx2():
+        # `agg` caps numpy at AVX2 for this verb; here it could not (numpy imported first, or
+        # NPY_*_CPU_FEATURES set by the user), so say that the copy is machine-specific.
+        print("agg sim: note: numpy runs AVX-512 loops in this process, so these files match only "
+              "machines that run the same loops (dataset.json records them)", file=sys.stderr)
 
     out = Path(args.out)
     if args.sim_verb == "library":

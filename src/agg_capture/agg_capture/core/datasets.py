@@ -6,7 +6,9 @@
     conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
     pairs/     <rock>_o<k>_v<n>.npz (partial, complete), split.json
     orbits/    orbit_<k>/images/<camera>.png, truth.json, surface.ply, visible_surface.npy
-Every folder also gets dataset.json: the command's seed and configuration.
+Every folder also gets dataset.json: the command's seed and configuration, and the numeric
+platform that computed it (agg_core.numeric_platform: the same seed gives the same bytes
+only with the same numpy SIMD loops, which `agg sim` caps at AVX2 on every machine).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 from agg_core.jsonio import dump_json
+from agg_core.numeric_platform import numeric_platform
 from pycocotools import mask as coco_mask
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
@@ -50,6 +53,10 @@ Progress = Callable[[int], None]
 
 def _noop(_: int) -> None:
     pass
+
+
+def _write_manifest(out: Path, manifest: dict) -> None:
+    dump_json(out / "dataset.json", {**manifest, "platform": numeric_platform()})
 
 
 def _categories(mix: str) -> list[str]:
@@ -101,7 +108,7 @@ def write_library(out: Path, counts: dict[str, int], seed: int, progress: Progre
             progress(1)
     summary = library_summary(particles)
     dump_json(out / "library.json", {"particles": entries, "summary": summary})
-    dump_json(out / "dataset.json", {"kind": "library", "seed": seed, "counts": counts})
+    _write_manifest(out, {"kind": "library", "seed": seed, "counts": counts})
     return summary
 
 
@@ -120,7 +127,7 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
             entry["visible_points"] = int(visible[entry["instance_id"]])
         dump_json(out / f"scene_{index:04d}.json", {"stats": scene.reproducible_stats(), "instances": truth})
         progress(1)
-    dump_json(out / "dataset.json", {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
+    _write_manifest(out, {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
                                  "lidar_rig": LidarRig().__dict__})
 
 
@@ -228,7 +235,7 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
                 coco["annotations"].extend(_coco_annotations(output["instance"], image_id, len(coco["annotations"]) + 1))
         progress(1)
     dump_json(out / "annotations.json", coco)
-    dump_json(out / "dataset.json", {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
+    _write_manifest(out, {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})
 
 
 def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", width: int = 1024, height: int = 768,
@@ -258,7 +265,7 @@ def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", w
                          "triplets": triplets})
         progress(1)
     dump_json(out / "conveyor.json", sessions)
-    dump_json(out / "dataset.json", {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category,
+    _write_manifest(out, {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category,
                                      "view_axes": VIEW_AXES, "width": width, "height": height})
 
 
@@ -275,7 +282,7 @@ def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", ori
         progress(1)
     split = split_by_shape([p.particle_id for p in library], np.random.default_rng(seed), orientations=orientations)
     dump_json(out / "split.json", split)
-    dump_json(out / "dataset.json", {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
+    _write_manifest(out, {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
                                  "config": config.__dict__})
 
 
@@ -367,7 +374,7 @@ def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: i
         np.save(folder / "visible_surface.npy", capture.visible_surface().astype(np.float32))
         dump_json(folder / "truth.json", capture.truth())
         progress(1)
-    dump_json(out / "dataset.json", {"kind": "orbits", "seed": seed, "count": count, "images": images,
+    _write_manifest(out, {"kind": "orbits", "seed": seed, "count": count, "images": images,
                                      "width": width, "height": height, "mix": mix, "rocks": rocks})
 
 

@@ -18,8 +18,7 @@ from agg_core.gradation import STANDARD_BINS, Gradation, MetricSummary, gradatio
 from agg_core.morphology3d import Morphology3D, MorphologyError
 from agg_core.units import WATER_DENSITY_KG_M3
 
-from agg_complete.core.completion import (STRAY_STD_RATIO, measure_completed, projected_to_local_planes,
-                                         without_stray_points)
+from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed, projected_to_local_planes, without_stray_points
 from agg_complete.core.shape_percentage import DEFAULT_SP_THRESHOLD, shape_percentage
 
 __all__ = ["VOLUME_CORRECTIONS", "CompletedRock", "StockpileAnalysis", "StockpileConfig", "analyse_instances",

@@ -9,9 +9,11 @@ module per evaluation with HELP, add_arguments(parser) and run(args) -> int, e.g
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from agg_core.cli.plugins import add_plugin_subcommands
+from agg_core.numeric_platform import dataset_origin_note
 
 VERB = "eval"
 HELP = "evaluate a stage against ground truth and print its figures"
@@ -31,4 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if isinstance(getattr(args, "dataset", None), Path):
+        note = dataset_origin_note(args.dataset)
+        if note:
+            print(f"agg eval: {note}", file=sys.stderr)
     return int(args.eval_run(args) or 0)

@@ -12,8 +12,14 @@ import faulthandler
 import sys
 
 from agg_core.errors import AggError, ExitCode
+from agg_core.numeric_platform import pin_portable_simd
 
 VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
+
+#: Verbs whose output must be the same bytes on every machine for a seed (the generators):
+#: numpy's loops are capped at AVX2 for them before anything imports numpy
+#: (agg_core.numeric_platform says why).
+PORTABLE_SIMD_VERBS = ("sim",)
 
 
 def _plugin_verbs() -> list:
@@ -41,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     faulthandler.enable()
+    words = sys.argv[1:] if argv is None else argv
+    if words[:1] and words[0] in PORTABLE_SIMD_VERBS:
+        pin_portable_simd()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
