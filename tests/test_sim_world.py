@@ -39,7 +39,7 @@ def test_library_is_deterministic_and_summarised(harness, tmp_path):
     # `agg sim` capped numpy's loops at AVX2 (the same bytes on AVX2 and AVX-512 machines) and says so
     platform = json.loads((tmp_path / "a" / "dataset.json").read_text())["platform"]
     assert platform["numpy_simd_at_most_avx2"] is True and platform["numpy"] == np.__version__
-    assert "AVX-512" not in output
+    assert "not capped" not in output
 
 
 def test_pile_scenes(harness, tmp_path):

@@ -2,11 +2,12 @@
 
 numpy chooses its SIMD loops when it is imported, by the CPU it finds (AVX2, AVX-512, ...),
 and the float64 transcendental loops (sin, cos, exp, log, ...) of the levels differ in the
-last bits. The synthetic world grows such differences: a rock mesh off by one ulp settles
-into another pile in MuJoCo (a heap of contacts is a chaotic system). Measured: `agg sim
-images --seed 100` made one test split on AVX-512 machines and another on AVX2 machines (40
-and 43 photos showing the calibration ball whole), and on an AVX-512 machine with numpy's
-AVX-512 loops disabled it makes the AVX2 machines' copy, photo for photo. OpenBLAS' kernel
+last bits. The synthetic world can grow such differences: rock meshes and start poses a
+few ulps apart may settle into another pile in MuJoCo (a heap of contacts is a chaotic
+system). Measured: `agg sim images --seed 100` made one test split on AVX-512 machines and
+another on AVX2 machines (40 and 43 photos showing the calibration ball whole), and on an
+AVX-512 machine with numpy's AVX-512 loops disabled it makes the AVX2 machines' copy, figure
+for figure. OpenBLAS' kernel
 choice (SkylakeX or Haswell) changes the meshes' bytes as well, but not one instance pixel,
 so it is left alone.
 
@@ -45,18 +46,21 @@ def pin_portable_simd(env: MutableMapping[str, str] | None = None) -> bool:
     return True
 
 
-def _numpy_simd_targets() -> list[str]:
-    """The dispatch targets numpy's loops use in this process (private numpy API, so guarded)."""
+def _numpy_simd_targets() -> list[str] | None:
+    """The dispatch targets numpy's loops use in this process; None where this numpy does not
+    tell (the attributes are numpy's private API)."""
     try:
         from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-    except ImportError:  # another numpy layout: report nothing rather than guess
-        return []
+    except ImportError:
+        return None
     return [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
 
 
 def numpy_simd_at_most_avx2() -> bool:
-    """Whether numpy in this process runs no loop above AVX2 (pinned, or a CPU without AVX-512)."""
-    return not any(target.startswith(("X86_V4", "AVX512")) for target in _numpy_simd_targets())
+    """Whether numpy in this process runs no loop above AVX2 (capped, or a CPU without
+    AVX-512); False where numpy does not tell, so that a dataset is not vouched for blindly."""
+    targets = _numpy_simd_targets()
+    return targets is not None and not any(target.startswith(("X86_V4", "AVX512")) for target in targets)
 
 
 def _cpu_model() -> str:

@@ -76,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
     if not numpy_simd_at_most_avx2():
         # `agg` caps numpy at AVX2 for this verb; here it could not (numpy imported first, or
         # NPY_*_CPU_FEATURES set by the user), so say that the copy is machine-specific.
-        print("agg sim: note: numpy runs AVX-512 loops in this process, so these files match only "
-              "machines that run the same loops (dataset.json records them)", file=sys.stderr)
+        print("agg sim: note: numpy is not capped at AVX2 in this process, so these files match only "
+              "machines that run the same numpy loops (dataset.json records them)", file=sys.stderr)
 
     out = Path(args.out)
     if args.sim_verb == "library":
