@@ -64,6 +64,10 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     unet_only = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                 "--model", "watershed", "--flip-average"], capture_output=True, text=True, timeout=120)
     assert unet_only.returncode == 2 and "--model unet only" in unet_only.stderr
+    widen_alone = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--dataset", str(tmp_path),
+                                  "--out", str(tmp_path / "w.pt"), "--widen", "24", "48", "96", "144", "192"],
+                                 capture_output=True, text=True, timeout=120)
+    assert widen_alone.returncode == 2 and "--widen: a unet going on from saved weights" in widen_alone.stderr
 
 
 def test_the_size_error_compares_instances_above_the_truths_size_floor_and_clear_of_the_border():

@@ -287,6 +287,37 @@ def test_unet_training_is_seeded_resumes_and_segments(tiny_dataset, tmp_path):
     assert instances.labels.shape == (237, 301) and instances.labels.max() == instances.count
 
 
+def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
+    """The default runtime on a CPU is ONNX Runtime (faster); it must give torch's outputs, at
+    any photo size (the export's height and width are dynamic), and the same instances; a
+    runtime that cannot be had is refused, not silently replaced."""
+    import torch
+    from agg_core.errors import UsageError
+    from agg_segment2d.models.registry import make_segmenter
+    from agg_segment2d.models.unet import build_unet, save_unet
+
+    config = UNetConfig(widths=(8, 16, 32), min_side_px=0)
+    model = build_unet(config, seed=3)
+    with torch.no_grad():                     # batch statistics that are not the identity
+        for module in model.modules():
+            if isinstance(module, torch.nn.BatchNorm2d):
+                module.running_mean.uniform_(-0.2, 0.2)
+                module.running_var.uniform_(0.5, 1.5)
+    save_unet(tmp_path / "w.pt", model, config)
+    fast = UNetSegmenter(tmp_path / "w.pt", device="cpu")
+    plain = UNetSegmenter(tmp_path / "w.pt", device="cpu", runtime="torch")
+    assert (fast.runtime, plain.runtime) == ("onnxruntime", "torch")
+    rng = np.random.default_rng(0)
+    for height, width in [(64, 96), (237, 301)]:
+        photo = rng.integers(0, 256, (height, width, 3), np.uint8)
+        np.testing.assert_allclose(fast._network_outputs(photo), plain._network_outputs(photo), atol=1e-4)
+        np.testing.assert_array_equal(fast.segment(photo).labels, plain.segment(photo).labels)
+    with pytest.raises(UsageError, match="runtime"):
+        make_segmenter("unet", tmp_path / "w.pt", runtime="tensorrt")
+    with pytest.raises(ValueError, match="onnxruntime: needs"):
+        UNetSegmenter(tmp_path / "w.pt", device="cuda", runtime="onnxruntime")
+
+
 def test_report_writes_pngs_and_a_page(tmp_path):
     from agg_core.gradation import gradation, log_bin_edges
     from agg_core.report import Curve, write_report
@@ -323,6 +354,45 @@ def test_unet_second_stage_goes_on_from_saved_weights_over_several_datasets(tiny
     assert second["dataset"] == [str(tiny_dataset)] * 2
     one, two = StockpileCrops(tiny_dataset, config), StockpileCrops([tiny_dataset, tiny_dataset], config)
     assert len(two) == 2 * len(one) and two.images[len(one.images)][1] == one.images[0][1]
+
+
+def test_a_widened_unet_computes_what_the_narrow_one_did_and_trains_on(tiny_dataset, tmp_path):
+    """--widen (Net2Net): every level wider, the same outputs as the trained narrow network
+    (its batch norms with statistics that are not the identity), the copies split unevenly
+    so they can grow apart; a stage goes on from it and saves the wider architecture; a
+    narrower width or a missing --init is refused."""
+    import torch
+    from agg_segment2d.models.training import TrainConfig, train
+    from agg_segment2d.models.unet import build_unet, load_unet, widen_unet
+
+    narrow_config = UNetConfig(widths=(8, 16, 24))
+    narrow = build_unet(narrow_config, seed=2)
+    with torch.no_grad():
+        for module in narrow.modules():
+            if isinstance(module, torch.nn.BatchNorm2d):
+                module.running_mean.uniform_(-0.3, 0.3)
+                module.running_var.uniform_(0.5, 2.0)
+                module.weight.uniform_(0.5, 1.5)
+    wide, wide_config = widen_unet(narrow, narrow_config, (12, 20, 24), seed=5)
+    assert wide_config.widths == (12, 20, 24) and wide_config.seed_h == narrow_config.seed_h
+    assert wide.down[0][0].weight.shape == (12, 3, 3, 3) and wide.merge[-1][0].weight.shape == (12, 24, 3, 3)
+    image = torch.rand(2, 3, 32, 48)
+    with torch.no_grad():
+        np.testing.assert_allclose(wide.eval()(image).numpy(), narrow.eval()(image).numpy(), atol=1e-4)
+    head = wide.head.weight.detach()[0, :, 0, 0]            # the copies' shares differ
+    assert len(np.unique(np.round(head.numpy(), 6))) > 8
+    with pytest.raises(ValueError, match="none narrower"):
+        widen_unet(narrow, narrow_config, (8, 12, 24))
+
+    config = TrainConfig(architecture="unet", epochs=1, batch_size=2, learning_rate=1e-3, crop_px=128,
+                         crops_per_image=1, warmup_steps=1)
+    train(tiny_dataset, tmp_path / "narrow.pt", config, narrow_config, progress=False, log=lambda _: None)
+    metadata = train(tiny_dataset, tmp_path / "wide.pt", config, init=tmp_path / "narrow.pt", widen_to=(12, 20, 24),
+                     progress=False, log=lambda _: None)
+    assert load_unet(tmp_path / "wide.pt")[1].widths == (12, 20, 24) and metadata["widened_to"] == [12, 20, 24]
+    with pytest.raises(ValueError, match="widen_to"):
+        train(tiny_dataset, tmp_path / "x.pt", config, narrow_config, widen_to=(12, 20, 24), progress=False,
+              log=lambda _: None)
 
 
 def test_unet_decoding_setting_is_saved_and_a_finished_run_resaves_with_it(tiny_dataset, tmp_path):

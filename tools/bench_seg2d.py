@@ -32,11 +32,14 @@ def main() -> None:
     photos = [cv2.resize(image_to_rgb(m), (args.width, args.height), interpolation=cv2.INTER_LINEAR)
               for m in read_bag_messages(BAG, ["/camera/image_raw"]).of("/camera/image_raw")]
     print(f"== stockpile photos: {len(photos)} photos at {args.width}x{args.height}, {args.passes} passes")
-    # the U-Net also with its optional mirrored second pass (flip_average)
-    for label, model, options in [(m, m, {}) for m in SEGMENTERS] + [("unet+flip", "unet", {"flip_average": True})]:
+    # the U-Net also with its optional mirrored second pass (flip_average) and on torch alone
+    # (its runtime where ONNX Runtime is not installed)
+    extra = [("unet+flip", "unet", {"flip_average": True}), ("unet/torch", "unet", {"runtime": "torch"}),
+             ("unet+flip/torch", "unet", {"flip_average": True, "runtime": "torch"})]
+    for label, model, options in [(m, m, {}) for m in SEGMENTERS] + extra:
         weights = default_weights(model)
         if weights is not None and not weights.is_file():
-            print(f"  {label:10s} no committed weights ({weights.name})")
+            print(f"  {label:15s} no committed weights ({weights.name})")
             continue
         segmenter = make_segmenter(model, **options)
         segmenter.segment(photos[0])                                  # warm-up (allocations, threads)
@@ -49,7 +52,7 @@ def main() -> None:
                 started = time.perf_counter()
                 analyse_photo(photo, segmenter)
                 analyse_s.append(time.perf_counter() - started)
-        print(f"  {label:10s} segment {np.median(segment_s):.3f} s/image (p95 {np.percentile(segment_s, 95):.3f}); "
+        print(f"  {label:15s} segment {np.median(segment_s):.3f} s/image (p95 {np.percentile(segment_s, 95):.3f}); "
               f"whole analysis {np.median(analyse_s):.3f} s/image (p95 {np.percentile(analyse_s, 95):.3f})")
 
 

@@ -7,9 +7,8 @@ few ulps apart may settle into another pile in MuJoCo (a heap of contacts is a c
 system). Measured: `agg sim images --seed 100` made one test split on AVX-512 machines and
 another on AVX2 machines (40 and 43 photos showing the calibration ball whole), and on an
 AVX-512 machine with numpy's AVX-512 loops disabled it makes the AVX2 machines' copy, figure
-for figure. OpenBLAS' kernel
-choice (SkylakeX or Haswell) changes the meshes' bytes as well, but not one instance pixel,
-so it is left alone.
+for figure. OpenBLAS' kernel choice (SkylakeX or Haswell) changes the meshes' bytes as well,
+but not one instance pixel, so it is left alone.
 
 No rclpy and no numpy import here: `pin_portable_simd` must run before numpy is imported.
 """
@@ -24,8 +23,9 @@ from importlib import metadata
 
 __all__ = ["PORTABLE_SIMD_ENV", "dataset_origin_note", "numeric_platform", "numpy_simd_at_most_avx2", "pin_portable_simd"]
 
-#: numpy's dispatch targets above X86_V3 (AVX2 + FMA), turned off: every x86-64 machine
-#: this project has run on has AVX2, some have AVX-512. Names numpy does not know, or a
+#: numpy's dispatch targets above X86_V3 (AVX2 + FMA), turned off: AVX2 is what the machines
+#: of both test-split copies had in common (inferred: the other copy matched numpy's AVX2
+#: loops figure for figure; their CPU flags were not recorded). Names numpy does not know, or a
 #: CPU does not have, are ignored by numpy, so the same value serves every machine.
 PORTABLE_SIMD_ENV = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
 

@@ -128,7 +128,7 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
         dump_json(out / f"scene_{index:04d}.json", {"stats": scene.reproducible_stats(), "instances": truth})
         progress(1)
     _write_manifest(out, {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
-                                 "lidar_rig": LidarRig().__dict__})
+                          "lidar_rig": LidarRig().__dict__})
 
 
 def _coco_category(label: int) -> int:
@@ -266,7 +266,7 @@ def write_conveyor(out: Path, rocks: int, seed: int, *, category: str = "RR3", w
         progress(1)
     dump_json(out / "conveyor.json", sessions)
     _write_manifest(out, {"kind": "conveyor", "seed": seed, "rocks": rocks, "category": category,
-                                     "view_axes": VIEW_AXES, "width": width, "height": height})
+                          "view_axes": VIEW_AXES, "width": width, "height": height})
 
 
 def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", orientations: int = 16,
@@ -283,7 +283,7 @@ def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", ori
     split = split_by_shape([p.particle_id for p in library], np.random.default_rng(seed), orientations=orientations)
     dump_json(out / "split.json", split)
     _write_manifest(out, {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
-                                 "config": config.__dict__})
+                          "config": config.__dict__})
 
 
 @dataclasses.dataclass
@@ -375,7 +375,7 @@ def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: i
         dump_json(folder / "truth.json", capture.truth())
         progress(1)
     _write_manifest(out, {"kind": "orbits", "seed": seed, "count": count, "images": images,
-                                     "width": width, "height": height, "mix": mix, "rocks": rocks})
+                          "width": width, "height": height, "mix": mix, "rocks": rocks})
 
 
 @dataclasses.dataclass

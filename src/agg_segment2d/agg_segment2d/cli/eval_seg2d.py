@@ -32,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
                         "those of the photo mirrored left to right (a second pass; the node's flip_average)")
+    parser.add_argument("--runtime", choices=("auto", "torch", "onnxruntime"), default="auto", help="unet: how the "
+                        "network runs (auto: ONNX Runtime on a CPU when installed, else torch; the node's runtime)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,10 +46,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
-    if (args.seed_h is not None or args.min_side_px is not None or args.flip_average) and args.model != "unet":
-        raise UsageError("--seed-h, --min-side-px and --flip-average apply to --model unet only")
+    if (args.seed_h is not None or args.min_side_px is not None or args.flip_average
+            or args.runtime != "auto") and args.model != "unet":
+        raise UsageError("--seed-h, --min-side-px, --flip-average and --runtime apply to --model unet only")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
-                               min_side_px=args.min_side_px, flip_average=args.flip_average)
+                               min_side_px=args.min_side_px, flip_average=args.flip_average, runtime=args.runtime)
     if args.seed_h is not None:
         from dataclasses import replace
 
@@ -59,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r.file_name:28} {r.ground_truth:6d} {r.predicted:6d} {100 * r.completeness:8.1f}% {100 * r.precision:8.1f}% "
               f"{100 * r.ap:5.1f} {100 * r.ap50:5.1f} {r.d50_error_pct:+9.1f}")
     summary = summarise_images(results)
-    print(f"{args.model} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
+    runtime = f" ({segmenter.runtime})" if hasattr(segmenter, "runtime") else ""
+    print(f"{args.model}{runtime} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
           f"{100 * summary['precision']:.1f}%, mask AP {100 * summary['ap']:.1f}, AP50 {100 * summary['ap50']:.1f}, "
           f"|D50 error| {summary['d50_abs_error_pct']:.1f}%")
     print(f"  calibration ball: found in {summary['ball_found']} of {summary['ball_measurable']} photos with it fully in "

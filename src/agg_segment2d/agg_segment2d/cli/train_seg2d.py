@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the weights like --seed-h (default: 720, or the --init weights' own; 0: never)")
     parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
                         help="random rescale of each photo before cropping (default 0.75 1.35)")
+    parser.add_argument("--widen", type=int, nargs="+", metavar="WIDTH",
+                        help="unet with --init: widen the saved network to these channel widths, one per level "
+                        "(the same function in a larger network, Net2Net) before training goes on")
     parser.add_argument("--limit", type=int, help="first N images only (tiny runs)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -63,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--seed-h {args.seed_h}: a unet setting between 0 and 1 (the distance is normalised to 1)")
     if args.min_side_px is not None and (args.architecture != "unet" or args.min_side_px < 0):
         raise UsageError(f"--min-side-px {args.min_side_px}: a unet setting, 0 (never enlarge) or a pixel count")
+    if args.widen and (args.architecture != "unet" or args.init is None):
+        raise UsageError("--widen: a unet going on from saved weights (--init) only")
     low, high = args.scale_range
     if not 0 < low <= high:
         raise UsageError(f"--scale-range {low} {high}: two positive factors, the first not above the second")
@@ -80,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px))
                 if value is not None}
     metadata = train(args.dataset, args.out, config, model, init=args.init, decoding=decoding,
-                     progress=not args.quiet)
+                     widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "
           f"({metadata['device']})")
     return 0

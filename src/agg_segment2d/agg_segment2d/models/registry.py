@@ -23,10 +23,11 @@ def default_weights(model: str) -> Path | None:
 
 def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
                    tile_px: int = 768, min_side_px: int | None = None,
-                   flip_average: bool = False) -> InstanceSegmenter:
+                   flip_average: bool = False, runtime: str = "auto") -> InstanceSegmenter:
     """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
     smaller photos are enlarged to for the network, None: the weights' own setting.
-    `flip_average` (unet): the network's outputs averaged with those of the mirrored photo."""
+    `flip_average` (unet): the network's outputs averaged with those of the mirrored photo.
+    `runtime` (unet): auto (ONNX Runtime on a CPU when installed), torch or onnxruntime."""
     if model not in SEGMENTERS:
         raise UsageError(f"model {model!r}: choose {', '.join(SEGMENTERS)}")
     if flip_average and model != "unet":
@@ -44,7 +45,10 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
 
         from agg_segment2d.models.unet import UNetSegmenter
 
-        segmenter = UNetSegmenter(path, flip_average=flip_average)
+        try:
+            segmenter = UNetSegmenter(path, flip_average=flip_average, runtime=runtime)
+        except ValueError as error:
+            raise UsageError(f"model unet: {error}") from error
         if min_side_px is not None:
             if min_side_px < 0:
                 raise UsageError(f"min_side_px {min_side_px}: 0 (never enlarge) or a pixel count")

@@ -146,11 +146,14 @@ class _MaskRCNNTask:
 
 
 class _UNetTask:
-    def __init__(self, config: TrainConfig, model_config, init: Path | None = None):
-        from agg_segment2d.models.unet import UNetConfig, build_unet, load_unet
+    def __init__(self, config: TrainConfig, model_config, init: Path | None = None,
+                 widen_to: tuple[int, ...] | None = None):
+        from agg_segment2d.models.unet import UNetConfig, build_unet, load_unet, widen_unet
 
         self.model, self.model_config, self.init_metadata = _start_model(
             init, load_unet, build_unet, model_config or UNetConfig(), config.seed)
+        if widen_to:
+            self.model, self.model_config = widen_unet(self.model, self.model_config, widen_to, seed=config.seed)
 
     def collate(self, batch):
         from agg_segment2d.models.unet import instance_targets
@@ -182,20 +185,28 @@ class _UNetTask:
 
 
 def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConfig(), model_config=None,
-          *, init: Path | None = None, decoding: dict | None = None, progress: bool = True, log=print) -> dict:
+          *, init: Path | None = None, decoding: dict | None = None, widen_to: tuple[int, ...] | None = None,
+          progress: bool = True, log=print) -> dict:
     """Train `config.architecture` (agg_core's loop: checkpoint every epoch to `<out>.ckpt`,
     resumed from; warm-up then a drop for the last quarter) from random initialisation, or
     go on from `init` (saved weights of that architecture, their own model settings; a fresh
     optimiser and schedule); the final weights go to `out` (float16) with how they were made,
     the stage before included. `decoding`: inference-only settings of the model config
-    (the U-Net's seed_h, min_side_px) saved with the weights in place of the fresh or inherited ones."""
+    (the U-Net's seed_h, min_side_px) saved with the weights in place of the fresh or inherited ones.
+    `widen_to` (U-Net, with `init`): the saved network widened to these widths (the same
+    function, `widen_unet`) before training goes on."""
     if config.architecture not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {config.architecture!r} ({', '.join(ARCHITECTURES)})")
     out = Path(out)
     checkpoint_path = checkpoint_path_for(out)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     torch.manual_seed(config.seed)
-    task = (_UNetTask if config.architecture == "unet" else _MaskRCNNTask)(config, model_config, init)
+    if widen_to and (config.architecture != "unet" or init is None):
+        raise ValueError("widen_to: a U-Net going on from saved weights (init) only")
+    if config.architecture == "unet":
+        task = _UNetTask(config, model_config, init, widen_to)
+    else:
+        task = _MaskRCNNTask(config, model_config, init)
     if decoding:
         task.model_config = replace(task.model_config, **decoding)
     model = task.model.to(device)
@@ -218,5 +229,7 @@ def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConf
                 "history": history, "device": device}
     if init is not None:
         metadata["init"] = {"path": str(init), "metadata": task.init_metadata}
+    if widen_to:
+        metadata["widened_to"] = list(widen_to)
     task.save(out, metadata)
     return metadata

@@ -12,7 +12,8 @@ in one pass on a CPU. Both sit behind the same segmenter interface and evaluatio
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+import warnings
+from dataclasses import asdict, dataclass, fields, replace
 
 import cv2
 import numpy as np
@@ -25,13 +26,15 @@ from torch import nn
 
 from agg_segment2d.core.instances import Instances
 
-__all__ = ["UNetConfig", "UNetSegmenter", "build_unet", "decode_instances", "h_maxima_by_component",
-           "instance_targets", "load_unet", "save_unet"]
+__all__ = ["RUNTIMES", "OnnxRuntimeNetwork", "UNetConfig", "UNetSegmenter", "build_unet", "decode_instances",
+           "h_maxima_by_component", "instance_targets", "load_unet", "save_unet", "widen_unet"]
 
 CLASSES = ("background", "rock", "calibration_ball")
 OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
 #: no photo is enlarged beyond this many pixels for the network (4 x a 1024 x 768 photo)
 MAX_WORKING_PIXELS = 4 * 1024 * 768
+#: how the network runs at inference: auto = ONNX Runtime on a CPU when it is installed, else torch
+RUNTIMES = ("auto", "torch", "onnxruntime")
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,77 @@ class UNet(nn.Module):
 def build_unet(config: UNetConfig = UNetConfig(), *, seed: int = 0) -> UNet:
     torch.manual_seed(seed)
     return UNet(config)
+
+
+def widen_unet(model: UNet, config: UNetConfig, widths: tuple[int, ...], *, seed: int = 0) -> tuple[UNet, UNetConfig]:
+    """The same function in a wider network (Net2WiderNet, Chen, Goodfellow and Shlens 2016):
+    every new channel copies an existing one (its convolution, batch norm and transposed
+    convolution), and each layer reading a copied channel splits its weight among the copies,
+    so the wider network computes what the narrow one did (to float rounding) and a further
+    stage starts from the trained network with more capacity. The split is uneven (random
+    shares summing to 1) so that the copies get different gradients and grow apart.
+    Hand-written: no maintained library widens a torch network."""
+    old = tuple(config.widths)
+    widths = tuple(int(w) for w in widths)
+    if len(widths) != len(old) or any(new < was for new, was in zip(widths, old)):
+        raise ValueError(f"widths {widths}: one per level ({len(old)}), none narrower than {old}")
+    rng = np.random.default_rng(seed)
+
+    def mapping(was: int, now: int) -> tuple[np.ndarray, np.ndarray]:
+        """Old channel of each new one, and each new channel's share of its old one's outflow."""
+        source = np.concatenate([np.arange(was), rng.integers(0, was, now - was)])
+        shares = np.where(np.bincount(source, minlength=was)[source] > 1, rng.uniform(0.7, 1.3, now), 1.0)
+        totals = np.bincount(source, weights=shares, minlength=was)
+        return source, shares / totals[source]
+
+    def identity(count: int) -> tuple[np.ndarray, np.ndarray]:
+        return np.arange(count), np.ones(count)
+
+    def widen_conv(conv, inputs, outputs, new_conv, transposed=False):
+        (in_source, in_share), (out_source, _) = inputs, outputs
+        weight = conv.weight.detach()
+        if transposed:                                  # (in, out, kh, kw)
+            weight = weight[in_source][:, out_source] * torch.as_tensor(in_share, dtype=weight.dtype)[:, None, None, None]
+        else:                                           # (out, in, kh, kw)
+            weight = weight[out_source][:, in_source] * torch.as_tensor(in_share, dtype=weight.dtype)[None, :, None, None]
+        new_conv.weight.data.copy_(weight)
+        if conv.bias is not None:
+            new_conv.bias.data.copy_(conv.bias.detach()[out_source])
+
+    def widen_norm(norm, outputs, new_norm):
+        source = torch.as_tensor(outputs[0])
+        for name in ("weight", "bias", "running_mean", "running_var"):
+            getattr(new_norm, name).data.copy_(getattr(norm, name).detach()[source])
+        new_norm.num_batches_tracked.data.copy_(norm.num_batches_tracked)
+
+    def widen_block(block, new_block, inputs, out_was, out_now):
+        """A block's convolutions (each followed by its batch norm); returns its output mapping."""
+        convs = [i for i, layer in enumerate(block) if isinstance(layer, nn.Conv2d)]
+        for index in convs:
+            outputs = mapping(out_was, out_now)
+            widen_conv(block[index], inputs, outputs, new_block[index])
+            widen_norm(block[index + 1], outputs, new_block[index + 1])
+            inputs = outputs
+        return inputs
+
+    def joined(first, second, first_count):
+        return np.concatenate([first[0], second[0] + first_count]), np.concatenate([first[1], second[1]])
+
+    wide_config = replace(config, widths=widths)
+    wide = UNet(wide_config)
+    depth = len(old) - 1
+    skips, inputs = [], identity(3)
+    for level in range(depth + 1):
+        inputs = widen_block(model.down[level], wide.down[level], inputs, old[level], widths[level])
+        skips.append(inputs)
+    skips.pop()
+    for step, level in enumerate(reversed(range(depth))):
+        upsampled = mapping(old[level], widths[level])
+        widen_conv(model.up[step], inputs, upsampled, wide.up[step], transposed=True)
+        inputs = widen_block(model.merge[step], wide.merge[step], joined(upsampled, skips.pop(), old[level]),
+                             old[level], widths[level])
+    widen_conv(model.head, inputs, identity(OUTPUTS), wide.head)
+    return wide.train(model.training), wide_config
 
 
 def instance_targets(labels: np.ndarray, ball_label: int = 1000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,21 +247,73 @@ def fuse_for_inference(model: UNet) -> UNet:
     return model.to(memory_format=torch.channels_last)
 
 
+class OnnxRuntimeNetwork:
+    """The fused U-Net exported to ONNX (in memory, any photo size) and run by ONNX Runtime:
+    the same outputs as torch to float rounding (1e-5 on logits), about 1.4 times as fast on
+    a 2-core CPU (0.30 against 0.43 s per 1024 x 768 photo), which is what lets the mirrored
+    second pass fit the 1 s budget. Called like the torch module: a (1, 3, H, W) float tensor
+    in, a (1, OUTPUTS, H, W) tensor out."""
+
+    def __init__(self, model: UNet, *, threads: int | None = None):
+        import io
+
+        import onnxruntime
+
+        buffer = io.BytesIO()
+        example = torch.zeros(1, 3, 64, 64)
+        sizes = {0: "batch", 2: "height", 3: "width"}
+        # the TorchScript exporter (deprecated, still in the pinned torch): the torch.export one
+        # needs onnxscript besides, for a plain convolutional network that both export alike
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            torch.onnx.export(model.float().eval(), example, buffer, input_names=["image"], output_names=["outputs"],
+                              dynamic_axes={"image": sizes, "outputs": sizes}, opset_version=17, dynamo=False)
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = threads or torch.get_num_threads()
+        options.inter_op_num_threads = 1
+        options.execution_mode = onnxruntime.ExecutionMode.ORT_SEQUENTIAL
+        options.log_severity_level = 3
+        self.session = onnxruntime.InferenceSession(buffer.getvalue(), options, providers=["CPUExecutionProvider"])
+
+    def __call__(self, image: torch.Tensor) -> torch.Tensor:
+        (outputs,) = self.session.run(None, {"image": np.ascontiguousarray(image.cpu().numpy(), np.float32)})
+        return torch.from_numpy(outputs)
+
+
+def onnxruntime_available() -> bool:
+    import importlib.util
+
+    return all(importlib.util.find_spec(name) is not None for name in ("onnx", "onnxruntime"))
+
+
 class UNetSegmenter:
     name = "unet"
 
     def __init__(self, weights, *, device: str | None = None, config: UNetConfig | None = None,
-                 flip_average: bool = False):
+                 flip_average: bool = False, runtime: str = "auto"):
         """flip_average: the network also sees the photo mirrored left to right and its outputs
         (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
         validation (stage-4 weights) +0.8 / +0.4 points completeness / precision and +2 AP at
         640 x 480 and at 1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores:
         1.27 s against 0.80 s per 1024 x 768 photo, over the 1 s budget: off by default).
         Mirroring top to bottom as well was worse (the renderer's and a real camera's light and
-        gravity have an up)."""
+        gravity have an up).
+
+        runtime: `auto` runs the network with ONNX Runtime on a CPU when onnx and onnxruntime
+        are installed (faster, `OnnxRuntimeNetwork`) and with torch otherwise or on CUDA;
+        `torch` and `onnxruntime` force one (the latter on a CPU only)."""
+        if runtime not in RUNTIMES:
+            raise ValueError(f"runtime {runtime!r}: choose {', '.join(RUNTIMES)}")
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        if runtime == "onnxruntime" and (self.device != "cpu" or not onnxruntime_available()):
+            raise ValueError("runtime onnxruntime: needs the onnx and onnxruntime packages and a CPU device"
+                             f" (device {self.device})")
         model, stored, self.metadata = load_unet(weights, device=self.device)
         self.model = fuse_for_inference(model)
+        self.runtime = "onnxruntime" if self.device == "cpu" and (
+            runtime == "onnxruntime" or (runtime == "auto" and onnxruntime_available())) else "torch"
+        if self.runtime == "onnxruntime":
+            self.model = OnnxRuntimeNetwork(self.model)
         self.config = config or stored
         self.flip_average = bool(flip_average)
 
@@ -221,6 +347,7 @@ class UNetSegmenter:
                                 for channel in outputs])
         return decode_instances(outputs, self.config)
 
+    @torch.inference_mode()
     def _network_outputs(self, rgb: np.ndarray) -> np.ndarray:
         """(OUTPUTS, H, W) float32 of an (H, W, 3) uint8 photo: padded (reflect) to the
         network's multiple, run, cropped back."""

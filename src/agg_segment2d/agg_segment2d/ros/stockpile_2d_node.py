@@ -62,6 +62,7 @@ class Stockpile2DParameters:
     tile_px: int = 768
     min_side_px: int = -1
     flip_average: bool = False
+    runtime: str = "auto"
     ball_diameter_m: float = BALL_DIAMETER_M
     fer_3d: float = 2.0
     specific_gravity: float = 2.65
@@ -85,6 +86,8 @@ _DESCRIPTIONS = {
                    "setting, 720 for the committed ones; 0: never)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
+    "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "
+               "onnxruntime",
     "ball_diameter_m": "calibration ball diameter (m); the seed's stockpile ball is 2.25 in. = 0.05715 m",
     "fer_3d": "assumed 3D flat and elongated ratio c/a for the ellipsoid volume (seed: ~2 for riprap)",
     "specific_gravity": "Gs for the mass (mass = volume x Gs x 1000 kg/m^3)",
@@ -114,7 +117,7 @@ class Stockpile2DNode(Node):
             raise UsageError(f"parameter min_side_px={p.min_side_px}: -1 (the weights' setting), 0 (never) or pixels")
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
                                         min_side_px=None if p.min_side_px == -1 else p.min_side_px,
-                                        flip_average=p.flip_average)
+                                        flip_average=p.flip_average, runtime=p.runtime)
         self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
                                   specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
                                   scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
