@@ -82,3 +82,48 @@ def test_the_size_error_compares_instances_above_the_truths_size_floor_and_clear
     assert (labels == 2).sum() < MIN_TRUTH_PX
     esd = _esd_clear_of_border(labels)
     assert len(esd) == 1 and esd[0] == pytest.approx(2 * np.sqrt((labels == 1).sum() / np.pi))
+
+
+def test_min_visible_fraction_leaves_highly_occluded_rocks_out_of_the_truth_and_their_matches_out_of_the_predictions(
+        tmp_path):
+    """The seed's labellers skip highly occluded rocks: with --min-visible-fraction such a truth
+    rock is no longer missed when undetected, nor a false positive when found."""
+    from agg_core.errors import UsageError
+    from agg_segment2d.core.evaluation import evaluate_images, summarise_images
+    from agg_segment2d.core.instances import Instances
+
+    write_disc_dataset(tmp_path)
+    coco = json.loads((tmp_path / "annotations.json").read_text())
+    photos = [cv2.cvtColor(cv2.imread(str(tmp_path / "images" / f"s{i}.png")), cv2.COLOR_BGR2RGB) for i in range(2)]
+    truths = [cv2.imread(str(tmp_path / "instances" / f"s{i}.png"), cv2.IMREAD_UNCHANGED) for i in range(2)]
+
+    class FindsDiscsOneAndThree:
+        """Predicts truth discs 1 and 3 of each photo exactly; disc 2 is missed."""
+
+        def segment(self, rgb):
+            truth = next(t for photo, t in zip(photos, truths) if (photo == rgb).all())
+            labels = np.select([truth == 1, truth == 3], [1, 2], 0).astype(np.int32)
+            return Instances(labels, np.array([0.9, 0.8]))
+
+    # disc 2 mostly hidden, disc 3 a third in view
+    fractions = {1: 1.0, 2: 0.2, 3: 0.34}
+    coco["annotations"] = [{"id": 3 * image + i, "image_id": image + 1, "instance_id": i, "category_id": 1,
+                            "visible_fraction": fractions[i]} for image in range(2) for i in (1, 2, 3)]
+    (tmp_path / "annotations.json").write_text(json.dumps(coco))
+    segmenter = FindsDiscsOneAndThree()
+    everyone = summarise_images(evaluate_images(tmp_path, segmenter))
+    assert everyone["completeness"] == pytest.approx(2 / 3)
+    visible = evaluate_images(tmp_path, segmenter, min_visible_fraction=1 / 3)
+    assert summarise_images(visible)["completeness"] == pytest.approx(1.0)
+    assert visible[0].ground_truth == 2 and visible[0].predicted == 2
+    # now disc 3 is the hidden one, and it is found: its prediction is ignored, not a false positive
+    stricter = evaluate_images(tmp_path, segmenter, min_visible_fraction=0.5)
+    assert stricter[0].ground_truth == 1 and stricter[0].predicted == 1
+    assert summarise_images(stricter)["completeness"] == pytest.approx(1.0)
+    assert stricter[0].ap == pytest.approx(1.0)
+    # a dataset without the fractions: a clear error, not a silent truth of every rock
+    for annotation in coco["annotations"]:
+        del annotation["visible_fraction"]
+    (tmp_path / "annotations.json").write_text(json.dumps(coco))
+    with pytest.raises(UsageError, match="no visible_fraction"):
+        evaluate_images(tmp_path, segmenter, min_visible_fraction=0.25)

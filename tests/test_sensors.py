@@ -95,3 +95,19 @@ def test_camera_paths():
     assert len(orbit) == 16 and {round(c.position[2]) for c in orbit} == {3, 5}
     walk = handheld_path(10, 3.0, np.random.default_rng(0))
     assert len(walk) == 10 and all(1.3 < c.position[2] < 1.9 for c in walk)
+
+
+def test_unoccluded_pixels_count_what_a_rock_would_cover_with_nothing_in_front(two_boxes):
+    """Box 2 stands behind box 1 on the camera's line of sight: its unoccluded pixels are the
+    pixels it covers when rendered alone, more than its mask; box 1's equal its mask. And
+    counting them leaves the photo as it is."""
+    camera = Camera.from_fov(160, 120, 60.0, eye=(-1.6, -0.02, 0.25), target=(0.3, 0.0, 0.1))
+    style = RenderStyle()
+    plain = render(two_boxes, camera, style, np.random.default_rng(3))
+    out = render(two_boxes, camera, style, np.random.default_rng(3), unoccluded=True)
+    assert (out["rgb"] == plain["rgb"]).all() and (out["instance"] == plain["instance"]).all()
+    mask, unoccluded = out["instance"], out["unoccluded_px"]
+    alone = render(SceneGeometry(meshes=[two_boxes.meshes[1]]), camera, style)["instance"]
+    assert unoccluded[2] == (alone == 2).sum()
+    assert 0 < (mask == 2).sum() < 0.8 * unoccluded[2]
+    assert unoccluded[1] == (mask == 1).sum()

@@ -314,6 +314,9 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
         np.testing.assert_array_equal(fast.segment(photo).labels, plain.segment(photo).labels)
     with pytest.raises(UsageError, match="runtime"):
         make_segmenter("unet", tmp_path / "w.pt", runtime="tensorrt")
+    for model in ("maskrcnn", "watershed"):       # a runtime they would ignore is refused, not dropped
+        with pytest.raises(UsageError, match="unet model only"):
+            make_segmenter(model, runtime="onnxruntime")
     with pytest.raises(ValueError, match="onnxruntime: needs"):
         UNetSegmenter(tmp_path / "w.pt", device="cuda", runtime="onnxruntime")
 

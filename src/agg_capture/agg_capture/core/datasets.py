@@ -2,7 +2,8 @@
 
     library/   <id>.ply (LOD0), <id>_lod<faces>.ply, library.json (morphology, mass)
     piles/     scene_<k>.npz (xyz, rgb, lidar_id, instance_id), scene_<k>.json (per-instance truth)
-    images/    images/<name>.png, instances/<name>.png (uint16 ids), annotations.json (COCO, RLE masks)
+    images/    images/<name>.png, instances/<name>.png (uint16 ids), annotations.json (COCO, RLE masks,
+               each with the share of its rock in view: visible_fraction)
     conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
     pairs/     <rock>_o<k>_v<n>.npz (partial, complete), split.json
     orbits/    orbit_<k>/images/<camera>.png, truth.json, surface.ply, visible_surface.npy
@@ -135,7 +136,12 @@ def _coco_category(label: int) -> int:
     return 1 if label < BALL_LABEL else 2 if label == BALL_LABEL else 3
 
 
-def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels: int = 30) -> list[dict]:
+def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels: int = 30,
+                      unoccluded_px: np.ndarray | None = None) -> list[dict]:
+    """COCO annotations (RLE masks) of every label of at least `min_pixels`; with
+    `unoccluded_px` (per label, `render(..., unoccluded=True)`) each also carries
+    "visible_fraction": its area over the pixels it would cover unoccluded, within the
+    image (a rock cut by the border is not counted as hidden)."""
     annotations = []
     for label in np.unique(mask):
         if label <= 0:
@@ -150,6 +156,8 @@ def _coco_annotations(mask: np.ndarray, image_id: int, first_id: int, min_pixels
                             "category_id": _coco_category(int(label)), "instance_id": int(label),
                             "segmentation": rle, "area": area, "bbox": [float(v) for v in coco_mask.toBbox(rle)],
                             "iscrowd": 0})
+        if unoccluded_px is not None:
+            annotations[-1]["visible_fraction"] = round(min(1.0, area / max(int(unoccluded_px[label]), 1)), 4)
     return annotations
 
 
@@ -171,14 +179,15 @@ def pile_markers(scene: PileScene):
 
 def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Generator,
                       palette: str = "dolomite", *, ball_in_view: bool = False,
-                      consistent_light: bool = False) -> list[dict]:
+                      consistent_light: bool = False, unoccluded: bool = False) -> list[dict]:
     """One render per camera. The three marker blocks (3D scale reference) stand around the
     pile at known distances; the blue 2.25 in. calibration ball lies at the pile's foot
     (a static scene, for multi-view work) or, with `ball_in_view`, on the pile face each
     photo looks at, as a photographer places it for single 2D photos (seed ch. 5).
     `consistent_light`: one capture of a static scene (an orbit for SfM): sun, texture and
     rock tints shared by all views, only exposure and sensor effects vary; otherwise each
-    view is its own randomised photo (2D training data)."""
+    view is its own randomised photo (2D training data). `unoccluded`: each render also
+    counts every label's unoccluded pixels (`render`), for the truth's visible fractions."""
     geometry = geometry_from_pile(scene, faces=RENDER_FACES, palette=palette, rng=rng)
     geometry.meshes.extend(pile_markers(scene).meshes)
     foot = (1.1 * scene.config.roi_m / 2, 0.15 * scene.config.roi_m, 0.0286)
@@ -189,7 +198,7 @@ def render_pile_views(scene: PileScene, cameras: list[Camera], rng: np.random.Ge
         ball = calibration_ball(foot if centre is None else centre)
         view = dataclasses.replace(geometry, meshes=[*geometry.meshes, *ball.meshes])
         style = scene_style.next_exposure(rng) if scene_style is not None else RenderStyle.random(rng)
-        outputs.append(render(view, camera, style, rng))
+        outputs.append(render(view, camera, style, rng, unoccluded=unoccluded))
     return outputs
 
 
@@ -224,7 +233,7 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
         palette = "dolomite" if index % 2 == 0 else "limestone"
         for path in paths:
             cameras = pile_cameras(path, rng, width=width, height=height)
-            for camera, output in zip(cameras, render_pile_views(scene, cameras, rng, palette)):
+            for camera, output in zip(cameras, render_pile_views(scene, cameras, rng, palette, unoccluded=True)):
                 name = f"s{index:03d}_{camera.name}"
                 cv2.imwrite(str(out / "images" / f"{name}.png"), cv2.cvtColor(output["rgb"], cv2.COLOR_RGB2BGR))
                 cv2.imwrite(str(out / "instances" / f"{name}.png"), np.clip(output["instance"], 0, 65535).astype(np.uint16))
@@ -232,7 +241,8 @@ def write_images(out: Path, scenes: int, seed: int, *, paths: tuple[str, ...] = 
                 coco["images"].append({"id": image_id, "file_name": f"images/{name}.png", "width": width,
                                        "height": height, "scene": index, "camera": camera.name,
                                        "k": camera.k, "world_to_camera": camera.world_to_camera})
-                coco["annotations"].extend(_coco_annotations(output["instance"], image_id, len(coco["annotations"]) + 1))
+                coco["annotations"].extend(_coco_annotations(output["instance"], image_id, len(coco["annotations"]) + 1,
+                                                             unoccluded_px=output["unoccluded_px"]))
         progress(1)
     dump_json(out / "annotations.json", coco)
     _write_manifest(out, {"kind": "images", "seed": seed, "scenes": scenes, "paths": list(paths)})

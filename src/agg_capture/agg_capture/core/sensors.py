@@ -38,6 +38,7 @@ __all__ = [
     "render",
     "scan_lidars",
     "uav_orbit",
+    "unoccluded_pixels",
 ]
 
 # Rock albedos (linear RGB): white to yellowish dolomite, bluish-grey limestone (seed ch. 3, 6)
@@ -317,10 +318,25 @@ def _sample_ground(texture: np.ndarray, xy: np.ndarray, period_m: float = 4.0) -
     return texture[i, j]
 
 
+def unoccluded_pixels(scene: o3d.t.geometry.RaycastingScene, labels: np.ndarray, rays: np.ndarray) -> np.ndarray:
+    """Pixels each label would cover with nothing in front of it (its amodal area within the
+    image): per label, the rays that meet it anywhere along their length, not only first.
+    Indexed by label, length max label + 1."""
+    crossings = {k: v.numpy() for k, v in scene.list_intersections(o3d.core.Tensor(rays)).items()}
+    hit_labels = labels[crossings["geometry_ids"].astype(np.int64)].astype(np.int64)
+    span = int(labels.max(initial=0)) + 1
+    # a ray crosses a closed rock twice (in and out): count each (ray, label) pair once
+    pairs = np.unique(crossings["ray_ids"].astype(np.int64) * span + hit_labels)
+    return np.bincount(pairs % span, minlength=span)
+
+
 def render(geometry: SceneGeometry, camera: Camera, style: RenderStyle = RenderStyle(),
-           rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+           rng: np.random.Generator | None = None, *, unoccluded: bool = False) -> dict[str, np.ndarray]:
     """RGB (H, W, 3) uint8, instance mask (H, W) int32 (0 ground, -1 sky), depth (H, W)
-    float32 m along the optical axis (0 where nothing is hit)."""
+    float32 m along the optical axis (0 where nothing is hit); with `unoccluded`, also
+    "unoccluded_px": each label's pixel count with nothing in front of it
+    (`unoccluded_pixels`), so a mask's area over it is the share of the rock in view.
+    It draws nothing from `rng`: the photo is the same with it or without."""
     rng = rng or np.random.default_rng(style.seed)
     scene, labels, albedos = geometry.build()
     rays = camera.rays().reshape(-1, 6)
@@ -362,5 +378,8 @@ def render(geometry: SceneGeometry, camera: Camera, style: RenderStyle = RenderS
     srgb = np.where(image <= 0.0031308, 12.92 * image, 1.055 * np.clip(image, 0, None) ** (1 / 2.4) - 0.055)
     rgb = np.clip(srgb * 255 + 0.5, 0, 255).astype(np.uint8)
     depth = np.where(valid, t * (rays[:, 3:] @ camera.rotation[:, 2]), 0).astype(np.float32)
-    return {"rgb": rgb, "instance": label.reshape(camera.height, camera.width).astype(np.int32),
-            "depth": depth.reshape(camera.height, camera.width)}
+    output = {"rgb": rgb, "instance": label.reshape(camera.height, camera.width).astype(np.int32),
+              "depth": depth.reshape(camera.height, camera.width)}
+    if unoccluded:
+        output["unoccluded_px"] = unoccluded_pixels(scene, labels, rays)
+    return output

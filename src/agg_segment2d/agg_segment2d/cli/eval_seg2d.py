@@ -17,12 +17,13 @@ from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 
+from agg_segment2d.models.registry import RUNTIMES, SEGMENTERS
+
 HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
-MODELS = ("unet", "maskrcnn", "watershed")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_dataset_arguments(parser, made_by="agg sim images", models=MODELS, unit="images")
+    add_dataset_arguments(parser, made_by="agg sim images", models=SEGMENTERS, unit="images")
     parser.add_argument("--weights", type=Path, help="unet/maskrcnn: weights from `agg train seg2d` "
                         "(default: the committed ones)")
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
@@ -32,7 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
                         "those of the photo mirrored left to right (a second pass; the node's flip_average)")
-    parser.add_argument("--runtime", choices=("auto", "torch", "onnxruntime"), default="auto", help="unet: how the "
+    parser.add_argument("--min-visible-fraction", type=float, default=0.0, metavar="F",
+                        help="truth: only rocks with at least this share of themselves in view, as the seed's "
+                        "labelling leaves out highly occluded ones (a prediction of a left-out rock is ignored; "
+                        "0, the default: every rock of 30 px and up; the README reports 1/3 beside it)")
+    parser.add_argument("--runtime", choices=RUNTIMES, default="auto", help="unet: how the "
                         "network runs (auto: ONNX Runtime on a CPU when installed, else torch; the node's runtime)")
 
 
@@ -46,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    if not 0.0 <= args.min_visible_fraction <= 1.0:
+        raise UsageError(f"--min-visible-fraction {args.min_visible_fraction}: a share, from 0 to 1")
     if (args.seed_h is not None or args.min_side_px is not None or args.flip_average
             or args.runtime != "auto") and args.model != "unet":
         raise UsageError("--seed-h, --min-side-px, --flip-average and --runtime apply to --model unet only")
@@ -56,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
 
         segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
-        results = evaluate_images(args.dataset, segmenter, limit=args.limit, progress=bar.update)
+        results = evaluate_images(args.dataset, segmenter, limit=args.limit,
+                                  min_visible_fraction=args.min_visible_fraction, progress=bar.update)
     print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")
     for r in results:
         print(f"{r.file_name:28} {r.ground_truth:6d} {r.predicted:6d} {100 * r.completeness:8.1f}% {100 * r.precision:8.1f}% "
@@ -66,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.model}{runtime} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
           f"{100 * summary['precision']:.1f}%, mask AP {100 * summary['ap']:.1f}, AP50 {100 * summary['ap50']:.1f}, "
           f"|D50 error| {summary['d50_abs_error_pct']:.1f}%")
+    print("  truth: rocks of 30 px and up" + (f" with at least {args.min_visible_fraction:.2f} of themselves in view"
+                                              if args.min_visible_fraction > 0 else ""))
     print(f"  calibration ball: found in {summary['ball_found']} of {summary['ball_measurable']} photos with it fully in "
           f"view, {summary['ball_false']} false, |diameter error| {summary['ball_abs_diameter_error_pct']:.1f}%")
     paths = sorted({r.camera.split("_")[0] for r in results if r.camera})
@@ -79,5 +89,6 @@ def run(args: argparse.Namespace) -> int:
         f"{row['min_px']}-{'' if row['max_px'] == float('inf') else int(row['max_px'])} px: {row['rocks']} rocks, "
         f"{100 * row['matched']:.0f}% matched, IoU {row['matched_iou']:.2f}" for row in by_size if row["rocks"]))
     if args.json:
-        dump_json(args.json, {"model": args.model, "summary": summary, "by_size": by_size, "images": [asdict(r) for r in results]})
+        dump_json(args.json, {"model": args.model, "min_visible_fraction": args.min_visible_fraction, "summary": summary,
+                              "by_size": by_size, "images": [asdict(r) for r in results]})
     return 0

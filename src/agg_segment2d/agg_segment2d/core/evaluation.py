@@ -11,6 +11,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from agg_core.errors import UsageError
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
 from agg_core.morphology2d import enclosing_circle
 
@@ -68,10 +69,42 @@ def _score_ball(rgb: np.ndarray, instances, true_ball: np.ndarray) -> tuple[str,
     return "found", float(100 * (detection.diameter_px / enclosing_circle(true_ball)[1] - 1))
 
 
+def _visible_fractions(dataset: Path, coco: dict) -> dict[int, dict[int, float]]:
+    """Per image id, per truth instance id: the share of the rock in view (`agg sim images`
+    annotations' visible_fraction). A dataset made before they were is a UsageError."""
+    fractions: dict[int, dict[int, float]] = {}
+    for annotation in coco["annotations"]:
+        if "visible_fraction" not in annotation:
+            raise UsageError(f"{dataset}: its annotations have no visible_fraction (made before 2026-12-20 "
+                             "afternoon): make the dataset again with `agg sim images` (the same photos)")
+        fractions.setdefault(annotation["image_id"], {})[annotation["instance_id"]] = annotation["visible_fraction"]
+    return fractions
+
+
+def _drop_hidden_rocks(truth: np.ndarray, predicted, fractions: dict[int, float], min_visible_fraction: float):
+    """The seed's labelling leaves out "highly occluded" rocks (ch. 5): truth rocks with less
+    than `min_visible_fraction` of themselves in view are taken out of the truth, and a
+    predicted instance that matches one of them (IoU >= 0.5) out of the predictions (as
+    COCO ignores detections of its ignored regions): found or not, they count neither way."""
+    hidden_ids = [i for i in np.unique(truth[truth > 0]) if fractions.get(int(i), 1.0) < min_visible_fraction]
+    if not hidden_ids:
+        return truth, predicted
+    hidden = np.isin(truth, hidden_ids)
+    iou, predicted_ids, _ = label_iou_matrix(predicted.labels, np.where(hidden, truth, 0))
+    matches_hidden = np.zeros(predicted.count, bool)
+    if iou.size:
+        matches_hidden[predicted_ids[iou.max(axis=1) >= 0.5] - 1] = True
+    return np.where(hidden, 0, truth), predicted.select(~matches_hidden)
+
+
 def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int | None = None,
-                    progress=lambda n: None) -> list[ImageScores]:
+                    min_visible_fraction: float = 0.0, progress=lambda n: None) -> list[ImageScores]:
+    """Every photo of the dataset (the first `limit`) segmented and scored. Truth: the rocks of
+    at least MIN_TRUTH_PX pixels; with `min_visible_fraction` > 0 only those with at least that
+    share of themselves in view (`_drop_hidden_rocks`, the seed's labelling)."""
     dataset = Path(dataset)
     coco = json.loads((dataset / "annotations.json").read_text())
+    fractions = _visible_fractions(dataset, coco) if min_visible_fraction > 0 else {}
     results = []
     for image in coco["images"][:limit]:
         rgb = cv2.cvtColor(cv2.imread(str(dataset / image["file_name"])), cv2.COLOR_BGR2RGB)
@@ -81,6 +114,9 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
         truth = np.where(np.bincount(truth.ravel())[truth] >= MIN_TRUTH_PX, truth, 0)
         instances = segmenter.segment(rgb)
         predicted = instances.rocks()                      # the ball is no rock
+        if min_visible_fraction > 0:
+            truth, predicted = _drop_hidden_rocks(truth, predicted, fractions.get(image["id"], {}),
+                                                  min_visible_fraction)
         ball, ball_error = _score_ball(rgb, instances, true_ball)
         iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
         scores = score_instances(iou)

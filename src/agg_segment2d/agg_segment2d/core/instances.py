@@ -27,12 +27,16 @@ class Instances:
     def count(self) -> int:
         return len(self.scores)
 
-    def of_class(self, wanted: int) -> Instances:
-        """The instances of one class, renumbered 1..M in their order."""
-        keep = np.flatnonzero(self.classes == wanted)
+    def select(self, wanted: np.ndarray) -> Instances:
+        """The instances where `wanted` (N,) bool is true, renumbered 1..M in their order."""
+        keep = np.flatnonzero(np.asarray(wanted, bool))
         lookup = np.zeros(self.count + 1, np.int32)
         lookup[keep + 1] = np.arange(1, len(keep) + 1)
         return Instances(lookup[self.labels], self.scores[keep], self.classes[keep])
+
+    def of_class(self, wanted: int) -> Instances:
+        """The instances of one class, renumbered 1..M in their order."""
+        return self.select(self.classes == wanted)
 
     def rocks(self) -> Instances:
         return self.of_class(ROCK)

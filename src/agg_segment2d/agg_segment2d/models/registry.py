@@ -9,11 +9,14 @@ from agg_core.errors import UsageError
 
 from agg_segment2d.core.instances import InstanceSegmenter
 
-__all__ = ["DEFAULT_MODEL", "SEGMENTERS", "default_weights", "make_segmenter"]
+__all__ = ["DEFAULT_MODEL", "RUNTIMES", "SEGMENTERS", "default_weights", "make_segmenter"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 SEGMENTERS = ("unet", "maskrcnn", "watershed")
 DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg eval seg2d` (README)
+#: how the unet network runs at inference: auto = ONNX Runtime on a CPU when it is installed, else
+#: torch. Here, not in models.unet, so argument parsers can offer them without importing torch.
+RUNTIMES = ("auto", "torch", "onnxruntime")
 _WEIGHT_FILES = {"unet": "seg2d_unet.pt", "maskrcnn": "seg2d_maskrcnn.pt"}
 
 
@@ -32,6 +35,10 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
         raise UsageError(f"model {model!r}: choose {', '.join(SEGMENTERS)}")
     if flip_average and model != "unet":
         raise UsageError(f"flip_average applies to the unet model only, not {model}")
+    if runtime not in RUNTIMES:
+        raise UsageError(f"runtime {runtime!r}: choose {', '.join(RUNTIMES)}")
+    if runtime != "auto" and model != "unet":
+        raise UsageError(f"runtime {runtime} applies to the unet model only; {model} runs on torch (leave it auto)")
     if model == "watershed":
         from agg_segment2d.core.watershed import WatershedSegmenter
 

@@ -25,16 +25,15 @@ from agg_core.training import float_state, half_state, read_saved_model
 from torch import nn
 
 from agg_segment2d.core.instances import Instances
+from agg_segment2d.models.registry import RUNTIMES
 
-__all__ = ["RUNTIMES", "OnnxRuntimeNetwork", "UNetConfig", "UNetSegmenter", "build_unet", "decode_instances",
+__all__ = ["OnnxRuntimeNetwork", "UNetConfig", "UNetSegmenter", "build_unet", "decode_instances",
            "h_maxima_by_component", "instance_targets", "load_unet", "save_unet", "widen_unet"]
 
 CLASSES = ("background", "rock", "calibration_ball")
 OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
 #: no photo is enlarged beyond this many pixels for the network (4 x a 1024 x 768 photo)
 MAX_WORKING_PIXELS = 4 * 1024 * 768
-#: how the network runs at inference: auto = ONNX Runtime on a CPU when it is installed, else torch
-RUNTIMES = ("auto", "torch", "onnxruntime")
 
 
 @dataclass(frozen=True)
@@ -250,9 +249,9 @@ def fuse_for_inference(model: UNet) -> UNet:
 class OnnxRuntimeNetwork:
     """The fused U-Net exported to ONNX (in memory, any photo size) and run by ONNX Runtime:
     the same outputs as torch to float rounding (1e-5 on logits), about 1.4 times as fast on
-    a 2-core CPU (0.30 against 0.43 s per 1024 x 768 photo), which is what lets the mirrored
-    second pass fit the 1 s budget. Called like the torch module: a (1, 3, H, W) float tensor
-    in, a (1, OUTPUTS, H, W) tensor out."""
+    a 2-core CPU (0.30 against 0.43 s per 1024 x 768 photo; the mirrored second pass still
+    takes the whole analysis over the 1 s budget, 1.07 s). Called like the torch module: a
+    (1, 3, H, W) float tensor in, a (1, OUTPUTS, H, W) tensor out."""
 
     def __init__(self, model: UNet, *, threads: int | None = None):
         import io
@@ -293,9 +292,10 @@ class UNetSegmenter:
                  flip_average: bool = False, runtime: str = "auto"):
         """flip_average: the network also sees the photo mirrored left to right and its outputs
         (per-pixel logits, which mirror with the photo) are averaged with the plain pass. On
-        validation (stage-4 weights) +0.8 / +0.4 points completeness / precision and +2 AP at
-        640 x 480 and at 1024 x 768, for a second network pass (`tools/bench_seg2d.py`, 2 cores:
-        1.27 s against 0.80 s per 1024 x 768 photo, over the 1 s budget: off by default).
+        validation (stage-7 weights, 1024 x 768) +0.7 / +0.3 points completeness / precision and
+        +1.3 AP, for a second network pass (`tools/bench_seg2d.py`, 2 cores: 0.59 against 0.36 s
+        per 1024 x 768 photo on one machine, 1.07 against 0.70 s on a slower one, over the 1 s
+        budget there: off by default).
         Mirroring top to bottom as well was worse (the renderer's and a real camera's light and
         gravity have an up).
 
