@@ -3,10 +3,21 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
-import pytest
-from agg_core.testing import ReplayHarness, isolated_ros_environment
+from agg_core.numeric_platform import pin_portable_simd
+
+# Before anything imports numpy: the suite runs numpy's loops capped at AVX2, as `agg` does,
+# so seeded generators (library meshes, MuJoCo piles, renders) give the same rocks and the
+# tests the same figures on AVX2 and AVX-512 machines (agg_core.numeric_platform says why;
+# uncapped, an AVX-512 machine failed two tolerances on 2026-12-20).
+NUMPY_CAPPED = pin_portable_simd()
+if not NUMPY_CAPPED and "NPY_DISABLE_CPU_FEATURES" not in os.environ and "NPY_ENABLE_CPU_FEATURES" not in os.environ:
+    print("tests: numpy was imported before conftest, its SIMD loops are not capped at AVX2", file=sys.stderr)
+
+import pytest  # noqa: E402
+from agg_core.testing import ReplayHarness, isolated_ros_environment  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_BAGS = REPO.parent / "shared" / "data" / "ros2-bags"

@@ -6,7 +6,8 @@ import os
 import subprocess
 import sys
 
-from agg_core.numeric_platform import PORTABLE_SIMD_ENV, numeric_platform, pin_portable_simd
+import pytest
+from agg_core.numeric_platform import PORTABLE_SIMD_ENV, numeric_platform, numpy_simd_at_most_avx2, pin_portable_simd
 
 
 def test_the_cap_takes_effect_when_set_before_numpy():
@@ -48,3 +49,13 @@ def test_an_evaluation_is_warned_of_a_dataset_that_may_be_another_copy(tmp_path)
         dump_json(tmp_path / "piles" / name / "dataset.json", manifest)
     note = dataset_origin_note(tmp_path / "piles")   # a folder of datasets, as data/piles_test
     assert "old: made before dataset.json recorded" in note and "avx512: made with numpy's AVX-512 loops" in note
+
+
+def test_the_suite_itself_runs_with_numpy_capped():
+    """conftest pins the cap before numpy is imported, so seeded figures hold on AVX-512
+    machines as on AVX2 ones (unless the user set numpy's CPU features themselves)."""
+    if "NPY_ENABLE_CPU_FEATURES" in os.environ or (
+            os.environ.get("NPY_DISABLE_CPU_FEATURES", PORTABLE_SIMD_ENV["NPY_DISABLE_CPU_FEATURES"])
+            != PORTABLE_SIMD_ENV["NPY_DISABLE_CPU_FEATURES"]):
+        pytest.skip("numpy's CPU features were set by the user, left as set")
+    assert numpy_simd_at_most_avx2()

@@ -64,6 +64,9 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     unet_only = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                 "--model", "watershed", "--flip-average"], capture_output=True, text=True, timeout=120)
     assert unet_only.returncode == 2 and "--model unet only" in unet_only.stderr
+    score_floor = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+                                  "--model", "watershed", "--min-score", "0.5"], capture_output=True, text=True, timeout=120)
+    assert score_floor.returncode == 2 and "--min-score" in score_floor.stderr
     widen_alone = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--dataset", str(tmp_path),
                                   "--out", str(tmp_path / "w.pt"), "--widen", "24", "48", "96", "144", "192"],
                                  capture_output=True, text=True, timeout=120)

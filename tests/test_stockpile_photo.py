@@ -165,6 +165,24 @@ def _touching_rocks(shape, spacing, seed):
     return labels
 
 
+def test_doubtful_rocks_are_dropped_but_a_doubtful_ball_is_kept():
+    labels = np.zeros((120, 200), np.int32)
+    cv2.circle(labels, (40, 60), 25, 1, -1)       # a confident rock
+    cv2.circle(labels, (110, 60), 25, 2, -1)      # a doubtful one
+    cv2.circle(labels, (170, 60), 15, 1000, -1)   # a doubtful ball
+    labels = labels.astype(np.int64)
+    outputs = _perfect_outputs(labels)
+    doubtful = (labels == 2) | (labels == 1000)
+    # the background logit that gives it probability 0.3 there: foreground probability 0.7
+    background = np.log(0.3 / 0.7) + np.logaddexp(outputs[1], outputs[2])
+    outputs[0] = np.where(doubtful, background, outputs[0])
+    decoded = decode_instances(outputs, UNetConfig(seed_h=0.3))
+    assert decoded.rocks().count == 1 and (decoded.classes == BALL).sum() == 1
+    assert np.all(decoded.scores >= 0.69)
+    kept = decode_instances(outputs, UNetConfig(seed_h=0.3, min_score=0.5))
+    assert kept.rocks().count == 2
+
+
 def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
     """`min_side_px`: the network sees the photo enlarged (here an oracle network that answers
     the truth at whatever size it is shown), and the instances come back at the photo's size,
@@ -317,6 +335,12 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
     for model in ("maskrcnn", "watershed"):       # a runtime they would ignore is refused, not dropped
         with pytest.raises(UsageError, match="unet model only"):
             make_segmenter(model, runtime="onnxruntime")
+        with pytest.raises(UsageError, match="min_score applies to the unet model only"):
+            make_segmenter(model, min_score=0.5)
+    assert make_segmenter("unet", tmp_path / "w.pt", min_score=0.3).config.min_score == 0.3
+    assert make_segmenter("unet", tmp_path / "w.pt").config.min_score == UNetConfig().min_score
+    with pytest.raises(UsageError, match="min_score 1.5"):
+        make_segmenter("unet", tmp_path / "w.pt", min_score=1.5)
     with pytest.raises(ValueError, match="onnxruntime: needs"):
         UNetSegmenter(tmp_path / "w.pt", device="cuda", runtime="onnxruntime")
 

@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
     parser.add_argument("--seed-h", type=float, help="unet: prominence of the distance maxima that seed rocks "
                         "(default: the weights' setting; tune it on a validation split, not the test split)")
+    parser.add_argument("--min-score", type=float, help="unet: rocks with a lower mean foreground probability "
+                        "are dropped (default 0.8, or the weights' own setting)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
@@ -53,11 +55,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
     if not 0.0 <= args.min_visible_fraction <= 1.0:
         raise UsageError(f"--min-visible-fraction {args.min_visible_fraction}: a share, from 0 to 1")
-    if (args.seed_h is not None or args.min_side_px is not None or args.flip_average
+    if (args.seed_h is not None or args.min_score is not None or args.min_side_px is not None or args.flip_average
             or args.runtime != "auto") and args.model != "unet":
-        raise UsageError("--seed-h, --min-side-px, --flip-average and --runtime apply to --model unet only")
+        raise UsageError("--seed-h, --min-score, --min-side-px, --flip-average and --runtime apply to --model unet only")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
-                               min_side_px=args.min_side_px, flip_average=args.flip_average, runtime=args.runtime)
+                               min_side_px=args.min_side_px, min_score=args.min_score, flip_average=args.flip_average,
+                               runtime=args.runtime)
     if args.seed_h is not None:
         from dataclasses import replace
 

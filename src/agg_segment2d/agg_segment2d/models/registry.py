@@ -25,10 +25,11 @@ def default_weights(model: str) -> Path | None:
 
 
 def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
-                   tile_px: int = 768, min_side_px: int | None = None,
+                   tile_px: int = 768, min_side_px: int | None = None, min_score: float | None = None,
                    flip_average: bool = False, runtime: str = "auto") -> InstanceSegmenter:
     """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
     smaller photos are enlarged to for the network, None: the weights' own setting.
+    `min_score` (unet): rocks scored lower are dropped, None: the weights' own setting (0.8).
     `flip_average` (unet): the network's outputs averaged with those of the mirrored photo.
     `runtime` (unet): auto (ONNX Runtime on a CPU when installed), torch or onnxruntime."""
     if model not in SEGMENTERS:
@@ -37,6 +38,10 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
         raise UsageError(f"flip_average applies to the unet model only, not {model}")
     if runtime not in RUNTIMES:
         raise UsageError(f"runtime {runtime!r}: choose {', '.join(RUNTIMES)}")
+    if min_score is not None and model != "unet":
+        raise UsageError(f"min_score applies to the unet model only; {model} has score_threshold (maskrcnn) or none")
+    if min_score is not None and not 0.0 <= min_score <= 1.0:
+        raise UsageError(f"min_score {min_score}: a probability, from 0 to 1")
     if runtime != "auto" and model != "unet":
         raise UsageError(f"runtime {runtime} applies to the unet model only; {model} runs on torch (leave it auto)")
     if model == "watershed":
@@ -60,6 +65,8 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
             if min_side_px < 0:
                 raise UsageError(f"min_side_px {min_side_px}: 0 (never enlarge) or a pixel count")
             segmenter.config = replace(segmenter.config, min_side_px=min_side_px)
+        if min_score is not None:
+            segmenter.config = replace(segmenter.config, min_score=min_score)
         return segmenter
     from agg_segment2d.models.segmenter import MaskRCNNSegmenter
 

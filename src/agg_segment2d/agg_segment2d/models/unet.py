@@ -41,8 +41,16 @@ class UNetConfig:
     widths: tuple[int, ...] = (16, 32, 64, 96, 128)   # per level; len - 1 downsamplings
     seed_h: float = 0.06            # centre seeds: maxima of the distance at least this prominent ...
     boundary_threshold: float = 0.5  # ... off pixels with a boundary probability above this (1: all)
+    # pixels whose foreground probability is above this are rock or ball; 0.5 on validation
+    # (1024 x 768: 0.3 / 0.4 / 0.6 / 0.7 gave precision 86.1 / 86.5 / 86.5 / 86.3% against 86.7%)
+    foreground_threshold: float = 0.5
     distance_smoothing_px: float = 0.0   # Gaussian sigma on the distance before seeding
     min_area_px: int = 12           # instances smaller than this are dropped (native pixels)
+    # rocks whose mean foreground probability (their score) is below this are dropped: the
+    # doubtful slivers that drag the size distribution down. 0.8 on validation (1024 x 768: median
+    # ESD error 5.8 -> 4.1%, completeness 89.1 -> 89.0%; 640 x 480: 3.3 -> 3.3%, 89.6 -> 89.5%;
+    # 0.85 cost 0.3-0.5 points of completeness)
+    min_score: float = 0.8
     # photos whose short side is below this are enlarged to it for the network, whose outputs
     # are then averaged back to the photo's pixels and decoded there (0: never); larger photos
     # are left as they are. 720 chosen on the validation split: at 640 x 480 the stage-4
@@ -202,12 +210,13 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     """Instances from the network's (OUTPUTS, H, W) logits: seeds at the distance's maxima
     (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
     watershed over the distance inside the foreground; class by the larger mean
-    probability, score = mean foreground probability."""
+    probability, score = mean foreground probability; instances under `min_area_px` pixels and
+    rocks under `min_score` are dropped."""
     logits = outputs[: len(CLASSES)]
     probabilities = np.exp(logits - logits.max(axis=0))
     probabilities /= probabilities.sum(axis=0)
     foreground_probability = 1.0 - probabilities[0]
-    foreground = foreground_probability > 0.5
+    foreground = foreground_probability > config.foreground_threshold
     boundary = 1 / (1 + np.exp(-outputs[len(CLASSES)]))
     distance = (1 / (1 + np.exp(-outputs[len(CLASSES) + 1]))).astype(np.float32)
     if config.distance_smoothing_px > 0:
@@ -223,11 +232,13 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     areas = scipy.ndimage.sum(np.ones_like(distance), labels, ids)
     scores = scipy.ndimage.mean(foreground_probability, labels, ids)
     ball_share = scipy.ndimage.mean(probabilities[2], labels, ids) / np.maximum(scores, 1e-6)
-    keep = areas >= config.min_area_px
+    classes = np.where(ball_share > 0.5, 2, 1).astype(np.int64)
+    # the score floor is for rocks: a ball, the photo's scale, is kept however doubtful (the
+    # ball detector checks its colour and roundness)
+    keep = (areas >= config.min_area_px) & ((scores >= config.min_score) | (classes == 2))
     lookup = np.zeros(int(labels.max()) + 1, np.int32)
     lookup[ids[keep]] = np.arange(1, int(keep.sum()) + 1)
-    classes = np.where(ball_share[keep] > 0.5, 2, 1).astype(np.int64)
-    return Instances(lookup[labels], np.asarray(scores[keep], float), classes)
+    return Instances(lookup[labels], np.asarray(scores[keep], float), classes[keep])
 
 
 def fuse_for_inference(model: UNet) -> UNet:
