@@ -183,37 +183,61 @@ def test_doubtful_rocks_are_dropped_but_a_doubtful_ball_is_kept():
     assert kept.rocks().count == 2
 
 
-def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
-    """`min_side_px`: the network sees the photo enlarged (here an oracle network that answers
-    the truth at whatever size it is shown), and the instances come back at the photo's size,
-    numbered 1..n with their scores, close to the truth; a photo already large enough is left
-    as it is."""
+def _oracle_segmenter(truth: np.ndarray, config: UNetConfig):
+    """A U-Net segmenter whose network is an oracle: it answers the truth resized to whatever
+    working size the photo is shown at; also the list of the (padded) sizes it was shown."""
     import torch
-    from agg_core.instance_metrics import label_iou_matrix, score_instances
 
-    truth = _touching_rocks((150, 210), 16, seed=3)
     shown = []
 
     def oracle(tensor):
         height, width = tensor.shape[2:]
         shown.append((height, width))
         work_height, work_width = segmenter.working_size(*truth.shape)     # the photo inside the padding
-        enlarged = cv2.resize(truth, (work_width, work_height), interpolation=cv2.INTER_NEAREST)
-        padded = np.pad(enlarged, ((0, height - work_height), (0, width - work_width)))
+        resized = cv2.resize(truth, (work_width, work_height), interpolation=cv2.INTER_NEAREST)
+        padded = np.pad(resized, ((0, height - work_height), (0, width - work_width)))
         return torch.from_numpy(_perfect_outputs(padded.astype(np.int64))[None])
 
     segmenter = object.__new__(UNetSegmenter)
     segmenter.device, segmenter.model, segmenter.flip_average = "cpu", oracle, False
-    segmenter.config = UNetConfig(min_side_px=300)
-    assert segmenter.working_size(150, 210) == (300, 420) and segmenter.working_size(400, 300) == (400, 300)
-    found = segmenter.segment(np.zeros((150, 210, 3), np.uint8))
-    assert shown == [(304, 432)]                         # enlarged, then padded to a multiple of 16
+    segmenter.config = config
+    return segmenter, shown
+
+
+def _assert_labelled_at_photo_size(found, truth: np.ndarray) -> None:
+    """Instances at the photo's size, numbered 1..n with their scores, close to the truth."""
+    from agg_core.instance_metrics import label_iou_matrix, score_instances
+
     assert found.labels.shape == truth.shape and found.labels.max() == found.count == len(found.scores)
     scores = score_instances(label_iou_matrix(found.labels, truth)[0])
     assert scores.ground_truth > 90 and scores.completeness > 0.9 and scores.precision > 0.8
+
+
+def test_small_photos_are_enlarged_to_min_side_and_labelled_at_their_own_size():
+    """`min_side_px`: the network sees the photo enlarged (here an oracle network that answers
+    the truth at whatever size it is shown), and the instances come back at the photo's size,
+    numbered 1..n with their scores, close to the truth; a photo already large enough is left
+    as it is."""
+    truth = _touching_rocks((150, 210), 16, seed=3)
+    segmenter, shown = _oracle_segmenter(truth, UNetConfig(min_side_px=300))
+    assert segmenter.working_size(150, 210) == (300, 420) and segmenter.working_size(400, 300) == (400, 300)
+    found = segmenter.segment(np.zeros((150, 210, 3), np.uint8))
+    assert shown == [(304, 432)]                         # enlarged, then padded to a multiple of 16
+    _assert_labelled_at_photo_size(found, truth)
     segmenter.config = UNetConfig(min_side_px=100)
     segmenter.segment(np.zeros((150, 210, 3), np.uint8))
     assert shown[-1] == (160, 224)                       # large enough: only padded
+
+
+def test_large_photos_are_shrunk_to_shrink_side_and_labelled_at_their_own_size():
+    """`shrink_side_px`: a photo with a longer short side is shown to the network shrunk, and
+    its instances come back at the photo's own size, close to the truth."""
+    truth = _touching_rocks((300, 420), 32, seed=5)
+    segmenter, shown = _oracle_segmenter(truth, UNetConfig(min_side_px=100, shrink_side_px=150))
+    assert segmenter.working_size(300, 420) == (150, 210) and segmenter.working_size(120, 200) == (120, 200)
+    found = segmenter.segment(np.zeros((300, 420, 3), np.uint8))
+    assert shown == [(160, 224)]                         # shrunk, then padded to a multiple of 16
+    _assert_labelled_at_photo_size(found, truth)
 
 
 def test_flip_average_mirrors_the_second_pass_back_before_averaging():
@@ -338,6 +362,9 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
         with pytest.raises(UsageError, match="min_score applies to the unet model only"):
             make_segmenter(model, min_score=0.5)
     assert make_segmenter("unet", tmp_path / "w.pt", min_score=0.3).config.min_score == 0.3
+    assert make_segmenter("unet", tmp_path / "w.pt", shrink_side_px=1024).config.shrink_side_px == 1024
+    with pytest.raises(UsageError, match="shrink_side_px -5"):
+        make_segmenter("unet", tmp_path / "w.pt", shrink_side_px=-5)
     assert make_segmenter("unet", tmp_path / "w.pt").config.min_score == UNetConfig().min_score
     with pytest.raises(UsageError, match="min_score 1.5"):
         make_segmenter("unet", tmp_path / "w.pt", min_score=1.5)

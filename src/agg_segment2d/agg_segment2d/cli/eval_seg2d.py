@@ -33,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "are dropped (default 0.8, or the weights' own setting)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
+    parser.add_argument("--shrink-side-px", type=int, help="unet: photos with a longer short side are shrunk to it "
+                        "for the network and labelled at their own size (0: never, the default of the committed weights)")
     parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
                         "those of the photo mirrored left to right (a second pass; the node's flip_average)")
     parser.add_argument("--min-visible-fraction", type=float, default=0.0, metavar="F",
@@ -55,11 +57,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
     if not 0.0 <= args.min_visible_fraction <= 1.0:
         raise UsageError(f"--min-visible-fraction {args.min_visible_fraction}: a share, from 0 to 1")
-    if (args.seed_h is not None or args.min_score is not None or args.min_side_px is not None or args.flip_average
+    if (args.seed_h is not None or args.min_score is not None or args.min_side_px is not None
+            or args.shrink_side_px is not None or args.flip_average
             or args.runtime != "auto") and args.model != "unet":
-        raise UsageError("--seed-h, --min-score, --min-side-px, --flip-average and --runtime apply to --model unet only")
+        raise UsageError("--seed-h, --min-score, --min-side-px, --shrink-side-px, --flip-average and --runtime apply to "
+                         "--model unet only")
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
-                               min_side_px=args.min_side_px, min_score=args.min_score, flip_average=args.flip_average,
+                               min_side_px=args.min_side_px, shrink_side_px=args.shrink_side_px,
+                               min_score=args.min_score, flip_average=args.flip_average,
                                runtime=args.runtime)
     if args.seed_h is not None:
         from dataclasses import replace

@@ -25,11 +25,13 @@ def default_weights(model: str) -> Path | None:
 
 
 def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
-                   tile_px: int = 768, min_side_px: int | None = None, min_score: float | None = None,
+                   tile_px: int = 768, min_side_px: int | None = None, shrink_side_px: int | None = None,
+                   min_score: float | None = None,
                    flip_average: bool = False, runtime: str = "auto") -> InstanceSegmenter:
     """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
     smaller photos are enlarged to for the network, None: the weights' own setting.
-    `min_score` (unet): rocks scored lower are dropped, None: the weights' own setting (0.8).
+    `shrink_side_px` (unet): the short side larger photos are shrunk to, None: the weights' own
+    setting (0, never). `min_score` (unet): rocks scored lower are dropped, None: the weights' own setting (0.8).
     `flip_average` (unet): the network's outputs averaged with those of the mirrored photo.
     `runtime` (unet): auto (ONNX Runtime on a CPU when installed), torch or onnxruntime."""
     if model not in SEGMENTERS:
@@ -65,6 +67,10 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
             if min_side_px < 0:
                 raise UsageError(f"min_side_px {min_side_px}: 0 (never enlarge) or a pixel count")
             segmenter.config = replace(segmenter.config, min_side_px=min_side_px)
+        if shrink_side_px is not None:
+            if shrink_side_px < 0:
+                raise UsageError(f"shrink_side_px {shrink_side_px}: 0 (never shrink) or a pixel count")
+            segmenter.config = replace(segmenter.config, shrink_side_px=shrink_side_px)
         if min_score is not None:
             segmenter.config = replace(segmenter.config, min_score=min_score)
         return segmenter

@@ -56,6 +56,10 @@ class UNetConfig:
     # are left as they are. 720 chosen on the validation split: at 640 x 480 the stage-4
     # weights reached 88.7 / 83.7% with it against 86.7 / 81.9% without (README)
     min_side_px: int = 720
+    # photos whose short side is above this are shrunk to it for the network (0: never), its
+    # outputs enlarged back and decoded at the photo's pixels: the network knows rocks at the
+    # scale of its training photos, and a 12 MP phone photo's rocks are several times larger
+    shrink_side_px: int = 0
 
 
 def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:
@@ -330,8 +334,12 @@ class UNetSegmenter:
 
     def working_size(self, height: int, width: int) -> tuple[int, int]:
         """(height, width) the network sees: enlarged so the short side reaches
-        `min_side_px` (as torchvision's detectors resize to their `min_size`), else native."""
+        `min_side_px` (as torchvision's detectors resize to their `min_size`), shrunk so it
+        is at most `shrink_side_px`, else native."""
         short = min(height, width)
+        if self.config.shrink_side_px and short > self.config.shrink_side_px:
+            factor = self.config.shrink_side_px / short
+            return max(1, round(height * factor)), max(1, round(width * factor))
         if not self.config.min_side_px or short >= self.config.min_side_px:
             return height, width
         # a thin strip (or a large min side) would be enlarged to an enormous image: the
@@ -346,15 +354,18 @@ class UNetSegmenter:
         height, width = rgb.shape[:2]
         work_height, work_width = self.working_size(height, width)
         scaled = (work_height, work_width) != (height, width)
+        shrunk = work_height < height
         if scaled:
-            rgb = cv2.resize(rgb, (work_width, work_height), interpolation=cv2.INTER_LINEAR)
+            rgb = cv2.resize(rgb, (work_width, work_height), interpolation=cv2.INTER_AREA if shrunk else cv2.INTER_LINEAR)
         outputs = self._network_outputs(rgb)
         if self.flip_average:
             outputs = (outputs + self._network_outputs(rgb[:, ::-1])[:, :, ::-1]) / 2
         if scaled:
             # decoded at the photo's own pixels: on validation this beat decoding at the working
             # size and shrinking the labels (88.7 / 83.7% against 87.1 / 80.5%, min side 720)
-            outputs = np.stack([cv2.resize(channel, (width, height), interpolation=cv2.INTER_AREA)
+            # (enlarged back bilinearly: OpenCV's INTER_AREA magnifies like nearest neighbour)
+            outputs = np.stack([cv2.resize(channel, (width, height),
+                                           interpolation=cv2.INTER_LINEAR if shrunk else cv2.INTER_AREA)
                                 for channel in outputs])
         return decode_instances(outputs, self.config)
 

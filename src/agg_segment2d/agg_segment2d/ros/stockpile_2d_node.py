@@ -61,6 +61,7 @@ class Stockpile2DParameters:
     score_threshold: float = 0.7
     tile_px: int = 768
     min_side_px: int = -1
+    shrink_side_px: int = -1
     min_score: float = -1.0
     flip_average: bool = False
     runtime: str = "auto"
@@ -85,6 +86,8 @@ _DESCRIPTIONS = {
     "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles",
     "min_side_px": "unet: images with a shorter side are enlarged to it for the network (-1: the weights' "
                    "setting, 720 for the committed ones; 0: never)",
+    "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
+                      "their own size (-1: the weights' setting, 0 for the committed ones: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (-1: the weights' "
                  "setting, 0.8 for the committed ones)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
@@ -118,8 +121,11 @@ class Stockpile2DNode(Node):
         self.parameters = p
         if p.min_side_px < -1:
             raise UsageError(f"parameter min_side_px={p.min_side_px}: -1 (the weights' setting), 0 (never) or pixels")
+        if p.shrink_side_px < -1:
+            raise UsageError(f"parameter shrink_side_px={p.shrink_side_px}: -1 (the weights' setting), 0 (never) or pixels")
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
                                         min_side_px=None if p.min_side_px == -1 else p.min_side_px,
+                                        shrink_side_px=None if p.shrink_side_px == -1 else p.shrink_side_px,
                                         min_score=None if p.min_score == -1 else p.min_score,
                                         flip_average=p.flip_average, runtime=p.runtime)
         self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
