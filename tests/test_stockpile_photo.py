@@ -361,6 +361,8 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
             make_segmenter(model, runtime="onnxruntime")
         with pytest.raises(UsageError, match="min_score applies to the unet model only"):
             make_segmenter(model, min_score=0.5)
+        with pytest.raises(UsageError, match="shrink_side_px applies to the unet model only"):
+            make_segmenter(model, shrink_side_px=1024)
     assert make_segmenter("unet", tmp_path / "w.pt", min_score=0.3).config.min_score == 0.3
     assert make_segmenter("unet", tmp_path / "w.pt", shrink_side_px=1024).config.shrink_side_px == 1024
     with pytest.raises(UsageError, match="shrink_side_px -5"):

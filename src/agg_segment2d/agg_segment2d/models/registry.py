@@ -42,6 +42,9 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
         raise UsageError(f"runtime {runtime!r}: choose {', '.join(RUNTIMES)}")
     if min_score is not None and model != "unet":
         raise UsageError(f"min_score applies to the unet model only; {model} has score_threshold (maskrcnn) or none")
+    for name, value in (("min_side_px", min_side_px), ("shrink_side_px", shrink_side_px)):
+        if value is not None and model != "unet":     # refused, not silently ignored
+            raise UsageError(f"{name} applies to the unet model only, not {model} (maskrcnn tiles: tile_px)")
     if min_score is not None and not 0.0 <= min_score <= 1.0:
         raise UsageError(f"min_score {min_score}: a probability, from 0 to 1")
     if runtime != "auto" and model != "unet":
