@@ -49,11 +49,16 @@ demo: setup
 		--truth out/demo/uav_stockpile/truth.json --picture out/demo/uav_stockpile/pile.png \
 		--title "UAV stockpile: reconstructed, segmented, completed, SP >= 0.75"
 
+# Two workers, a test file each (pytest-xdist; each test's graph on a ROS domain of its
+# worker's own, agg_core.testing), the slowest files first (tests/conftest.py): on 2 cores
+# the suite takes about half the time of one process.
+PYTEST_PARALLEL := -n 2 --dist loadfile --no-loadscope-reorder
+
 test: setup
-	@$(PY) -m pytest -q -ra
+	@$(PY) -m pytest -q -ra $(PYTEST_PARALLEL)
 
 test-fast: setup
-	@$(PY) -m pytest -q -ra -m "not slow"
+	@$(PY) -m pytest -q -ra $(PYTEST_PARALLEL) -m "not slow"
 
 bench: setup
 	@$(DEMO_ENV) $(PY) tools/bench_transport.py

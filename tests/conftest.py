@@ -50,3 +50,20 @@ def shared_bags() -> Path:
     if not SHARED_BAGS.is_dir():
         pytest.skip(f"real rosbag2 bags not found at {SHARED_BAGS}")
     return SHARED_BAGS
+
+
+# The slowest test files, slowest first (`pytest --durations=0` on 2 cores, 2026-12-20). `make
+# test` runs the suite on two pytest-xdist workers that take whole files in collection order
+# (`--dist loadfile --no-loadscope-reorder`); started first, the long files overlap with the
+# many short ones instead of leaving one worker to run them alone at the end. A file missing
+# from the list only runs later; the order changes no result.
+SLOWEST_FILES_FIRST = (
+    "test_reliability.py", "test_sim_world.py", "test_multiview_node.py", "test_shape_completion_node.py",
+    "test_completion_cli.py", "test_colcon.py", "test_stockpile_2d_node.py", "test_three_view_node.py",
+    "test_multiview.py", "test_play_options.py", "test_maskrcnn.py", "test_replay_roundtrip.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    rank = {name: index for index, name in enumerate(SLOWEST_FILES_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))    # stable: within a file, as written

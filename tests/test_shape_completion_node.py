@@ -2,21 +2,29 @@
 scan by its per-point truth (every rock completed and measured, the SP filter in the
 gradation reports, the completed cloud for viewing) with bad rocks among them (too few
 points, a line, indices without points: from the source cloud when it is there, a
-diagnostic when not); and the whole LiDAR graph (segmentation -> completion) on the bag."""
+diagnostic when not); and the whole LiDAR graph (segmentation -> completion) on the bag,
+which is also where the stockpile_seg3d node's replay of the bundled scan is checked."""
 
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 import numpy as np
 from agg_core.bag import BagWriter, message_definition
 from agg_core.bag.qos import RELIABLE_VOLATILE
+from agg_core.instance_metrics import label_iou_matrix, score_instances
 from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, pointcloud2_to_xyz, stamp_to_ns, xyz_to_pointcloud2
 from agg_core.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 LIDAR_BAG = REPO / "bags" / "sim_lidar_stockpile"
 MERGED = "/lidar/merged/points"
+# the PointGroup weights of the segmentation, as test_stockpile_seg3d_node takes them
+POINTGROUP_WEIGHTS = {"weights": os.environ["AGG_TEST_POINTGROUP"]} if "AGG_TEST_POINTGROUP" in os.environ else {}
+# the node's line per answered instance array (not a rock's diagnostic, which also names the array)
+COMPLETION_ANSWER = re.compile(r"instances at \d+ ns: \d+ rocks, \d+ completed, \d+ accepted")
 OUTPUTS = ["/complete/completed", "/complete/completed_cloud", "/complete/gradation", "/diagnostics"]
 
 
@@ -66,7 +74,8 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
     bag, rock_count = _instances_bag(tmp_path / "instances")
     graph = {"name": "shape_completion_test", "nodes": [_completion_node(
         instances_topic="/seg3d/instances", source_cloud_topic=MERGED, sample_id="test_pile")]}
-    recorded = harness.replay(bag, OUTPUTS, graph=graph, ready_line="completing /seg3d/instances", settle_s=25.0)
+    recorded = harness.replay(bag, OUTPUTS, graph=graph, ready_line="completing /seg3d/instances", settle_s=120.0,
+                              answered=(COMPLETION_ANSWER, 2))
     arrays = recorded.of("/complete/completed")
     assert len(arrays) == 2
     first, second = arrays
@@ -109,17 +118,45 @@ def test_instance_arrays_are_completed_reported_and_bad_rocks_diagnosed(harness,
 
 
 def test_the_lidar_graph_segments_completes_and_reports_the_bundled_scan(harness):
+    """The bag through both nodes: the one replay of the bundled scan in the suite, so it
+    checks the segmentation (against the bag's per-point truth, the labelled cloud, the
+    node's counters) as well as the completion."""
+    scan = read_bag_messages(LIDAR_BAG, [MERGED]).of(MERGED)[0]
+    truth = pointcloud2_to_structured(scan)["instance"].astype(np.int64)
     graph = {"name": "lidar_stockpile_test", "nodes": [
         {"name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
-         "parameters": {"cloud_topic": MERGED}},
+         "parameters": {"cloud_topic": MERGED, **POINTGROUP_WEIGHTS}},
         _completion_node(instances_topic="/seg3d/instances")]}
-    recorded = harness.replay(LIDAR_BAG, ["/seg3d/instances", *OUTPUTS], graph=graph,
-                              ready_line="completing /seg3d/instances", settle_s=40.0)
+    recorded = harness.replay(LIDAR_BAG, ["/seg3d/instances", "/seg3d/labelled_cloud", *OUTPUTS], graph=graph,
+                              ready_line="completing /seg3d/instances", settle_s=180.0,
+                              answered=(COMPLETION_ANSWER, 1))
     instances, completed = recorded.of("/seg3d/instances"), recorded.of("/complete/completed")
     assert len(instances) == 1 and len(completed) == 1
-    assert completed[0].instance_count == len(instances[0].instances) >= 15
+
+    # segmentation: every instance's points, scored against the bag's per-point truth
+    array = instances[0]
+    assert stamp_to_ns(array.header.stamp) == stamp_to_ns(scan.header.stamp)
+    assert array.header.frame_id == scan.header.frame_id and array.source_point_count == scan.width
+    predicted = np.zeros(len(truth), np.int64)
+    for instance in array.instances:
+        indices = np.asarray(instance.point_indices, np.int64)
+        assert instance.points.width == len(indices) and instance.label == "rock" and 0 <= instance.score <= 1
+        assert min(instance.bbox.size_m.x, instance.bbox.size_m.y, instance.bbox.size_m.z) >= 0
+        predicted[indices] = instance.id
+    scores = score_instances(label_iou_matrix(predicted, truth)[0])
+    assert scores.completeness >= 0.6 and scores.precision >= 0.7, scores
+    labelled = pointcloud2_to_structured(recorded.of("/seg3d/labelled_cloud")[0])
+    assert labelled.dtype.names == ("x", "y", "z", "instance_id") and len(labelled) == scan.width
+    assert set(np.unique(labelled["instance_id"])) == {0} | {i.id for i in array.instances}
+    segmentation = recorded.counters(node="/seg3d/stockpile_seg3d")
+    assert segmentation["received"] == segmentation["answered"] == 1 and segmentation["diagnosed"] == 0
+
+    # completion of every instance, the filters and the reports
+    assert completed[0].instance_count == len(array.instances) >= 15
     # the bag's 24 rocks: the SP and instance-score filters keep about a third (8 on this machine)
     assert 5 <= completed[0].accepted_count <= completed[0].completed_count
     accepted = [shape for shape in completed[0].shapes if shape.accepted]
     assert all(0.02 < shape.morphology.equivalent_spherical_diameter_m < 0.3 for shape in accepted)   # RR3-sized
     assert len(recorded.of("/complete/gradation")) == 3
+    completion = recorded.counters(node="/complete/shape_completion")
+    assert completion["received"] == completion["answered"] == 1

@@ -4,6 +4,7 @@ of bad images between good ones."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,8 @@ from agg_core.testing import read_bag_messages
 REPO = Path(__file__).resolve().parents[1]
 PHOTO_BAG = REPO / "bags" / "sim_stockpile_photos"
 WEIGHTS = {"weights": __import__("os").environ["AGG_TEST_UNET"]} if "AGG_TEST_UNET" in __import__("os").environ else {}
+# the node's line per answered photo (a diagnostic never says "rocks, scale")
+PHOTO_ANSWER = re.compile(r"image at \d+ ns: \d+ rocks, scale ")
 OUTPUTS = ["/stockpile/instances", "/stockpile/labels", "/stockpile/overlay", "/stockpile/gradation",
            "/stockpile/image_gradation", "/diagnostics"]
 
@@ -29,7 +32,8 @@ def _graph(**parameters):
 
 def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_path):
     images = read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw")
-    recorded = harness.replay(PHOTO_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile photos on", settle_s=10.0)
+    recorded = harness.replay(PHOTO_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile photos on", settle_s=120.0,
+                              answered=(PHOTO_ANSWER, len(images)))
     arrays = recorded.of("/stockpile/instances")
     assert [stamp_to_ns(a.header.stamp) for a in arrays] == [stamp_to_ns(i.header.stamp) for i in images]
     assert recorded.count("/stockpile/labels") == recorded.count("/stockpile/overlay") == len(images)
@@ -110,7 +114,7 @@ def _bad_images_bag(path: Path) -> Path:
 def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     bag = _bad_images_bag(tmp_path / "bad_images")
     recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_image_pixels=4_000_000), ready_line="stockpile photos on",
-                              settle_s=10.0)
+                              settle_s=120.0, answered=(PHOTO_ANSWER, 4))   # the last photo of the bag is good
     start = stamp_to_ns(read_bag_messages(bag).of("/camera/image_raw")[0].header.stamp)
     arrays = recorded.of("/stockpile/instances")
     answered = [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays]

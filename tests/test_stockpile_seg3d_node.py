@@ -1,22 +1,25 @@
-"""The stockpile_seg3d node replayed: the bundled LiDAR stockpile bag (the merged scan
-answered, rocks found against the bag's per-point truth, a labelled cloud for viewing), and
-a bag of bad clouds between good ones."""
+"""The stockpile_seg3d node replayed on a bag of bad clouds between good ones. Its replay of
+the bundled LiDAR stockpile bag (the merged scan answered, rocks found against the bag's
+per-point truth, a labelled cloud for viewing) is checked where that bag goes through the
+whole LiDAR graph, test_shape_completion_node: one replay of the scan for both nodes."""
 
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 from agg_core.bag import BagWriter, message_definition
 from agg_core.bag.qos import RELIABLE_VOLATILE
-from agg_core.instance_metrics import label_iou_matrix, score_instances
 from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, stamp_to_ns
 from agg_core.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 LIDAR_BAG = REPO / "bags" / "sim_lidar_stockpile"
 MERGED = "/lidar/merged/points"
+# the node's line per answered cloud (not a diagnostic such as "cloud at ... ns: 12 finite points, fewer ...")
+CLOUD_ANSWER = re.compile(r"cloud at \d+ ns: \d+ points, \d+ rocks")
 OUTPUTS = ["/seg3d/instances", "/seg3d/labelled_cloud", "/diagnostics"]
 WEIGHTS = {"weights": os.environ["AGG_TEST_POINTGROUP"]} if "AGG_TEST_POINTGROUP" in os.environ else {}
 
@@ -25,29 +28,6 @@ def _graph(**parameters):
     return {"name": "stockpile_seg3d_test", "nodes": [{
         "name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
         "parameters": {"cloud_topic": MERGED, "queue_depth": 16, **WEIGHTS, **parameters}}]}
-
-
-def test_lidar_bag_replays_with_the_rocks_segmented(harness):
-    scan = read_bag_messages(LIDAR_BAG, [MERGED]).of(MERGED)[0]
-    truth = pointcloud2_to_structured(scan)["instance"].astype(np.int64)
-    recorded = harness.replay(LIDAR_BAG, OUTPUTS, graph=_graph(), ready_line="stockpile clouds on", settle_s=15.0)
-    arrays = recorded.of("/seg3d/instances")
-    assert len(arrays) == 1 and stamp_to_ns(arrays[0].header.stamp) == stamp_to_ns(scan.header.stamp)
-    array = arrays[0]
-    assert array.header.frame_id == scan.header.frame_id and array.source_point_count == scan.width
-    predicted = np.zeros(len(truth), np.int64)
-    for instance in array.instances:
-        indices = np.asarray(instance.point_indices, np.int64)
-        assert instance.points.width == len(indices) and instance.label == "rock" and 0 <= instance.score <= 1
-        assert min(instance.bbox.size_m.x, instance.bbox.size_m.y, instance.bbox.size_m.z) >= 0
-        predicted[indices] = instance.id
-    scores = score_instances(label_iou_matrix(predicted, truth)[0])
-    assert scores.completeness >= 0.6 and scores.precision >= 0.7, scores
-    labelled = pointcloud2_to_structured(recorded.of("/seg3d/labelled_cloud")[0])
-    assert labelled.dtype.names == ("x", "y", "z", "instance_id") and len(labelled) == scan.width
-    assert set(np.unique(labelled["instance_id"])) == {0} | {i.id for i in array.instances}
-    counters = recorded.counters()
-    assert counters["received"] == counters["answered"] == 1 and counters["diagnosed"] == 0
 
 
 def _bad_clouds_bag(path: Path) -> Path:
@@ -102,7 +82,7 @@ def _bad_clouds_bag(path: Path) -> Path:
 def test_bad_clouds_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     bag = _bad_clouds_bag(tmp_path / "bad_clouds")
     recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_points=1_000_000), ready_line="stockpile clouds on",
-                              settle_s=15.0)
+                              settle_s=120.0, answered=(CLOUD_ANSWER, 2))   # the last cloud of the bag is good
     start = stamp_to_ns(read_bag_messages(bag).of(MERGED)[0].header.stamp)
     arrays = recorded.of("/seg3d/instances")
     assert [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays] == [0, 6]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,15 +28,30 @@ from agg_core.environment import apply_transport_defaults
 
 __all__ = ["AggProcess", "RecordedBag", "ReplayHarness", "isolated_ros_environment", "read_bag_messages"]
 
+# After a node logged its last answer: the results are on their way to the recorder and the
+# node's next counters status (published every second, agg_core.ros.diagnostics) counts them.
+ANSWER_GRACE_S = 2.0
+
 # Domains 1-100 by process and counter: parallel test processes and consecutive tests do
 # not see each other's graphs.
 _domain_counter = itertools.count()
 
 
+def _next_domain_id() -> int:
+    """The next domain of this process. Under pytest-xdist each worker (gw0, gw1, ...) takes
+    its own block of 1-100, so two workers' graphs can never share a domain; otherwise the
+    process id spreads parallel runs over the range."""
+    worker, workers = os.environ.get("PYTEST_XDIST_WORKER", ""), os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
+    if worker.startswith("gw") and worker[2:].isdigit() and workers.isdigit() and 1 < int(workers) <= 100:
+        block = 100 // int(workers)
+        return 1 + int(worker[2:]) % int(workers) * block + next(_domain_counter) % block
+    return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+
+
 def isolated_ros_environment(base: dict[str, str] | None = None, domain_id: int | None = None) -> dict[str, str]:
     env = dict(os.environ if base is None else base)
     if domain_id is None:
-        domain_id = 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+        domain_id = _next_domain_id()
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_STATIC_PEERS", None)
@@ -72,21 +88,26 @@ class AggProcess:
         with self._condition:
             return "\n".join(self.lines)
 
-    def wait_for_line(self, text: str, timeout_s: float = 30.0) -> str:
-        """Block until an output line contains `text`; AssertionError on timeout or exit."""
+    def wait_for_line(self, text: str | re.Pattern, timeout_s: float = 30.0, *, count: int = 1) -> str:
+        """Block until `count` output lines contain `text` (or match the pattern anywhere: a
+        node's answer line told apart from a diagnostic that quotes its words); the last of
+        them is returned. AssertionError on timeout or exit."""
         deadline = time.monotonic() + timeout_s
+        shown = text.pattern if isinstance(text, re.Pattern) else text
+        what = repr(shown) if count == 1 else f"{count} lines with {shown!r}"
+        found = text.search if isinstance(text, re.Pattern) else (lambda line: text in line)
         with self._condition:
             while True:
-                for line in self.lines:
-                    if text in line:
-                        return line
+                matching = [line for line in self.lines if found(line)]
+                if len(matching) >= count:
+                    return matching[count - 1]
                 if self.process.poll() is not None and not self._reader.is_alive():
                     raise AssertionError(f"{self.name} exited ({self.process.returncode}) before printing "
-                                         f"{text!r}:\n{self.output_unlocked()}")
+                                         f"{what} ({len(matching)} so far):\n{self.output_unlocked()}")
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    raise AssertionError(f"{self.name} did not print {text!r} within {timeout_s} s:\n"
-                                         f"{self.output_unlocked()}")
+                    raise AssertionError(f"{self.name} did not print {what} within {timeout_s} s "
+                                         f"({len(matching)} so far):\n{self.output_unlocked()}")
                 self._condition.wait(min(remaining, 0.1))
 
     def output_unlocked(self) -> str:
@@ -145,9 +166,15 @@ class RecordedBag:
         """Every DiagnosticStatus recorded on `topic`, in order."""
         return [status for array in self.of(topic) for status in array.status]
 
-    def counters(self, topic: str = "/diagnostics") -> dict[str, int]:
-        """The last `<node>: counters` status (received, answered, diagnosed, dropped, ...)."""
-        last = [s for s in self.statuses(topic) if s.name.endswith(": counters")][-1]
+    def counters(self, topic: str = "/diagnostics", node: str | None = None) -> dict[str, int]:
+        """The last `<node>: counters` status (received, answered, diagnosed, dropped, ...), of
+        the node with that fully qualified name (e.g. "/seg3d/stockpile_seg3d") when a graph
+        has several."""
+        name = None if node is None else f"{node}: counters"
+        matching = [s for s in self.statuses(topic) if s.name.endswith(": counters") and name in (None, s.name)]
+        if not matching:
+            raise AssertionError(f"{self.path}: no counters of {node or 'any node'} on {topic}")
+        last = matching[-1]
         return {kv.key: int(kv.value) for kv in last.values}
 
 
@@ -217,14 +244,22 @@ class ReplayHarness:
 
     def replay(self, bag: Path, record_topics: Iterable[str], *, graph: dict[str, Any] | Path | None = None,
                play_args: Iterable[str] = (), ready_line: str | None = None,
-               timeout_s: float = 300.0, settle_s: float = 0.0) -> RecordedBag:
+               timeout_s: float = 300.0, settle_s: float = 0.0,
+               answered: tuple[str | re.Pattern, int] | None = None) -> RecordedBag:
         """Start `graph`, record `record_topics`, play `bag`, stop all; the decoded recording.
 
         The recorder subscribes as soon as the topics' publishers exist (the nodes of the
         graph, or the player for the bag's own topics): with wait_for_topics the harness
         waits for the node publishers before playing, so no early result is missed.
         settle_s: time the nodes get after the last message to publish their last results.
+        answered: (text, count): instead of sleeping settle_s, wait (up to settle_s) until the
+        graph has logged `count` lines containing `text` (a node's line per answered message,
+        logged after it published), then ANSWER_GRACE_S for the recorder to receive the last
+        results and a counters status that includes them. A slow machine then gets all the
+        time it needs and a fast one none it does not.
         """
+        if answered is not None and graph is None:
+            raise ValueError("answered needs a graph whose output to watch")
         launch = self.launch(graph) if graph is not None else None
         try:
             if launch is not None and ready_line:
@@ -238,7 +273,12 @@ class ReplayHarness:
             code, text = self.play(bag, *play_args, timeout_s=timeout_s)
             if code != 0:
                 raise AssertionError(f"agg play exited with {code}:\n{text}")
-            time.sleep(settle_s)
+            if answered is not None:
+                text, count = answered
+                launch.wait_for_line(text, timeout_s=settle_s, count=count)
+                time.sleep(ANSWER_GRACE_S)
+            else:
+                time.sleep(settle_s)
             return self.stop_recorder(recorder, output)
         finally:
             if launch is not None:
