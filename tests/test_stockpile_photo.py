@@ -274,7 +274,7 @@ def test_a_thin_strip_is_not_enlarged_beyond_the_working_pixel_cap():
     from agg_segment2d.models.unet import MAX_WORKING_PIXELS
 
     segmenter = object.__new__(UNetSegmenter)
-    segmenter.config = UNetConfig(min_side_px=720)
+    segmenter.config = UNetConfig(min_side_px=720, shrink_side_px=0)   # enlargement alone
     height, width = segmenter.working_size(4, 20000)           # 180 times would be 720 x 3.6 M px
     assert height * width <= MAX_WORKING_PIXELS * 1.01 and height > 4
     assert segmenter.working_size(2000, 2000) == (2000, 2000)   # already larger: as it is
@@ -368,6 +368,11 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
     with pytest.raises(UsageError, match="shrink_side_px -5"):
         make_segmenter("unet", tmp_path / "w.pt", shrink_side_px=-5)
     assert make_segmenter("unet", tmp_path / "w.pt").config.min_score == UNetConfig().min_score
+    # the committed weights' sizes: a 12 MP phone photo and a 2048 x 1536 one shrunk to a 1024 px
+    # short side, a 1024 x 768 one as it is, a 640 x 480 one enlarged to 720 px
+    committed = make_segmenter("unet")
+    assert committed.working_size(3024, 4032) == (1024, 1365) and committed.working_size(1536, 2048) == (1024, 1365)
+    assert committed.working_size(768, 1024) == (768, 1024) and committed.working_size(480, 640) == (720, 960)
     with pytest.raises(UsageError, match="min_score 1.5"):
         make_segmenter("unet", tmp_path / "w.pt", min_score=1.5)
     with pytest.raises(ValueError, match="onnxruntime: needs"):

@@ -34,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--shrink-side-px", type=int, help="unet: photos with a longer short side are shrunk to it "
-                        "for the network and labelled at their own size (0: never, the default of the committed weights)")
+                        "for the network and labelled at their own size (0: never; default: the weights' setting, 1024 "
+                        "for the committed ones)")
     parser.add_argument("--flip-average", action="store_true", help="unet: average the network's outputs with "
                         "those of the photo mirrored left to right (a second pass; the node's flip_average)")
     parser.add_argument("--min-visible-fraction", type=float, default=0.0, metavar="F",

@@ -58,8 +58,12 @@ class UNetConfig:
     min_side_px: int = 720
     # photos whose short side is above this are shrunk to it for the network (0: never), its
     # outputs enlarged back and decoded at the photo's pixels: the network knows rocks at the
-    # scale of its training photos, and a 12 MP phone photo's rocks are several times larger
-    shrink_side_px: int = 0
+    # scale of its training photos, and a 12 MP phone photo's rocks are several times larger.
+    # 1024 on the 2048 x 1536 validation photos (README, Large photos): against never, mask AP
+    # +3.5 and the median-size error 14.4 -> 8.3% (rocks a third in view or more: +4.5, 16.0 ->
+    # 10.6%) for completeness -0.9 / +0.1 and precision -0.3 / -0.3 points; 1024 x 768 and
+    # smaller photos are left as they are
+    shrink_side_px: int = 1024
 
 
 def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:

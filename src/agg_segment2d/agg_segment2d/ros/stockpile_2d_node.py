@@ -87,7 +87,7 @@ _DESCRIPTIONS = {
     "min_side_px": "unet: images with a shorter side are enlarged to it for the network (-1: the weights' "
                    "setting, 720 for the committed ones; 0: never)",
     "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
-                      "their own size (-1: the weights' setting, 0 for the committed ones: never)",
+                      "their own size (-1: the weights' setting, 1024 for the committed ones; 0: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (-1: the weights' "
                  "setting, 0.8 for the committed ones)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
