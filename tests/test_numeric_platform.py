@@ -59,3 +59,26 @@ def test_the_suite_itself_runs_with_numpy_capped():
             != PORTABLE_SIMD_ENV["NPY_DISABLE_CPU_FEATURES"]):
         pytest.skip("numpy's CPU features were set by the user, left as set")
     assert numpy_simd_at_most_avx2()
+
+
+def test_the_commands_that_make_the_world_or_its_truth_run_capped():
+    from agg_core.cli.main import needs_portable_simd
+
+    for words in (["sim", "images", "--out", "x"], ["eval", "recon", "--truth", "bags/sim_uav_orbit"],
+                  ["eval", "stockpile", "--uav-seeds", "1"], ["eval", "completion"], ["eval", "particles"]):
+        assert needs_portable_simd(words), words
+    for words in (["eval", "seg2d"], ["eval", "seg3d"], ["launch", "graphs/demo.yaml"], ["play", "bag"], [], ["eval"]):
+        assert not needs_portable_simd(words), words
+
+
+@pytest.mark.parametrize("module", ["agg_capture.ros.sim_rig_node", "demo_stockpile_report"])
+def test_the_sim_rig_node_and_the_uav_truth_report_pin_the_cap_before_numpy(module):
+    """The generator node and the demo's UAV truth (a pile settled again from the bag's seed)
+    set the cap in their own process, whatever the environment they are started from."""
+    tools = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools")
+    script = (f"import os, sys; sys.path.insert(0, {tools!r}); import {module}; "
+              "print(os.environ.get('NPY_DISABLE_CPU_FEATURES'))")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NPY_")}
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == PORTABLE_SIMD_ENV["NPY_DISABLE_CPU_FEATURES"]

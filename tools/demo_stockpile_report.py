@@ -20,10 +20,16 @@ import ast
 import json
 from pathlib import Path
 
-import numpy as np
-from agg_core.instance_metrics import label_iou_matrix, match_instances
-from agg_core.ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz
-from agg_core.testing import read_bag_messages
+from agg_core.numeric_platform import pin_portable_simd
+
+# The UAV truth is the orbit's pile settled again from the bag's seed: numpy capped at AVX2, as
+# `agg sim` made it, or an AVX-512 machine settles another pile (agg_core.cli.main says more).
+pin_portable_simd()
+
+import numpy as np  # noqa: E402
+from agg_core.instance_metrics import label_iou_matrix, match_instances  # noqa: E402
+from agg_core.ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz  # noqa: E402
+from agg_core.testing import read_bag_messages  # noqa: E402
 
 MERGED = "/lidar/merged/points"
 

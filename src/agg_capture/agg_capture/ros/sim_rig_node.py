@@ -8,15 +8,21 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from agg_core.errors import UsageError
-from agg_core.jsonio import dumps_json
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS
-from rclpy.node import Node
-from std_msgs.msg import String
+from agg_core.numeric_platform import pin_portable_simd
 
-from agg_capture.ros.sim_messages import RIGS, rig_recording
+# A generator: the same world from a seed on every machine, numpy capped at AVX2 as for `agg sim`
+# (agg_core.numeric_platform; run_node and the node's own imports bring numpy in after this).
+pin_portable_simd()
+
+from agg_core.errors import UsageError  # noqa: E402
+from agg_core.jsonio import dumps_json  # noqa: E402
+from agg_core.ros.node import run_node  # noqa: E402
+from agg_core.ros.params import declare_dataclass_parameters  # noqa: E402
+from agg_core.ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from agg_capture.ros.sim_messages import RIGS, rig_recording  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,20 @@ from agg_core.numeric_platform import pin_portable_simd
 
 VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
 
-#: Verbs whose output must be the same bytes on every machine for a seed (the generators):
-#: numpy's loops are capped at AVX2 for them before anything imports numpy
-#: (agg_core.numeric_platform says why).
-PORTABLE_SIMD_VERBS = ("sim",)
+#: Commands whose output must be the same bytes on every machine for a seed: the generators,
+#: and the evaluations that make part of the world again as their truth (a UAV orbit's pile
+#: for `eval recon` and `eval stockpile --uav-seeds`, the library meshes of `eval completion`
+#: and `eval particles`). numpy's loops are capped at AVX2 for them before anything imports
+#: numpy (agg_core.numeric_platform says why). Uncapped on an AVX-512 machine, `agg eval recon`
+#: of the bundled UAV orbit settled another pile as the truth: median surface error 10.2 mm
+#: for the reconstruction that is 2.8 mm from the pile the bag was made of.
+PORTABLE_SIMD_COMMANDS = (("sim",), ("eval", "recon"), ("eval", "stockpile"), ("eval", "completion"),
+                          ("eval", "particles"))
+
+
+def needs_portable_simd(words: list[str]) -> bool:
+    """Whether the command line `words` (after `agg`) is one of PORTABLE_SIMD_COMMANDS."""
+    return any(tuple(words[: len(command)]) == command for command in PORTABLE_SIMD_COMMANDS)
 
 
 def _plugin_verbs() -> list:
@@ -48,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     faulthandler.enable()
     words = sys.argv[1:] if argv is None else argv
-    if words[:1] and words[0] in PORTABLE_SIMD_VERBS:
+    if needs_portable_simd(words):
         pin_portable_simd()
     parser = build_parser()
     args = parser.parse_args(argv)
