@@ -31,7 +31,8 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
     """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
     smaller photos are enlarged to for the network, None: the weights' own setting.
     `shrink_side_px` (unet): the short side larger photos are shrunk to, None: the weights' own
-    setting (0, never). `min_score` (unet): rocks scored lower are dropped, None: the weights' own setting (0.8).
+    setting (1024 for the committed ones; 0: never). `min_score` (unet): rocks scored lower are
+    dropped, None: the weights' own setting (0.8).
     `flip_average` (unet): the network's outputs averaged with those of the mirrored photo.
     `runtime` (unet): auto (ONNX Runtime on a CPU when installed), torch or onnxruntime."""
     if model not in SEGMENTERS:
