@@ -81,3 +81,23 @@ def test_every_package_has_the_ament_python_skeleton():
         assert (root / "resource" / package).is_file()
         assert (root / "setup.py").is_file()
         assert (root / package / "__init__.py").is_file()
+
+
+# Evaluation verbs that still make their inputs with the simulator (fresh turntable captures,
+# fresh UAV orbits): every other module outside agg_capture reads stored truth. Issue 32
+# moves these two onto stored datasets; the list may only shrink.
+SIMULATING_VERBS = {"src/agg_recon3d/agg_recon3d/cli/eval_particles.py",
+                    "src/agg_complete/agg_complete/cli/eval_stockpile.py"}
+
+
+def test_nothing_but_the_simulator_and_two_simulating_verbs_imports_it():
+    offenders = []
+    for package in ("agg_core", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+        for path in _python_files(package, package, "**", "*.py"):
+            relative = str(path.relative_to(REPO))
+            if "agg_capture" in _imports(path) and relative not in SIMULATING_VERBS:
+                offenders.append(relative)
+    for path in (REPO / "tools").glob("demo_*.py"):
+        if "agg_capture" in _imports(path):
+            offenders.append(str(path.relative_to(REPO)))
+    assert offenders == []

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from agg_capture.core.datasets import orbit_capture
 from agg_core.bag import BagWriter, message_definition
 from agg_core.bag.qos import RELIABLE_VOLATILE
 from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, rgb_to_compressed_image
 from agg_core.testing import read_bag_messages
+from agg_core.truth import read_stored_surfaces
 from agg_recon3d.core.multiview_eval import evaluate_metric_cloud
 
 REPO = Path(__file__).resolve().parents[1]
@@ -64,9 +64,8 @@ def test_the_uav_bag_replays_to_a_metric_cloud_meeting_the_targets(harness):
     names = {image["stamp_ns"]: image["camera"] for image in truth["images"]}
     centres = {names[int(s)]: np.array([p.position.x, p.position.y, p.position.z])
                for s, p in zip(report.registered_stamps_ns, poses.poses)}
-    capture = orbit_capture(**truth["capture"], render=False)
     xyz = np.stack([cloud[a] for a in "xyz"], axis=1).astype(float)
-    result = evaluate_metric_cloud(xyz, centres, truth, capture.surface_mesh())
+    result = evaluate_metric_cloud(xyz, centres, truth, read_stored_surfaces(UAV_BAG, truth).surface())
     assert abs(result["scale_error_pct"]) <= 1.0, result
     assert result["pile_error_median_mm"] <= 5.0, result
     counters = recorded.counters()

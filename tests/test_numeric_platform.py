@@ -71,10 +71,10 @@ def test_the_commands_that_make_the_world_or_its_truth_run_capped():
         assert not needs_portable_simd(words), words
 
 
-@pytest.mark.parametrize("module", ["agg_capture.ros.sim_rig_node", "demo_stockpile_report"])
-def test_the_sim_rig_node_and_the_uav_truth_report_pin_the_cap_before_numpy(module):
-    """The generator node and the demo's UAV truth (a pile settled again from the bag's seed)
-    set the cap in their own process, whatever the environment they are started from."""
+@pytest.mark.parametrize("module", ["agg_capture.ros.sim_rig_node"])
+def test_the_sim_rig_node_pins_the_cap_before_numpy(module):
+    """The generator node sets the cap in its own process, whatever the environment it is
+    started from."""
     tools = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools")
     script = (f"import os, sys; sys.path.insert(0, {tools!r}); import {module}; "
               "print(os.environ.get('NPY_DISABLE_CPU_FEATURES'))")

@@ -3,8 +3,8 @@
 
 SOURCE_BAG is the LiDAR bag (its merged scan carries per-point truth) or the UAV orbit bag
 (graphs/uav_stockpile.yaml: each point of the recorded reconstruction is labelled with the
-nearest true rock when it is within 15 mm and nearer than the ground, the rocks regenerated
-from the bag's seed).
+nearest true rock when it is within 15 mm and nearer than the ground, the rocks read from the
+meshes stored beside the bag's truth, agg_core.truth).
 
 Each completed rock of the recorded /complete/completed is matched to the true rock that
 owns most of its points (the `instance` field of the bag's merged scan, IoU >= 0.5) and its
@@ -20,16 +20,10 @@ import ast
 import json
 from pathlib import Path
 
-from agg_core.numeric_platform import pin_portable_simd
-
-# The UAV truth is the orbit's pile settled again from the bag's seed: numpy capped at AVX2, as
-# `agg sim` made it, or an AVX-512 machine settles another pile (agg_core.cli.main says more).
-pin_portable_simd()
-
-import numpy as np  # noqa: E402
-from agg_core.instance_metrics import label_iou_matrix, match_instances  # noqa: E402
-from agg_core.ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz  # noqa: E402
-from agg_core.testing import read_bag_messages  # noqa: E402
+import numpy as np
+from agg_core.instance_metrics import label_iou_matrix, match_instances
+from agg_core.ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz
+from agg_core.testing import read_bag_messages
 
 MERGED = "/lidar/merged/points"
 
@@ -41,18 +35,18 @@ def _truth_rocks(lidar_bag: Path) -> dict[int, dict]:
     return {int(r["instance_id"]): r for r in rocks}
 
 
-def _uav_scan(recorded_bag: Path, document: dict):
+def _uav_scan(recorded_bag: Path, source_bag: Path, document: dict):
     """The reconstructed cloud the graph segmented (recorded /recon/cloud, marker frame) and
-    a true rock id per point (label_points_by_rock; 0: ground or none)."""
-    from agg_capture.core.datasets import orbit_capture
+    a true rock id per point (label_points_by_rock on the stored rocks; 0: ground or none)."""
+    from agg_core.truth import read_stored_surfaces
     from agg_recon3d.core.multiview_eval import label_points_by_rock
 
     clouds = read_bag_messages(recorded_bag, ["/recon/cloud"]).of("/recon/cloud")
     if not clouds:
         return None
     xyz = pointcloud2_to_xyz(clouds[-1], skip_nans=False).astype(float)
-    scene = orbit_capture(**document["capture"], render=False).scene
-    return xyz, label_points_by_rock(xyz, document, scene)
+    rocks = read_stored_surfaces(source_bag, document).rock_meshes()
+    return xyz, label_points_by_rock(xyz, document, rocks)
 
 
 def main() -> int:
@@ -68,7 +62,7 @@ def main() -> int:
         return 1
     document = json.loads((args.lidar_bag / "ground_truth.json").read_text())
     if "capture" in document:            # a UAV orbit: the graph segmented its own reconstruction
-        found = _uav_scan(args.recorded, document)
+        found = _uav_scan(args.recorded, args.lidar_bag, document)
         if found is None:
             print("no /recon/cloud recorded")
             return 1

@@ -124,7 +124,7 @@ BUNDLED = {"sim_conveyor": "conveyor", "sim_stockpile_photos": "stockpile", "sim
 
 def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None = None) -> None:
     """The four bundled bags (or those named in `only`), each with ground_truth.json beside
-    its metadata.yaml."""
+    its metadata.yaml (and, where the truth is geometry, its meshes under truth/)."""
     import shutil
 
     from agg_core.bag import BagWriter, message_definition
@@ -149,6 +149,10 @@ def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None
                 writer.add_topic("/" + topic, type_name, message_definition(type_name), qos)
             for topic, stamp, message in recording.messages:
                 writer.write("/" + topic, stamp, serialize_message(message))
+        if recording.surfaces is not None:
+            from agg_core.truth import write_stored_surfaces
+
+            write_stored_surfaces(path, recording.truth, *recording.surfaces)
         dump_json(path / "ground_truth.json", recording.truth)
         update(1)
     bar.close()

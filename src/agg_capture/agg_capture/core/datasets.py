@@ -292,6 +292,9 @@ def write_pairs(out: Path, shapes: int, seed: int, *, category: str = "RR3", ori
         progress(1)
     split = split_by_shape([p.particle_id for p in library], np.random.default_rng(seed), orientations=orientations)
     dump_json(out / "split.json", split)
+    # each library mesh's morphology, the truth `agg eval completion` measures against
+    dump_json(out / "shapes_truth.json", {"format_version": 1, "shapes": {
+        p.particle_id: {"morphology": p.morphology.as_dict(), "mass_kg": p.mass_kg} for p in library}})
     _write_manifest(out, {"kind": "pairs", "seed": seed, "shapes": shapes, "category": category,
                           "config": config.__dict__})
 
@@ -309,17 +312,31 @@ class OrbitCapture:
     def surface_mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Every true surface (rocks at full detail, marker blocks, a ground square of 3 ROI
         edges) as one triangle mesh (vertices m, faces)."""
+        vertices, faces, _ = self.surface_with_rocks()
+        return vertices, faces
+
+    def surface_with_rocks(self) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, int]]]:
+        """surface_mesh and each rock's faces in it: (instance id, first face, face count);
+        the rocks come first, in the scene's order (what agg_core.truth stores)."""
         geometry = geometry_from_pile(self.scene, faces=RENDER_FACES)
         meshes = [(v, f) for v, f, _, _ in [*geometry.meshes, *self.markers.meshes]]
         half = 1.5 * self.scene.config.roi_m
         meshes.append((np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], float),
                        np.array([[0, 1, 2], [0, 2, 3]])))
-        vertices, faces, offset = [], [], 0
-        for v, f in meshes:
+        vertices, faces, offset, first_face, rocks = [], [], 0, 0, []
+        for index, (v, f) in enumerate(meshes):
             vertices.append(np.asarray(v, float))
             faces.append(np.asarray(f, np.int64) + offset)
+            if index < len(geometry.meshes):
+                rocks.append((int(geometry.meshes[index][2]), first_face, len(f)))
             offset += len(v)
-        return np.concatenate(vertices), np.concatenate(faces)
+            first_face += len(f)
+        return np.concatenate(vertices), np.concatenate(faces), rocks
+
+    def rock_meshes(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """(instance id, world vertices, faces) of every rock at the renders' detail."""
+        vertices, faces, rocks = self.surface_with_rocks()
+        return [(rock, vertices, faces[first:first + count]) for rock, first, count in rocks]
 
     def visible_surface(self, voxel_m: float = 0.005, min_views: int = 2, stride: int = 2) -> np.ndarray:
         """Centres of the voxels of true surface inside the ROI that at least `min_views`

@@ -26,6 +26,8 @@ class RigRecording:
     topics: dict[str, str] = field(default_factory=dict)
     messages: list[tuple[str, int, object]] = field(default_factory=list)
     truth: dict = field(default_factory=dict)
+    # true surfaces to store beside the truth (agg_core.truth): vertices, faces, rock faces
+    surfaces: tuple | None = None
 
     def add(self, topic: str, type_name: str, stamp_ns: int, message) -> None:
         self.topics.setdefault(topic, type_name)
@@ -93,15 +95,16 @@ def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, hei
 
 def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, height: int = 768) -> RigRecording:
     """A UAV orbiting an RR3 pile at two heights, JPEG-compressed images as a UAV streams them
-    (<base>/image_raw/compressed) with camera_info, one image a second; the truth holds
-    the capture's parameters so the true surfaces can be regenerated for evaluation."""
+    (<base>/image_raw/compressed) with camera_info, one image a second; the truth holds the
+    capture's parameters, and the true surfaces (every rock in its final pose, the markers,
+    the ground) go beside it as a mesh (agg_core.truth)."""
     from agg_core.ros.convert import rgb_to_compressed_image
 
     capture_args = {"seed": seed, "images": images, "width": width, "height": height, "mix": "RR3", "rocks": 100}
     capture = orbit_capture(**capture_args)
     base = "uav/camera"
     recording = RigRecording(truth={"rig": "uav", "frame": "map", "capture": capture_args, **capture.truth(),
-                                    "images": []})
+                                    "images": []}, surfaces=capture.surface_with_rocks())
     for index, (camera, output) in enumerate(zip(capture.cameras, capture.renders)):
         stamp = START_NS + index * 1_000_000_000
         header = make_header(f"{base}_optical", stamp)

@@ -239,7 +239,7 @@ def _uav_clouds(args: argparse.Namespace, parameters):
         if not reconstruction.ok:
             print(f"uav orbit seed {seed}: not reconstructed: {reconstruction.message}", file=sys.stderr)
             continue
-        labels = label_points_by_rock(reconstruction.xyz, truth, capture.scene)
+        labels = label_points_by_rock(reconstruction.xyz, truth, capture.rock_meshes())
         if not args.quiet:
             print(f"uav orbit seed {seed}: {len(reconstruction.sfm.registered)}/{len(capture.cameras)} registered, "
                   f"{len(reconstruction.xyz)} points, {int((labels > 0).sum())} on a true rock", file=sys.stderr)

@@ -38,16 +38,16 @@ def chamfer_l1_m(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def truth_morphologies(dataset: Path) -> dict[str, Morphology3D]:
-    """The library meshes' morphology, regenerated from the dataset's recorded seed (the
-    generator is deterministic by seed, so the pairs need not carry the meshes)."""
-    from agg_capture.core.particles import generate_library
-
-    meta_path = Path(dataset) / "dataset.json"
-    if not meta_path.is_file():
-        raise AggError(f"{dataset}: no dataset.json (not written by `agg sim pairs`)")
-    meta = json.loads(meta_path.read_text())
-    library = generate_library({meta["category"]: int(meta["shapes"])}, seed=int(meta["seed"]))
-    return {particle.particle_id: particle.morphology for particle in library}
+    """The library meshes' morphology, stored with the pairs by `agg sim pairs`
+    (shapes_truth.json): read back, never regenerated."""
+    path = Path(dataset) / "shapes_truth.json"
+    if not path.is_file():
+        raise AggError(f"{dataset}: no shapes_truth.json (a pairs dataset made before stored truth, or not one "
+                       "written by `agg sim pairs`: regenerate it)")
+    document = json.loads(path.read_text())
+    if document.get("format_version") != 1:
+        raise AggError(f"{path}: format version {document.get('format_version')!r}, this version reads 1")
+    return {shape: Morphology3D(**record["morphology"]) for shape, record in document["shapes"].items()}
 
 
 def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D], *, views: int = 1,

@@ -6,7 +6,8 @@ orbit and averaged.
     agg eval recon --dataset data/orbits
 
 A recorded run of the node on the bundled orbit (graphs/uav_reconstruction.yaml) is
-evaluated against the bag's truth (the true surfaces regenerated from its capture seed):
+evaluated against the bag's truth (its ground_truth.json and the true surfaces stored beside
+it, agg_core.truth):
 
     agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit
 """
@@ -119,9 +120,9 @@ def _format(row: dict) -> str:
 def _run_recorded(args: argparse.Namespace) -> int:
     import json
 
-    from agg_capture.core.datasets import orbit_capture
     from agg_core.ros.convert import pointcloud2_to_xyz
     from agg_core.testing import read_bag_messages
+    from agg_core.truth import TruthError, read_stored_surfaces
 
     from agg_recon3d.core.multiview_eval import evaluate_metric_cloud
 
@@ -130,6 +131,10 @@ def _run_recorded(args: argparse.Namespace) -> int:
     truth = json.loads((args.truth / "ground_truth.json").read_text())
     if "capture" not in truth:
         raise UsageError(f"{args.truth}: its ground truth has no orbit capture (not a UAV orbit bag)")
+    try:
+        surfaces = read_stored_surfaces(args.truth, truth)
+    except TruthError as error:
+        raise UsageError(str(error)) from None
     ns = args.namespace.rstrip("/")
     topics = [f"{ns}/report", f"{ns}/cloud", f"{ns}/camera_poses"]
     recorded = read_bag_messages(args.results, topics)
@@ -150,8 +155,7 @@ def _run_recorded(args: argparse.Namespace) -> int:
         names = {image["stamp_ns"]: image["camera"] for image in truth["images"]}
         centres = {names[int(stamp)]: np.array([pose.position.x, pose.position.y, pose.position.z])
                    for stamp, pose in zip(report.registered_stamps_ns, poses[-1].poses) if int(stamp) in names}
-        capture = orbit_capture(**truth["capture"], render=False)
-        row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, capture.surface_mesh()))
+        row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, surfaces.surface()))
     print(_header())
     print(_format(row))
     print("registered % of the images received; scale error from the camera centres; surface error = distance of "

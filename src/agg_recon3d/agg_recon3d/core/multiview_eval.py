@@ -58,19 +58,17 @@ def orbit_views(capture, jpeg_quality: int | None = 95) -> list[SfmView]:
     return views
 
 
-def label_points_by_rock(xyz: np.ndarray, truth: dict, scene) -> np.ndarray:
-    """A true rock id per reconstructed point (marker ground frame): the nearest rock of the
-    pile `scene` when it is within ROCK_LABEL_DISTANCE_M and nearer than the ground, else 0.
+def label_points_by_rock(xyz: np.ndarray, truth: dict, rocks: list[tuple[int, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """A true rock id per reconstructed point (marker ground frame): the nearest of the true
+    `rocks` ((instance id, world vertices, faces) each, agg_core.truth.StoredSurfaces.
+    rock_meshes) when it is within ROCK_LABEL_DISTANCE_M and nearer than the ground, else 0.
     The per-point truth a reconstruction lacks, for matching its instances to the rocks."""
-    from agg_capture.core.sensors import RENDER_FACES
-
     world = marker_to_world(np.asarray(xyz, float), truth)
     raycaster = o3d.t.geometry.RaycastingScene()
     ids = []
-    for index, instance in enumerate(scene.instances):
-        vertices, faces = scene.instance_mesh(index, faces=RENDER_FACES)
-        raycaster.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
-        ids.append(instance.instance_id)
+    for instance_id, vertices, faces in rocks:
+        raycaster.add_triangles(np.asarray(vertices, np.float32), np.asarray(faces, np.uint32))
+        ids.append(instance_id)
     closest = raycaster.compute_closest_points(o3d.core.Tensor(world.astype(np.float32)))
     distance = np.linalg.norm(closest["points"].numpy() - world, axis=1)
     labels = np.asarray(ids, np.int64)[closest["geometry_ids"].numpy().astype(np.int64)]
