@@ -93,7 +93,7 @@ def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):
     outward = (vertices - centre) / np.linalg.norm(vertices - centre, axis=1, keepdims=True)
     on_rock = np.concatenate([vertices[::10], vertices[::10] + 0.005 * outward[::10]])
     ground = np.array([[1.4, 1.4, 0.0], [-1.4, 1.3, 0.002]])
-    labels = label_points_by_rock(to_marker(np.concatenate([on_rock, ground])), truth, orbit.scene)
+    labels = label_points_by_rock(to_marker(np.concatenate([on_rock, ground])), truth, orbit.rock_meshes())
     rock_id = orbit.scene.instances[index].instance_id
     assert np.mean(labels[: len(on_rock)] == rock_id) > 0.95
     assert (labels[len(on_rock):] == 0).all()
