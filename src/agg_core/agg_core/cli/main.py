@@ -17,12 +17,11 @@ from agg_core.numeric_platform import pin_portable_simd
 VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
 
 #: Commands whose output must be the same bytes on every machine for a seed: the generators,
-#: and the evaluations that make part of the world again as their truth (a UAV orbit's pile
-#: for `eval recon` and `eval stockpile --uav-seeds`, the library meshes of `eval completion`
-#: and `eval particles`). numpy's loops are capped at AVX2 for them before anything imports
-#: numpy (agg_core.numeric_platform says why). Uncapped on an AVX-512 machine, `agg eval recon`
-#: of the bundled UAV orbit settled another pile as the truth: median surface error 10.2 mm
-#: for the reconstruction that is 2.8 mm from the pile the bag was made of.
+#: and the evaluations that still make their own inputs with the simulator (`eval stockpile
+#: --uav-seeds`: fresh orbits; `eval particles`: turntable captures). numpy's loops are capped at
+#: AVX2 for them before anything imports numpy (agg_core.numeric_platform says why). `eval recon`
+#: and `eval completion` read truth stored with their data now (agg_core.truth, shapes_truth.json)
+#: and stay capped only until the agg_eval move settles which commands simulate.
 PORTABLE_SIMD_COMMANDS = (("sim",), ("eval", "recon"), ("eval", "stockpile"), ("eval", "completion"),
                           ("eval", "particles"))
 
