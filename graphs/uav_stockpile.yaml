@@ -46,8 +46,9 @@ nodes:
       volume_correction: none
       # a stereo surface is a shell of depth noise: each rock's points are cleaned harder and
       # moved onto their 40-neighbour plane before completion, so the hull does not grow with
-      # the noise (chosen on simulated orbits seeds 1-2, `agg eval stockpile --uav-seeds 1 2`
-      # with --partial-std-ratio / --smooth-partial-neighbours; README)
+      # the noise (chosen on simulated orbits seeds 1-2: `agg sim orbits --capture-seeds 1 2`,
+      # then `agg eval stockpile --orbits` with --partial-std-ratio / --smooth-partial-neighbours;
+      # README)
       partial_std_ratio: 1.5
       smooth_partial_neighbours: 40
       sample_id: uav_stockpile

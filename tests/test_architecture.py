@@ -57,7 +57,7 @@ def test_packages_import_each_other_only_as_declared_and_without_cycles():
     agg_segment2d's colour segmentation), and the dependencies form no cycle."""
     import re
 
-    packages = ("agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete")
+    packages = ("agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval")
     declared = {p: set(re.findall(r"<exec_depend>(\w+)</exec_depend>", (SRC / p / "package.xml").read_text())) for p in packages}
     offenders = []
     for package in packages:
@@ -75,7 +75,7 @@ def test_packages_import_each_other_only_as_declared_and_without_cycles():
 
 
 def test_every_package_has_the_ament_python_skeleton():
-    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"):
         root = SRC / package
         assert (root / "package.xml").is_file() and "<build_type>ament_python</build_type>" in (root / "package.xml").read_text()
         assert (root / "resource" / package).is_file()
@@ -83,21 +83,33 @@ def test_every_package_has_the_ament_python_skeleton():
         assert (root / package / "__init__.py").is_file()
 
 
-# Evaluation verbs that still make their inputs with the simulator (fresh turntable captures,
-# fresh UAV orbits): every other module outside agg_capture reads stored truth. Issue 32
-# moves these two onto stored datasets; the list may only shrink.
-SIMULATING_VERBS = {"src/agg_recon3d/agg_recon3d/cli/eval_particles.py",
-                    "src/agg_complete/agg_complete/cli/eval_stockpile.py"}
+def test_nothing_but_the_simulator_imports_it_and_no_perception_package_declares_it():
+    """Ground truth is data (agg_core.truth): evaluations, demo reports and the perception
+    packages read what `agg sim` stored and never run the simulator, so a rig installs
+    agg_segment2d, agg_recon3d, agg_seg3d and agg_complete without MuJoCo."""
+    import re
 
-
-def test_nothing_but_the_simulator_and_two_simulating_verbs_imports_it():
     offenders = []
-    for package in ("agg_core", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+    for package in ("agg_core", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"):
         for path in _python_files(package, package, "**", "*.py"):
-            relative = str(path.relative_to(REPO))
-            if "agg_capture" in _imports(path) and relative not in SIMULATING_VERBS:
-                offenders.append(relative)
+            if "agg_capture" in _imports(path):
+                offenders.append(str(path.relative_to(REPO)))
+        if re.search(r"<\w*depend>agg_capture</", (SRC / package / "package.xml").read_text()):
+            offenders.append(f"src/{package}/package.xml")
     for path in (REPO / "tools").glob("demo_*.py"):
         if "agg_capture" in _imports(path):
             offenders.append(str(path.relative_to(REPO)))
     assert offenders == []
+
+
+def test_evaluation_code_lives_in_agg_eval():
+    """Every `agg eval` verb is agg_eval's, and the perception packages import nothing of it."""
+    offenders = []
+    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+        if '"agg.eval"' in (SRC / package / "setup.py").read_text():
+            offenders.append(f"src/{package}/setup.py declares agg.eval verbs")
+        for path in _python_files(package, package, "**", "*.py"):
+            if "agg_eval" in _imports(path):
+                offenders.append(str(path.relative_to(REPO)))
+    assert offenders == []
+    assert '"agg.eval"' in (SRC / "agg_eval" / "setup.py").read_text()

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = {"agg_msgs", "agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"}
+PACKAGES = {"agg_msgs", "agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"}
 
 
 @pytest.mark.slow

@@ -74,23 +74,25 @@ def test_the_commands_name_bad_input(harness, tmp_path):
     code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a piles dataset" in output
     code, output = harness.run_agg("eval", "stockpile", "--quiet")
-    assert code != 0 and "give --dataset (simulated pile scans) or --uav-seeds" in output
+    assert code != 0 and "give --dataset (simulated pile scans) or --orbits" in output
     uav_graph = str(Path(__file__).resolve().parents[1] / "graphs" / "uav_stockpile.yaml")
-    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", uav_graph,
+    code, output = harness.run_agg("eval", "stockpile", "--orbits", str(tmp_path), "--graph", uav_graph,
                                    "--min-consistent-views", "0", "--quiet")
     assert code != 0 and "--min-consistent-views: min_consistent_views=0: at least 1" in output
+    code, output = harness.run_agg("eval", "stockpile", "--orbits", str(tmp_path), "--graph", uav_graph, "--quiet")
+    assert code != 0 and "no orbit_*/truth.json" in output and "agg sim orbits" in output
     code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tmp_path), "--no-dense-average", "--quiet")
-    assert code != 0 and "they need --uav-seeds" in output
-    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "none.yaml"))
+    assert code != 0 and "they need --orbits" in output
+    code, output = harness.run_agg("eval", "stockpile", "--orbits", str(tmp_path), "--graph", str(tmp_path / "none.yaml"))
     assert code != 0 and "--graph" in output and "none.yaml" in output
     (tmp_path / "lidar.yaml").write_text("nodes:\n  - name: idle\n    command: [sleep, '1']\n")
-    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "lidar.yaml"))
+    code, output = harness.run_agg("eval", "stockpile", "--orbits", str(tmp_path), "--graph", str(tmp_path / "lidar.yaml"))
     assert code != 0 and "has 0 multiview_reconstruction nodes" in output
     # the UAV orbits are analysed with the graph's shape_completion settings: a bad one is named
     bad_setting = Path(uav_graph).read_text().replace("smooth_partial_neighbours: 40", "smooth_partial_neighbours: 2")
     assert "smooth_partial_neighbours: 2" in bad_setting
     (tmp_path / "bad.yaml").write_text(bad_setting)
-    code, output = harness.run_agg("eval", "stockpile", "--uav-seeds", "1", "--graph", str(tmp_path / "bad.yaml"))
+    code, output = harness.run_agg("eval", "stockpile", "--orbits", str(tmp_path), "--graph", str(tmp_path / "bad.yaml"))
     assert code != 0 and "bad.yaml" in output and "smooth_partial_neighbours 2" in output, output
     code, output = harness.run_agg("eval", "completion", "--dataset", str(tmp_path), "--quiet")
     assert code != 0 and "not a shape-pair dataset" in output

@@ -11,16 +11,16 @@ import pytest
 from agg_capture.core.datasets import orbit_capture
 from agg_capture.core.references import calibration_ball
 from agg_capture.core.sensors import Camera, RenderStyle, SceneGeometry, render
-from agg_recon3d.core.dense import DenseConfig, dense_cpu
-from agg_recon3d.core.keyframes import KeyframeSelector
-from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame, triangulate
-from agg_recon3d.core.multiview_eval import (
+from agg_eval.recon import (
     evaluate_metric_cloud,
     evaluate_reconstruction,
     label_points_by_rock,
     marker_config_from_truth,
     marker_to_world,
 )
+from agg_recon3d.core.dense import DenseConfig, dense_cpu
+from agg_recon3d.core.keyframes import KeyframeSelector
+from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame, triangulate
 from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct, transform_sfm
 from agg_recon3d.core.sfm import SfmResult, SfmView, run_sfm
 
@@ -81,7 +81,7 @@ def test_averaged_fusion_gives_one_thinner_surface_layer(orbit, views, reconstru
 
 def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):
     # points on a rock's true surface (and 5 mm off it) take its id, points on the ground 0:
-    # the per-point truth `agg eval stockpile --uav-seeds` and the demo's report match by
+    # the per-point truth `agg eval stockpile --orbits` and the demo's report match by
     truth = orbit.truth()
     origin = marker_to_world(np.zeros((1, 3)), truth)[0]
     basis = marker_to_world(np.eye(3), truth) - origin
@@ -214,7 +214,7 @@ def test_failures_say_why_and_give_no_cloud(orbit, views):
 
 
 def test_the_ball_is_the_alternative_scale(orbit, views):
-    from agg_recon3d.core.multiview_eval import centre_fit_scale
+    from agg_eval.recon import centre_fit_scale
 
     result = reconstruct(views, ReconstructionConfig(scale_reference="ball"))
     assert result.ok and result.frame == "sfm_scaled", result.message

@@ -65,7 +65,7 @@ def test_the_commands_that_make_the_world_or_its_truth_run_capped():
     from agg_core.cli.main import needs_portable_simd
 
     for words in (["sim", "images", "--out", "x"], ["eval", "recon", "--truth", "bags/sim_uav_orbit"],
-                  ["eval", "stockpile", "--uav-seeds", "1"], ["eval", "completion"], ["eval", "particles"]):
+                  ["eval", "stockpile", "--orbits", "data/uav_orbits"], ["eval", "completion"], ["eval", "particles"]):
         assert needs_portable_simd(words), words
     for words in (["eval", "seg2d"], ["eval", "seg3d"], ["launch", "graphs/demo.yaml"], ["play", "bag"], [], ["eval"]):
         assert not needs_portable_simd(words), words

@@ -31,6 +31,10 @@ def test_recorded_transient_local_qos_is_offered(harness, shared_bags):
     player = harness.agg("play", str(shared_bags / "cdr_test"), "--loop", "--rate", "0.2",
                          "--wait-for-subscribers", "0", name="player")
     try:
+        # The bag's test_msgs types are built from its schemas first (cmake, once per test
+        # session's interface cache): minutes on a loaded 2-core CI machine. The player says
+        # "playing anyway" once its publishers exist (no subscriber is awaited).
+        player.wait_for_line("playing anyway", timeout_s=600)
         code, info = harness.run_agg("topic", "info", "/array_topic", "-v", "--spin-time", "60")
         assert code == 0, info + player.output
         assert re.search(r"Publisher: /agg_player reliability=reliable durability=transient_local", info), info

@@ -76,7 +76,7 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
 def test_the_size_error_compares_instances_above_the_truths_size_floor_and_clear_of_the_border():
     """The truth holds no rock under MIN_TRUTH_PX, so predicted specks that small are not
     in the predicted median either (nor is anything cut by the border)."""
-    from agg_segment2d.core.evaluation import MIN_TRUTH_PX, _esd_clear_of_border
+    from agg_eval.seg2d import MIN_TRUTH_PX, _esd_clear_of_border
 
     labels = np.zeros((100, 100), np.int32)
     cv2.circle(labels, (30, 30), 10, 1, -1)                 # a rock
@@ -92,7 +92,7 @@ def test_min_visible_fraction_leaves_highly_occluded_rocks_out_of_the_truth_and_
     """The seed's labellers skip highly occluded rocks: with --min-visible-fraction such a truth
     rock is no longer missed when undetected, nor a false positive when found."""
     from agg_core.errors import UsageError
-    from agg_segment2d.core.evaluation import evaluate_images, summarise_images
+    from agg_eval.seg2d import evaluate_images, summarise_images
     from agg_segment2d.core.instances import Instances
 
     write_disc_dataset(tmp_path)

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from agg_complete.core.completion import ShapeCompleter
-from agg_complete.core.evaluation import chamfer_l1_m
 from agg_complete.core.stockpile import StockpileConfig, analyse_instances, volume_correction_factor
 from agg_core.morphology3d import morphology_of_points
+from agg_eval.completion import chamfer_l1_m
 
 
 @pytest.fixture(scope="module")

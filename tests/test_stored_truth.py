@@ -88,3 +88,55 @@ def test_the_bundled_uav_bag_stores_every_rock_of_its_truth():
         corners = stored.vertices[np.unique(stored.faces[first:first + count])]
         assert np.linalg.norm(corners.mean(axis=0) - np.asarray(instance["translation_m"])) < 0.2
     assert stored.vertices[:, 2].min() > -0.01          # nothing below the ground square
+
+
+def test_a_turntable_dataset_carries_each_rocks_mesh_and_morphology(harness, tmp_path):
+    """`agg sim turntable` stores what `agg eval particles` measures against: the rock's mesh
+    (re-measured, it gives the stored morphology), both sides' photos, masks and cameras."""
+    import cv2
+    from agg_core.morphology3d import morphology_of_mesh
+    from agg_eval.cli.particles import load_side
+
+    code, output = harness.run_agg("sim", "turntable", "--out", str(tmp_path / "tt"), "--rocks", "1", "--views", "3",
+                                   "--width", "160", "--height", "120", "--quiet")
+    assert code == 0, output
+    (rock,) = sorted((tmp_path / "tt").glob("rock_*"))
+    truth = json.loads((rock / "truth.json").read_text())
+    assert truth["stored_truth"] == {"format_version": TRUTH_FORMAT_VERSION, "mesh": "truth/rock.ply.gz"}
+    measured = morphology_of_mesh(*read_mesh(rock / truth["stored_truth"]["mesh"]))
+    # the mesh is stored at float32: its volume within float32's relative precision, 1e-7
+    assert measured.volume_m3 == pytest.approx(truth["morphology"]["volume_m3"], rel=1e-5)
+    assert [side["side"] for side in truth["sides"]] == [0, 1]
+    for side in truth["sides"]:
+        views = load_side(rock, side)
+        assert len(views) == 3 and all(v.rgb.shape == (120, 160, 3) and v.mask.any() for v in views)
+        mask = cv2.imread(str(rock / "side0" / "masks" / f"{side['cameras'][0]['name']}.png"), cv2.IMREAD_GRAYSCALE)
+        assert set(np.unique(mask)) <= {0, 255}
+    (rock / "side1" / "masks" / f"{truth['sides'][1]['cameras'][2]['name']}.png").unlink()
+    code, output = harness.run_agg("eval", "particles", "--dataset", str(tmp_path / "tt"))
+    assert code == 2 and "masks" in output and "missing or unreadable" in output, output
+    code, output = harness.run_agg("eval", "particles", "--dataset", str(tmp_path))
+    assert code == 2 and "no rock_*/truth.json" in output and "agg sim turntable" in output, output
+
+
+def test_an_orbit_dataset_stores_the_rock_surfaces_it_is_evaluated_against(harness, tmp_path):
+    """`agg sim orbits --capture-seeds` writes each orbit's rocks in their final poses beside
+    its photos; `agg eval recon` / `eval stockpile --orbits` read them, and an orbit made
+    before stored truth is refused with the command that remakes it."""
+    from agg_eval.recon import load_orbit
+
+    code, output = harness.run_agg("sim", "orbits", "--out", str(tmp_path / "orbits"), "--capture-seeds", "3",
+                                   "--images", "2", "--width", "160", "--height", "120", "--rocks", "12", "--quiet",
+                                   timeout_s=600)
+    assert code == 0, output
+    folder = tmp_path / "orbits" / "orbit_003"
+    views, truth = load_orbit(folder, jpeg_quality=95)
+    assert len(views) == 2 and truth["capture_seed"] == 3
+    surfaces = read_stored_surfaces(folder, truth)
+    assert sorted(surfaces.rock_faces) == sorted(int(i["instance_id"]) for i in truth["instances"])
+    lossless, _ = load_orbit(folder)
+    assert not np.array_equal(lossless[0].rgb, views[0].rgb)        # JPEG-decoded, as the bag delivers them
+    del truth["stored_truth"]
+    (folder / "truth.json").write_text(json.dumps(truth))
+    code, output = harness.run_agg("eval", "recon", "--dataset", str(tmp_path / "orbits"))
+    assert code == 2 and "stores no surfaces" in output and "agg sim" in output, output

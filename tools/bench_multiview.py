@@ -14,8 +14,8 @@ import platform
 import time
 
 from agg_capture.core.datasets import orbit_capture
+from agg_eval.recon import evaluate_reconstruction, marker_config_from_truth
 from agg_recon3d.core.dense import DenseConfig
-from agg_recon3d.core.multiview_eval import evaluate_reconstruction, marker_config_from_truth
 from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
 from agg_recon3d.core.sfm import SfmView
 

@@ -39,7 +39,7 @@ def _uav_scan(recorded_bag: Path, source_bag: Path, document: dict):
     """The reconstructed cloud the graph segmented (recorded /recon/cloud, marker frame) and
     a true rock id per point (label_points_by_rock on the stored rocks; 0: ground or none)."""
     from agg_core.truth import read_stored_surfaces
-    from agg_recon3d.core.multiview_eval import label_points_by_rock
+    from agg_eval.recon import label_points_by_rock
 
     clouds = read_bag_messages(recorded_bag, ["/recon/cloud"]).of("/recon/cloud")
     if not clouds:

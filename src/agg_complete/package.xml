@@ -12,11 +12,6 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
-  <!-- the evaluations: `agg eval stockpile` segments with agg_seg3d; truth from agg_capture's library;
-       with `uav-seeds` it reconstructs simulated UAV orbits with agg_recon3d first -->
-  <exec_depend>agg_seg3d</exec_depend>
-  <exec_depend>agg_capture</exec_depend>
-  <exec_depend>agg_recon3d</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

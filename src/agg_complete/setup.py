@@ -21,10 +21,6 @@ setup(
         "console_scripts": [
             "shape_completion = agg_complete.ros.shape_completion_node:main",
         ],
-        "agg.eval": [
-            "completion = agg_complete.cli.eval_completion",
-            "stockpile = agg_complete.cli.eval_stockpile",
-        ],
         "agg.train": [
             "completion = agg_complete.cli.train_completion",
         ],

@@ -13,8 +13,6 @@
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
   <exec_depend>agg_segment2d</exec_depend>
-  <!-- the evaluation: `agg eval recon --results` regenerates the true surfaces of a recorded orbit -->
-  <exec_depend>agg_capture</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -24,10 +24,5 @@ setup(
         "agg.verbs": [
             "library = agg_recon3d.cli.library",
         ],
-        "agg.eval": [
-            "three-view = agg_recon3d.cli.eval_three_view",
-            "recon = agg_recon3d.cli.eval_multiview",
-            "particles = agg_recon3d.cli.eval_particles",
-        ],
     },
 )

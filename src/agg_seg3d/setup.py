@@ -21,9 +21,6 @@ setup(
         "console_scripts": [
             "stockpile_seg3d = agg_seg3d.ros.stockpile_seg3d_node:main",
         ],
-        "agg.eval": [
-            "seg3d = agg_seg3d.cli.eval_seg3d",
-        ],
         "agg.train": [
             "seg3d = agg_seg3d.cli.train_seg3d",
         ],

@@ -21,9 +21,6 @@ setup(
         "console_scripts": [
             "stockpile_2d = agg_segment2d.ros.stockpile_2d_node:main",
         ],
-        "agg.eval": [
-            "seg2d = agg_segment2d.cli.eval_seg2d",
-        ],
         "agg.train": [
             "seg2d = agg_segment2d.cli.train_seg2d",
         ],

@@ -6,6 +6,8 @@
     agg sim conveyor --out data/conveyor --rocks 10
     agg sim pairs    --out data/pairs --shapes 20 [--orientations 16]
     agg sim orbits   --out data/orbits --count 3 [--images 40 --width 1600 --height 1200]
+    agg sim orbits   --out data/uav_orbits --capture-seeds 1 2     # the bag's orbit, other piles
+    agg sim turntable --out data/turntable --rocks 3 --seed 4
     agg sim bags     --out bags
 """
 
@@ -21,8 +23,8 @@ HELP = "make the synthetic datasets and bags"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="sim_verb", metavar="library|piles|images|conveyor|pairs|orbits|bags", required=True)
-    for name in ("library", "piles", "images", "conveyor", "pairs", "orbits", "bags"):
+    sub = parser.add_subparsers(dest="sim_verb", metavar="library|piles|images|conveyor|pairs|orbits|turntable|bags", required=True)
+    for name in ("library", "piles", "images", "conveyor", "pairs", "orbits", "turntable", "bags"):
         verb = sub.add_parser(name)
         verb.add_argument("--out", required=True, help="output folder")
         verb.add_argument("--seed", type=int, default=0)
@@ -52,6 +54,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             verb.add_argument("--height", type=int, default=768)
             verb.add_argument("--mix", default="RR3", help="RR3, RR4 or RR3+RR4")
             verb.add_argument("--rocks", type=int, default=100, help="rocks per pile")
+            verb.add_argument("--capture-seeds", type=int, nargs="+", metavar="SEED",
+                              help="instead of --count: orbits of these capture seeds, as the bundled bag's "
+                                   "(seed 0 is its pile)")
+        elif name == "turntable":
+            verb.add_argument("--rocks", type=int, default=3)
+            verb.add_argument("--category", default="RR3")
+            verb.add_argument("--views", type=int, default=20, help="photos per side")
+            verb.add_argument("--width", type=int, default=1024)
+            verb.add_argument("--height", type=int, default=768)
         elif name == "bags":
             verb.add_argument("--only", nargs="+", metavar="BAG", help=f"only these ({', '.join(BUNDLED)})")
         elif name == "pairs":
@@ -108,9 +119,16 @@ def run(args: argparse.Namespace) -> int:
                              progress=update)
         bar.close()
     elif args.sim_verb == "orbits":
-        bar, update = _progress(args.count, "orbits", args.quiet)
+        bar, update = _progress(len(args.capture_seeds) if args.capture_seeds else args.count, "orbits", args.quiet)
         datasets.write_orbits(out, args.count, args.seed, images=args.images, width=args.width, height=args.height,
-                              mix=args.mix, rocks=args.rocks, progress=update)
+                              mix=args.mix, rocks=args.rocks, capture_seeds=args.capture_seeds, progress=update)
+        bar.close()
+    elif args.sim_verb == "turntable":
+        if args.rocks < 1 or args.views < 3:
+            raise UsageError("--rocks must be at least 1 and --views at least 3")
+        bar, update = _progress(args.rocks, "rocks", args.quiet)
+        datasets.write_turntable(out, args.rocks, args.seed, category=args.category, views=args.views,
+                                 width=args.width, height=args.height, progress=update)
         bar.close()
     else:
         write_bags(out, args.seed, args.quiet, only=args.only)

@@ -385,24 +385,34 @@ def orbit_capture(seed: int, *, images: int = 24, width: int = 1024, height: int
 
 
 def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: int = 1024, height: int = 768,
-                 mix: str = "RR3", rocks: int = 100, progress: Progress = _noop) -> None:
-    """orbit_<k>/images/<camera>.png, orbit_<k>/truth.json (cameras, markers, rocks),
-    orbit_<k>/surface.ply (true surfaces), orbit_<k>/visible_surface.npy."""
-    for index in range(count):
-        folder = out / f"orbit_{index:03d}"
+                 mix: str = "RR3", rocks: int = 100, capture_seeds: list[int] | None = None,
+                 progress: Progress = _noop) -> None:
+    """orbit_<k>/images/<camera>.png, orbit_<k>/truth.json (cameras, markers, rocks, and the
+    stored_truth block naming orbit_<k>/truth/surface.ply.gz: every rock in its final pose,
+    the markers and the ground, agg_core.truth), orbit_<k>/visible_surface.npy.
+
+    capture_seeds: orbit_capture seeds to write (orbit_<seed>, the bundled bag's palette;
+    seed 0 is the bag's pile) instead of `count` orbits of seed * 1000 + k with alternating
+    palettes."""
+    from agg_core.truth import write_stored_surfaces
+
+    jobs = ([(f"orbit_{s:03d}", s, "dolomite") for s in capture_seeds] if capture_seeds is not None else
+            [(f"orbit_{k:03d}", seed * 1000 + k, "dolomite" if k % 2 == 0 else "limestone") for k in range(count)])
+    for name, capture_seed, palette in jobs:
+        folder = out / name
         (folder / "images").mkdir(parents=True, exist_ok=True)
-        capture = orbit_capture(seed * 1000 + index, images=images, width=width, height=height, mix=mix, rocks=rocks,
-                                palette="dolomite" if index % 2 == 0 else "limestone")
+        capture = orbit_capture(capture_seed, images=images, width=width, height=height, mix=mix, rocks=rocks,
+                                palette=palette)
         for camera, output in zip(capture.cameras, capture.renders):
             cv2.imwrite(str(folder / "images" / f"{camera.name}.png"), cv2.cvtColor(output["rgb"], cv2.COLOR_RGB2BGR))
-        vertices, faces = capture.surface_mesh()
-        o3d.io.write_triangle_mesh(str(folder / "surface.ply"), o3d.geometry.TriangleMesh(
-            o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces)))
         np.save(folder / "visible_surface.npy", capture.visible_surface().astype(np.float32))
-        dump_json(folder / "truth.json", capture.truth())
+        truth = capture.truth()
+        truth["capture_seed"], truth["palette"] = capture_seed, palette
+        dump_json(folder / "truth.json", write_stored_surfaces(folder, truth, *capture.surface_with_rocks()))
         progress(1)
-    _write_manifest(out, {"kind": "orbits", "seed": seed, "count": count, "images": images,
-                          "width": width, "height": height, "mix": mix, "rocks": rocks})
+    _write_manifest(out, {"kind": "orbits", "seed": seed, "count": len(jobs), "images": images,
+                          "width": width, "height": height, "mix": mix, "rocks": rocks,
+                          "capture_seeds": capture_seeds})
 
 
 @dataclasses.dataclass
@@ -445,3 +455,45 @@ def turntable_capture(particle: Particle, side: int, seed: int, *, views: int = 
     style = dataclasses.replace(RenderStyle.random(rng), texture_contrast=0.5, texture_scale_m=float(rng.uniform(0.005, 0.012)))
     renders = [render(geometry, camera, style.next_exposure(rng), rng) for camera in cameras]
     return TurntableCapture(particle, side, pose, cameras, renders, labels)
+
+
+
+def write_turntable(out: Path, rocks: int, seed: int, *, category: str = "RR3", views: int = 20, width: int = 1024,
+                    height: int = 768, progress: Progress = _noop) -> None:
+    """Both sides of `rocks` library rocks on the turntable (seed ch. 6), with their truth:
+
+        rock_<id>/truth.json         particle id, category, morphology and mass of the rock,
+                                     each side's pose and cameras (name, K), the stored mesh
+        rock_<id>/truth/rock.ply.gz  the rock's mesh in its library frame (agg_core.truth)
+        rock_<id>/side<k>/images/<camera>.png, side<k>/masks/<camera>.png (the render's
+                                     true rock mask, 255 on the rock)
+
+    `agg eval particles --dataset` reconstructs, stitches and measures each rock from these
+    files alone."""
+    from agg_core.truth import TRUTH_FORMAT_VERSION, write_mesh
+
+    from agg_capture.core.particles import generate_library
+
+    for particle in generate_library({category: rocks}, seed=seed):
+        folder = out / f"rock_{particle.particle_id}"
+        write_mesh(folder / "truth" / "rock.ply.gz", particle.vertices, particle.faces)
+        sides = []
+        for side in (0, 1):
+            capture = turntable_capture(particle, side, seed, views=views, width=width, height=height)
+            for sub in ("images", "masks"):
+                (folder / f"side{side}" / sub).mkdir(parents=True, exist_ok=True)
+            for camera, output in zip(capture.cameras, capture.renders):
+                cv2.imwrite(str(folder / f"side{side}" / "images" / f"{camera.name}.png"),
+                            cv2.cvtColor(output["rgb"], cv2.COLOR_RGB2BGR))
+                cv2.imwrite(str(folder / f"side{side}" / "masks" / f"{camera.name}.png"),
+                            (output["instance"] == 1).astype(np.uint8) * 255)
+            sides.append({"side": side, "pose": capture.pose.tolist(),
+                          "cameras": [{"name": c.name, "k": np.asarray(c.k).tolist()} for c in capture.cameras]})
+        dump_json(folder / "truth.json", {
+            "particle_id": particle.particle_id, "category": particle.category,
+            "morphology": particle.morphology.as_dict(), "mass_kg": particle.mass_kg,
+            "specific_gravity": particle.specific_gravity, "sides": sides,
+            "stored_truth": {"format_version": TRUTH_FORMAT_VERSION, "mesh": "truth/rock.ply.gz"}})
+        progress(1)
+    _write_manifest(out, {"kind": "turntable", "seed": seed, "rocks": rocks, "category": category, "views": views,
+                          "width": width, "height": height})

@@ -16,12 +16,11 @@ from agg_core.numeric_platform import pin_portable_simd
 
 VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
 
-#: Commands whose output must be the same bytes on every machine for a seed: the generators,
-#: and the evaluations that still make their own inputs with the simulator (`eval stockpile
-#: --uav-seeds`: fresh orbits; `eval particles`: turntable captures). numpy's loops are capped at
-#: AVX2 for them before anything imports numpy (agg_core.numeric_platform says why). `eval recon`
-#: and `eval completion` read truth stored with their data now (agg_core.truth, shapes_truth.json)
-#: and stay capped only until the agg_eval move settles which commands simulate.
+#: Commands whose output must be the same bytes on every machine for a seed: the generators
+#: (`agg sim`), which write the data and its truth once. numpy's loops are capped at AVX2 for
+#: them before anything imports numpy (agg_core.numeric_platform says why). The evaluations
+#: read that stored truth and never simulate; they run capped too so that a figure they print
+#: is comparable with the results page's across AVX2 and AVX-512 machines.
 PORTABLE_SIMD_COMMANDS = (("sim",), ("eval", "recon"), ("eval", "stockpile"), ("eval", "completion"),
                           ("eval", "particles"))
 

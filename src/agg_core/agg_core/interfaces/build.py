@@ -19,6 +19,8 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from agg_core.bag.msgdefs import add_interface_prefix, field_types, interface_search_prefixes
@@ -103,8 +105,11 @@ class InterfaceCache:
         for prefix in self.prefixes():
             self.activate(prefix)
 
-    def build(self, definitions: dict[str, str]) -> Path:
-        """Build every package of `definitions` ('pkg/msg/Type' -> .msg text); return the prefix."""
+    def build(self, definitions: dict[str, str], log: Callable[[str], None] | None = None) -> Path:
+        """Build every package of `definitions` ('pkg/msg/Type' -> .msg text); return the prefix.
+
+        `log` hears when a build starts and ends: a first build runs cmake per package and
+        takes from seconds to minutes, which a user (or a test waiting on a topic) must know."""
         key = hashlib.sha256(json.dumps(sorted(definitions.items())).encode()).hexdigest()[:16]
         workspace = self.root / key
         prefix = workspace / "install"
@@ -112,7 +117,14 @@ class InterfaceCache:
         with open(workspace / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)  # another process may be building the same set
             if not (prefix / ".complete").is_file():
+                packages = sorted({name.split("/")[0] for name in definitions})
+                started = time.monotonic()
+                if log is not None:
+                    log(f"building message packages {', '.join(packages)} from the bag's schemas "
+                        f"(first use only; cached under {self.root})")
                 self._build_locked(definitions, workspace, prefix)
+                if log is not None:
+                    log(f"built {', '.join(packages)} in {time.monotonic() - started:.1f} s")
         self.activate(prefix)
         return prefix
 

@@ -106,7 +106,7 @@ class BagPlayer:
                 failures.append(f"{name}: serialization '{info.serialization_format}' is not cdr")
                 continue
             try:
-                msg_type = message_class(info.type, info.message_definition)
+                msg_type = message_class(info.type, info.message_definition, log=self.log)
             except TypeDefinitionError as error:
                 failures.append(f"{name}: {error}")
                 continue

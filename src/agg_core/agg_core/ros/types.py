@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from functools import cache
 
 from agg_core.bag.msgdefs import normalise_type_name, split_message_definition
@@ -59,12 +60,12 @@ def try_message_class(type_name: str) -> type | None:
     return found
 
 
-def message_class(type_name: str, definition: str = "") -> type:
+def message_class(type_name: str, definition: str = "", log: Callable[[str], None] | None = None) -> type:
     """Class for `type_name` ('pkg/msg/Type').
 
     Installed types are imported. Otherwise, when `definition` (a concatenated ros2msg
     schema, as stored in MCAP) is given, the missing packages are generated with rosidl
-    into the interface cache and imported from there.
+    into the interface cache and imported from there; `log` hears when such a build runs.
 
     Raises:
         TypeDefinitionError: not installed and no definition to build it from.
@@ -86,7 +87,7 @@ def message_class(type_name: str, definition: str = "") -> type:
             raise TypeDefinitionError(f"type {name} is not in the installed package {package}; "
                                       "rebuild that package with the type or uninstall it")
         missing[name] = text
-    prefix = InterfaceCache().build(missing)
+    prefix = InterfaceCache().build(missing, log=log)
     importlib.invalidate_caches()
     _installed.cache_clear()
     found = _import(full)

@@ -62,7 +62,7 @@ class ReconstructionConfig:
 class ReconstructionParameters:
     """The reconstruction's flat, user-facing settings: the multi-view node's parameters and a
     graph file's, with the node's defaults. `config()` builds the nested configuration, so
-    the node and the evaluation of a graph (`agg eval stockpile --uav-seeds`) read a graph's
+    the node and the evaluation of a graph (`agg eval stockpile --orbits`) read a graph's
     settings the same way."""
     scale_reference: str = "markers"
     marker_layout: str = "field"

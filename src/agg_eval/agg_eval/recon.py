@@ -17,45 +17,38 @@ from pathlib import Path
 import cv2
 import numpy as np
 import open3d as o3d
-from scipy.spatial import cKDTree
-
+from agg_core.errors import UsageError
 from agg_recon3d.core.markers import MarkerConfig, marker_frame_transform
 from agg_recon3d.core.reconstruction import Reconstruction
 from agg_recon3d.core.sfm import SfmView
+from scipy.spatial import cKDTree
 
 __all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "label_points_by_rock", "load_orbit",
-           "marker_config_from_truth", "marker_to_world", "orbit_views"]
+           "marker_config_from_truth", "marker_to_world"]
 
 # a reconstructed point belongs to the nearest true rock within this distance (about the
 # reconstruction's 95th-percentile surface error), else to the ground
 ROCK_LABEL_DISTANCE_M = 0.015
 
 
-def load_orbit(folder: Path) -> tuple[list[SfmView], dict]:
-    """Views (flight order) and truth of one `agg sim orbits` folder."""
+def load_orbit(folder: Path, jpeg_quality: int | None = None) -> tuple[list[SfmView], dict]:
+    """Views (flight order) and truth of one `agg sim orbits` folder. jpeg_quality: each
+    photo JPEG-compressed and decoded first, as a UAV camera and the bundled bag deliver
+    them (None: the lossless PNG as stored)."""
     folder = Path(folder)
     truth = json.loads((folder / "truth.json").read_text())
     views = []
     for index, camera in enumerate(truth["cameras"]):
-        bgr = cv2.imread(str(folder / "images" / f"{camera['name']}.png"))
+        path = folder / "images" / f"{camera['name']}.png"
+        bgr = cv2.imread(str(path))
         if bgr is None:
-            raise FileNotFoundError(folder / "images" / f"{camera['name']}.png")
+            raise UsageError(f"{path}: missing or unreadable")
+        if jpeg_quality is not None:
+            _, jpeg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+            bgr = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
         views.append(SfmView(camera["name"], cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.asarray(camera["k"], float),
                              stamp_ns=index))
     return views, truth
-
-
-def orbit_views(capture, jpeg_quality: int | None = 95) -> list[SfmView]:
-    """The renders of an `orbit_capture` as SfM views in flight order, JPEG-compressed and
-    decoded first (as a UAV camera and the bundled bag deliver them; None: lossless)."""
-    views = []
-    for index, (camera, output) in enumerate(zip(capture.cameras, capture.renders)):
-        rgb = output["rgb"]
-        if jpeg_quality is not None:
-            _, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
-            rgb = cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        views.append(SfmView(camera.name, rgb, np.asarray(camera.k, float), stamp_ns=index))
-    return views
 
 
 def label_points_by_rock(xyz: np.ndarray, truth: dict, rocks: list[tuple[int, np.ndarray, np.ndarray]]) -> np.ndarray:

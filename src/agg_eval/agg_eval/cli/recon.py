@@ -49,12 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import open3d as o3d
-
+    from agg_core.truth import TruthError, read_stored_surfaces
     from agg_recon3d.core.dense import DenseConfig
-    from agg_recon3d.core.multiview_eval import evaluate_reconstruction, load_orbit, marker_config_from_truth
     from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
     from agg_recon3d.core.sfm import SfmConfig
+
+    from agg_eval.recon import evaluate_reconstruction, load_orbit, marker_config_from_truth
 
     if args.results is not None:
         return _run_recorded(args)
@@ -73,15 +73,17 @@ def run(args: argparse.Namespace) -> int:
     print(_header())
     for folder in folders:
         views, truth = load_orbit(folder)
+        try:
+            surfaces = read_stored_surfaces(folder, truth)
+        except TruthError as error:
+            raise UsageError(str(error)) from None
         config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=dense,
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
         reconstruction = reconstruct(views, config)
         seconds = time.perf_counter() - started
-        mesh = o3d.io.read_triangle_mesh(str(folder / "surface.ply"))
         visible = np.load(folder / "visible_surface.npy")
-        row = evaluate_reconstruction(reconstruction, truth, (np.asarray(mesh.vertices), np.asarray(mesh.triangles)),
-                                      visible)
+        row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible)
         row.update(orbit=folder.name, seconds=seconds, width=views[0].rgb.shape[1], height=views[0].rgb.shape[0],
                    timings=reconstruction.report.get("timings", {}))
         rows.append(row)
@@ -124,7 +126,7 @@ def _run_recorded(args: argparse.Namespace) -> int:
     from agg_core.testing import read_bag_messages
     from agg_core.truth import TruthError, read_stored_surfaces
 
-    from agg_recon3d.core.multiview_eval import evaluate_metric_cloud
+    from agg_eval.recon import evaluate_metric_cloud
 
     if args.truth is None or not (args.truth / "ground_truth.json").is_file():
         raise UsageError("--results needs --truth: the replayed bag's folder with ground_truth.json")

@@ -12,11 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from agg_complete.core.stockpile import StockpileConfig
 from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
-
-from agg_complete.core.stockpile import StockpileConfig
 
 HELP = "3D shape completion against the truth of a shape-pair dataset (Chamfer, morphology MAPE)"
 
@@ -53,11 +52,11 @@ def summary_table(summary: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
+    from agg_complete.core.completion import ShapeCompleter
+    from agg_complete.models.training import pair_files
     from tqdm import tqdm
 
-    from agg_complete.core.completion import ShapeCompleter
-    from agg_complete.core.evaluation import evaluate_pairs, summarise_pairs, truth_morphologies
-    from agg_complete.models.training import pair_files
+    from agg_eval.completion import evaluate_pairs, summarise_pairs, truth_morphologies
 
     try:                  # the same bounds as the stockpile analysis' completion_views
         StockpileConfig(completion_views=args.views, completed_std_ratio=args.completed_std_ratio)

@@ -16,7 +16,6 @@ from pathlib import Path
 from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
-
 from agg_segment2d.models.registry import RUNTIMES, SEGMENTERS
 
 HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
@@ -49,10 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
+    from agg_segment2d.models.registry import make_segmenter
     from tqdm import tqdm
 
-    from agg_segment2d.core.evaluation import evaluate_images, summarise_by_size, summarise_images
-    from agg_segment2d.models.registry import make_segmenter
+    from agg_eval.seg2d import evaluate_images, summarise_by_size, summarise_images
 
     if not (args.dataset / "annotations.json").is_file():
         raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")

@@ -6,14 +6,16 @@ rocks and at each shape-percentage level; the SP threshold's row is the headline
     agg eval stockpile --dataset data/piles_test
     agg eval stockpile --dataset data/piles_test --segmentation truth
     agg eval stockpile --dataset data/piles_test --graph graphs/lidar_stockpile.yaml   # as the graph
-    agg eval stockpile --uav-seeds 1 2         # simulated UAV orbits, reconstructed first
+    agg sim orbits --out data/uav_orbits --capture-seeds 1 2
+    agg eval stockpile --orbits data/uav_orbits   # UAV orbits, reconstructed first
 
-With --uav-seeds each pile is a simulated UAV orbit (the bundled bag's capture: 24 JPEG
-images of 1024 x 768 on two orbits around a 100-rock RR3 pile, `orbit_capture` with that
-seed; the bag is seed 0), reconstructed as graphs/uav_stockpile.yaml does (markers, full-
-resolution dense stereo, crop, ground removal, 25,000 points/m^2), each point labelled with
-the nearest true rock within 15 mm, then segmented, completed and matched like a scan, with
-the graph's shape_completion settings (the flags override them).
+With --orbits each pile is a UAV orbit of `agg sim orbits` (with --capture-seeds, the bundled
+bag's capture: 24 images of 1024 x 768 on two orbits around a 100-rock RR3 pile; the bag is
+seed 0), its photos JPEG-compressed at quality 95 as the bag's are, reconstructed as
+graphs/uav_stockpile.yaml does (markers, full-resolution dense stereo, crop, ground removal,
+25,000 points/m^2), each point labelled with the nearest true rock (the rock meshes stored
+with the orbit) within 15 mm, then segmented, completed and matched like a scan, with the
+graph's shape_completion settings (the flags override them).
 """
 
 from __future__ import annotations
@@ -34,17 +36,18 @@ _SHORT = {"equivalent_spherical_diameter_m": "ESD", "shortest_dimension_m": "a",
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", type=Path, help="folder written by `agg sim piles` (or of several)")
-    parser.add_argument("--uav-seeds", type=int, nargs="+", metavar="SEED",
-                        help="instead of --dataset: simulated UAV orbits of these seeds, reconstructed first")
+    parser.add_argument("--orbits", type=Path,
+                        help="instead of --dataset: a folder of UAV orbits written by `agg sim orbits` (their "
+                             "photos and stored truth), reconstructed first")
     parser.add_argument("--graph", type=Path,
                         help="the graph whose shape_completion parameters analyse the piles, under the flags below "
                              "(with --dataset: e.g. graphs/lidar_stockpile.yaml, default none: the analysis' "
-                             "defaults); with --uav-seeds its multiview_reconstruction parameters also reconstruct "
+                             "defaults); with --orbits its multiview_reconstruction parameters also reconstruct "
                              "the orbits (default graphs/uav_stockpile.yaml)")
     parser.add_argument("--dense-average", action=argparse.BooleanOptionalAction,
-                        help="with --uav-seeds: dense fusion averages the agreeing views' points (default: the graph's)")
+                        help="with --orbits: dense fusion averages the agreeing views' points (default: the graph's)")
     parser.add_argument("--min-consistent-views", type=int,
-                        help="with --uav-seeds: dense fusion's agreeing views per point (default: the graph's)")
+                        help="with --orbits: dense fusion's agreeing views per point (default: the graph's)")
     parser.add_argument("--segmentation", default="pointgroup", choices=("pointgroup", "geometric", "truth"))
     parser.add_argument("--seg-weights", type=Path, help="pointgroup weights (default: the committed file)")
     parser.add_argument("--seg-set", action="append", default=[], metavar="FIELD=VALUE",
@@ -79,21 +82,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict, fields
 
-    from agg_seg3d.core.evaluation import dataset_folders, pile_kind
-    from tqdm import tqdm
-
     from agg_complete.core.completion import ShapeCompleter
     from agg_complete.core.stockpile import StockpileConfig
-    from agg_complete.core.validation import SP_LEVELS, summarise_rocks, validate_pile
+    from tqdm import tqdm
 
-    if (args.dataset is None) == (args.uav_seeds is None):
-        raise UsageError("give --dataset (simulated pile scans) or --uav-seeds (simulated UAV orbits), one of them")
-    if args.uav_seeds is None and (args.dense_average is not None or args.min_consistent_views is not None):
+    from agg_eval.seg3d import dataset_folders, pile_kind
+    from agg_eval.stockpile import SP_LEVELS, summarise_rocks, validate_pile
+
+    if (args.dataset is None) == (args.orbits is None):
+        raise UsageError("give --dataset (simulated pile scans) or --orbits (UAV orbits), one of them")
+    if args.orbits is None and (args.dense_average is not None or args.min_consistent_views is not None):
         raise UsageError("--dense-average and --min-consistent-views set the UAV orbits' reconstruction: "
-                         "they need --uav-seeds")
-    if args.uav_seeds is not None and args.graph is None:
+                         "they need --orbits")
+    if args.orbits is not None and args.graph is None:
         args.graph = Path("graphs/uav_stockpile.yaml")
-    reconstruction = _graph_reconstruction(args) if args.uav_seeds is not None else None
+    reconstruction = _graph_reconstruction(args) if args.orbits is not None else None
     folders = dataset_folders(args.dataset) if args.dataset is not None else []
     if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
@@ -111,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.graph else ''}: "
                          f"{error}") from None
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
+    orbits = _orbit_folders(args.orbits) if args.orbits is not None else []
     if args.seg_set and args.segmentation != "pointgroup":
         raise UsageError(f"--seg-set sets pointgroup decoding; --segmentation is {args.segmentation}")
     segmenter = None
@@ -121,10 +125,10 @@ def run(args: argparse.Namespace) -> int:
         segmenter = make_segmenter(args.segmentation, args.seg_weights, **decoding)
     completer = ShapeCompleter(args.weights)
     piles = []
-    if args.uav_seeds is not None:
-        from agg_complete.core.validation import validate_cloud
+    if orbits:
+        from agg_eval.stockpile import validate_cloud
 
-        for name, xyz, labels, records in _uav_clouds(args, reconstruction):
+        for name, xyz, labels, records in _uav_clouds(orbits, reconstruction, args.quiet):
             piles.append(validate_cloud(name, "uav_RR3", xyz, labels, records, segmenter, completer, config))
     scenes = [(folder, scene) for folder in folders for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]]
     for folder, scene in tqdm(scenes, desc="piles", unit="pile", disable=args.quiet, file=sys.stderr):
@@ -220,27 +224,40 @@ def _graph_completion_settings(args: argparse.Namespace) -> dict:
     return {k: v for k, v in _graph_node_parameters(args, "shape_completion").items() if k in known}
 
 
-def _uav_clouds(args: argparse.Namespace, parameters):
+def _orbit_folders(folder: Path) -> list[Path]:
+    orbits = sorted(p for p in Path(folder).glob("orbit_*") if (p / "truth.json").is_file())
+    if not orbits:
+        raise UsageError(f"{folder}: no orbit_*/truth.json (make UAV orbits with `agg sim orbits`)")
+    return orbits
+
+
+def _uav_clouds(orbits: list[Path], parameters, quiet: bool):
     """(name, reconstructed xyz in the marker frame, true rock id per point, truth records) per
-    UAV orbit seed, reconstructed with the graph's settings and the scene's true marker
-    distances; an orbit that does not reconstruct is reported and skipped."""
+    UAV orbit folder, reconstructed with the graph's settings and the scene's true marker
+    distances, the points labelled by the rock meshes stored with the orbit; an orbit that
+    does not reconstruct, or has no stored truth, is reported and skipped."""
     from dataclasses import replace
 
-    from agg_capture.core.datasets import orbit_capture
-    from agg_recon3d.core.multiview_eval import label_points_by_rock, marker_config_from_truth, orbit_views
+    from agg_core.truth import TruthError, read_stored_surfaces
     from agg_recon3d.core.reconstruction import reconstruct
 
-    for seed in args.uav_seeds:
-        capture = orbit_capture(seed, images=24, width=1024, height=768, mix="RR3", rocks=100)
-        truth = capture.truth()
+    from agg_eval.recon import label_points_by_rock, load_orbit, marker_config_from_truth
+
+    for folder in orbits:
+        views, truth = load_orbit(folder, jpeg_quality=95)
+        try:
+            rocks = read_stored_surfaces(folder, truth).rock_meshes()
+        except TruthError as error:
+            print(f"{folder.name}: skipped: {error}", file=sys.stderr)
+            continue
         base = parameters.config()
         config = replace(base, markers=marker_config_from_truth(truth, base.markers))
-        reconstruction = reconstruct(orbit_views(capture), config)
+        reconstruction = reconstruct(views, config)
         if not reconstruction.ok:
-            print(f"uav orbit seed {seed}: not reconstructed: {reconstruction.message}", file=sys.stderr)
+            print(f"{folder.name}: not reconstructed: {reconstruction.message}", file=sys.stderr)
             continue
-        labels = label_points_by_rock(reconstruction.xyz, truth, capture.rock_meshes())
-        if not args.quiet:
-            print(f"uav orbit seed {seed}: {len(reconstruction.sfm.registered)}/{len(capture.cameras)} registered, "
+        labels = label_points_by_rock(reconstruction.xyz, truth, rocks)
+        if not quiet:
+            print(f"{folder.name}: {len(reconstruction.sfm.registered)}/{len(views)} registered, "
                   f"{len(reconstruction.xyz)} points, {int((labels > 0).sum())} on a true rock", file=sys.stderr)
-        yield f"uav_{seed:03d}", reconstruction.xyz, labels, truth["instances"]
+        yield f"uav_{folder.name.removeprefix('orbit_')}", reconstruction.xyz, labels, truth["instances"]

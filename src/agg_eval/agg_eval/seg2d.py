@@ -14,7 +14,6 @@ import numpy as np
 from agg_core.errors import UsageError
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
 from agg_core.morphology2d import enclosing_circle
-
 from agg_segment2d.core.instances import InstanceSegmenter
 from agg_segment2d.core.stockpile_photo import find_ball, touches_border
 

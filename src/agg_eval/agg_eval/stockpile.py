@@ -13,10 +13,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
+from agg_complete.core.stockpile import StockpileConfig, analyse_instances
 from agg_core.instance_metrics import label_iou_matrix, match_instances
 from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, percentage_errors
-
-from agg_complete.core.stockpile import StockpileConfig, analyse_instances
 
 __all__ = ["MatchedRock", "PileValidation", "SP_LEVELS", "summarise_rocks", "validate_cloud", "validate_pile"]
 

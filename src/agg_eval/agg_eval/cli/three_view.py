@@ -56,10 +56,10 @@ def _print_summary(label: str, summary: dict, out) -> None:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from agg_recon3d.core.three_view import SYSTEMATIC_CORRECTION, ThreeViewConfig
     from tqdm import tqdm
 
-    from agg_recon3d.core.three_view import SYSTEMATIC_CORRECTION, ThreeViewConfig
-    from agg_recon3d.core.three_view_eval import evaluate_dataset, fit_systematic_correction, summarise
+    from agg_eval.three_view import evaluate_dataset, fit_systematic_correction, summarise
 
     for folder in (args.dataset, args.fit_c1_on):
         if folder is not None and not (folder / "conveyor.json").is_file():

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
 from agg_recon3d.core.three_view import ThreeViewConfig, ThreeViewError
 from agg_recon3d.core.three_view_rig import ThreeViewRig
 

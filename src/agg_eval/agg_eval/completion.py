@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed
 from agg_core.errors import AggError
 from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, morphology_of_points, percentage_errors
 from scipy.spatial import cKDTree
-
-from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed
 
 __all__ = ["PairResult", "chamfer_l1_m", "evaluate_pairs", "summarise_pairs", "truth_morphologies"]
 

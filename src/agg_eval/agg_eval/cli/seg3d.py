@@ -43,10 +43,10 @@ def _row(label: str, s: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
+    from agg_seg3d.models.registry import make_segmenter, parse_decoding_settings
     from tqdm import tqdm
 
-    from agg_seg3d.core.evaluation import dataset_folders, evaluate_piles, summarise_by_kind, summarise_piles
-    from agg_seg3d.models.registry import make_segmenter, parse_decoding_settings
+    from agg_eval.seg3d import dataset_folders, evaluate_piles, summarise_by_kind, summarise_piles
 
     if not dataset_folders(args.dataset):
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
