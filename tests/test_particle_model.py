@@ -37,11 +37,19 @@ def test_two_sides_stitch_into_a_closed_measured_model(rock_sides):
     particle, top, bottom = rock_sides
     model = build_particle_model([top, bottom])
     assert model.ok, model.message
-    assert model.fitness[1] > 0.3 and model.rmse_m[1] < 1.5e-3
+    # Bounds from the spread `tools/spread_particle_stitch.py` measures over the sides' sampling
+    # seeds 0-7 (this fixture is seed 0), each with numpy at X86_V3 (AVX2) and at X86_V2 (SSE4.2,
+    # another vector width), 2026-12-21: ICP fitness 0.838-0.843, inlier RMSE 0.91-0.99 mm,
+    # volume +0.29 to +0.40%, ESD +0.10 to +0.13%, longest dimension -0.23 to -1.16%. A stitch
+    # on a wrong, turned pose (what a single RANSAC run gave for 2 of the 8 seeds, and an
+    # AVX-512 machine for seed 0) has fitness 0.43-0.55, RMSE 1.65-1.73 mm, volume +2.7 to
+    # +10.7% or the longest dimension 13-15% off: each bound sits between the two
+    assert model.fitness[1] > 0.75 and model.rmse_m[1] < 1.25e-3
     truth = particle.morphology
-    assert model.morphology.volume_m3 == pytest.approx(truth.volume_m3, rel=0.05)
-    assert model.morphology.equivalent_spherical_diameter_m == pytest.approx(truth.equivalent_spherical_diameter_m, rel=0.02)
-    assert model.morphology.longest_dimension_m == pytest.approx(truth.longest_dimension_m, rel=0.05)
+    assert model.morphology.volume_m3 == pytest.approx(truth.volume_m3, rel=0.015)
+    assert model.morphology.equivalent_spherical_diameter_m == pytest.approx(truth.equivalent_spherical_diameter_m,
+                                                                             rel=0.005)
+    assert model.morphology.longest_dimension_m == pytest.approx(truth.longest_dimension_m, rel=0.03)
 
 
 def test_sides_that_cannot_make_a_model_say_why(rock_sides):

@@ -26,6 +26,11 @@ class ParticleModelConfig:
     poisson_depth: int = 8
     min_fitness: float = 0.3             # share of a side's points with a partner after ICP
     ransac_iterations: int = 100_000
+    # RANSAC runs (seeds seed, seed + 1, ...), each refined by ICP; the highest ICP fitness
+    # wins. A rock's sides can match a turned copy of themselves (a near-symmetric rock): one
+    # run landed on such a pose for 2 of 6 sampling seeds (fitness 0.43-0.55 against 0.84,
+    # volume +3 to +11%), which the ICP fitness tells apart
+    registration_runs: int = 4
     seed: int = 0
 
 
@@ -67,20 +72,25 @@ def mutual_feature_matches(source_features: np.ndarray, target_features: np.ndar
 def register_side(side: np.ndarray, model: np.ndarray, config: ParticleModelConfig = ParticleModelConfig()):
     """(4, 4) transform of `side` onto `model`, ICP fitness, inlier RMSE (m)."""
     registration = o3d.pipelines.registration
-    o3d.utility.random.seed(config.seed)
     source, source_features = _prepared(side, config.voxel_m)
     target, target_features = _prepared(model, config.voxel_m)
     distance = config.voxel_m * 2.5
-    matches = mutual_feature_matches(np.asarray(source_features.data).T, np.asarray(target_features.data).T)
-    coarse = registration.registration_ransac_based_on_correspondence(
-        source, target, o3d.utility.Vector2iVector(matches), distance,
-        registration.TransformationEstimationPointToPoint(False), 3,
-        [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9), registration.CorrespondenceCheckerBasedOnDistance(distance)],
-        registration.RANSACConvergenceCriteria(config.ransac_iterations, 0.999))
-    fine = registration.registration_icp(source, target, config.voxel_m * 1.5, coarse.transformation,
-                                         registration.TransformationEstimationPointToPlane(),
-                                         registration.ICPConvergenceCriteria(max_iteration=60))
-    return np.asarray(fine.transformation), float(fine.fitness), float(fine.inlier_rmse)
+    matches = o3d.utility.Vector2iVector(
+        mutual_feature_matches(np.asarray(source_features.data).T, np.asarray(target_features.data).T))
+    best = None
+    for run in range(max(config.registration_runs, 1)):
+        o3d.utility.random.seed(config.seed + run)
+        coarse = registration.registration_ransac_based_on_correspondence(
+            source, target, matches, distance, registration.TransformationEstimationPointToPoint(False), 3,
+            [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             registration.CorrespondenceCheckerBasedOnDistance(distance)],
+            registration.RANSACConvergenceCriteria(config.ransac_iterations, 0.999))
+        fine = registration.registration_icp(source, target, config.voxel_m * 1.5, coarse.transformation,
+                                             registration.TransformationEstimationPointToPlane(),
+                                             registration.ICPConvergenceCriteria(max_iteration=60))
+        if best is None or (fine.fitness, -fine.inlier_rmse) > (best.fitness, -best.inlier_rmse):
+            best = fine
+    return np.asarray(best.transformation), float(best.fitness), float(best.inlier_rmse)
 
 
 def build_particle_model(sides: list[np.ndarray], config: ParticleModelConfig = ParticleModelConfig()) -> ParticleModel:
