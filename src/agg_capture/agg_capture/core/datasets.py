@@ -6,7 +6,10 @@
                each with the share of its rock in view: visible_fraction)
     conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
     pairs/     <rock>_o<k>_v<n>.npz (partial, complete), split.json
-    orbits/    orbit_<k>/images/<camera>.png, truth.json, surface.ply, visible_surface.npy
+    orbits/    orbit_<k>/images/<camera>.png, truth.json (its stored_truth block names
+               truth/surface.ply.gz: every rock in its final pose, agg_core.truth), visible_surface.npy
+    turntable/ rock_<id>/side<k>/{images,masks}/<camera>.png, truth.json (morphology, mass, poses,
+               cameras), truth/rock.ply.gz
 Every folder also gets dataset.json: the command's seed and configuration, and the numeric
 platform that computed it (agg_core.numeric_platform: the same seed gives the same bytes
 only with the same numpy SIMD loops, which `agg sim` caps at AVX2 on every machine).
