@@ -63,6 +63,7 @@ test-fast: setup
 bench: setup
 	@$(DEMO_ENV) $(PY) tools/bench_transport.py
 	@$(PY) tools/bench_world.py
+	@$(PY) tools/bench_box.py
 	@$(PY) tools/bench_three_view.py
 	@$(PY) tools/bench_seg2d.py
 	@$(PY) tools/bench_seg3d.py

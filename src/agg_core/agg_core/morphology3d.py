@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from agg_core.bounding_box import OrientedBox
 from agg_core.errors import AggError
 
 __all__ = [
@@ -41,20 +42,6 @@ __all__ = [
 
 class MorphologyError(AggError, ValueError):
     """Input that has no well-defined 3D morphology (open mesh, degenerate, too few points)."""
-
-
-@dataclass(frozen=True)
-class OrientedBox:
-    """center: (3,) m; axes: (3, 3) rows are unit axes, sorted so extents are ascending;
-    extents: (3,) full edge lengths (a, b, c) in m."""
-
-    center: np.ndarray
-    axes: np.ndarray
-    extents: np.ndarray
-
-    @property
-    def volume(self) -> float:
-        return float(np.prod(self.extents))
 
 
 @dataclass(frozen=True)
@@ -157,14 +144,14 @@ def _rotation(axis: int, angle: float) -> np.ndarray:
 
 
 def minimum_volume_box(points: np.ndarray) -> OrientedBox:
-    """Minimum-volume oriented bounding box of points (m).
+    """Minimum-volume oriented bounding box of points (m): a heuristic.
 
-    After O'Rourke, the optimal box has a face flush with a face of the convex hull (or
-    two edges flush). Candidates are the boxes flush with the largest hull facets and the
-    principal axes, each sized by rotating calipers; the best one is then refined by
-    small rotations about its own axes. Exact for boxes and prisms, within a fraction of
-    a percent on rock shapes. Hand-written because Open3D's minimal box is quadratic in
-    the hull size (seconds for a dense sphere) and warns on degenerate rotations.
+    Candidates are the boxes flush with the largest hull facets and the principal axes, each
+    sized by rotating calipers; the best one is then refined by small rotations about its own
+    axes. Exact for boxes and prisms, within a fraction of a percent on rock shapes, but twice
+    the minimum for a tetrahedron given as its vertices. `agg_core.bounding_box` is exact and
+    replaces this once it is fast on symmetric hulls (spheres) and the stored truth is
+    re-measured with it.
 
     points: (N, 3) float, N >= 4, not all coplanar.
     """
