@@ -205,8 +205,8 @@ def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _supporting(hull: _Hull, edges: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """u (on the great circle of each edge's arc) turned to the arc's side, and whether it
     lies on the arc (an arc shorter than a half turn lies in its midpoint's hemisphere)."""
-    along = np.einsum("ij,ij->i", u, hull.centre[edges])
-    return u * np.where(along >= 0, 1.0, -1.0)[:, None], np.abs(along) >= np.cos(hull.radius[edges]) - _ARC_SLACK
+    turned = u * np.where(np.einsum("ij,ij->i", u, hull.centre[edges]) >= 0, 1.0, -1.0)[:, None]
+    return turned, _on_arc(hull, edges, turned)
 
 
 def _solve_triples(hull: _Hull, i: np.ndarray, j: np.ndarray, k: np.ndarray) -> np.ndarray:
