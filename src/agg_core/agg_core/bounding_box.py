@@ -26,7 +26,10 @@ exact (certified to `_CERTIFIED_REL`).
 
 Cost: rock hulls (150-300 vertices) take tens of milliseconds in one to three rounds
 (`tools/bench_box.py`); highly symmetric hulls are slow, because every orientation is nearly
-optimal and the triple family grows large (a UV sphere of 762 hull vertices: 4.5 s, 12 rounds).
+optimal, so the certificate needs most of the hull (a UV sphere of 762 hull vertices: 2.3 s in
+12 rounds; 1,742 vertices: 17 s; 1,500 random points on a 12 x 10 x 8 cm ellipsoid: 4.9 s). The
+triple family is listed as the triangles of a sparse edge-compatibility graph and the
+calipers measure only the silhouette's vertices, so memory stays at tens of MB.
 
 Hand-written because Open3D's port of Jylänki's algorithm (MINIMAL_JYLANKI, 0.20) is not
 exact on flat hulls (larger boxes than this module's on 11 of 40 random 10:1 slabs, up to
@@ -76,6 +79,10 @@ _ADDED_PER_FACE = 6
 _CERTIFIED_REL = 1e-12
 # Orientations measured per numpy batch (bounds memory at batch x vertices x 3 floats).
 _BATCH = 2048
+# Box-face normals per silhouette batch, and edge rows per compatibility block (bound the
+# dense (batch, edges) matrices to a few tens of MB on hulls of thousands of vertices).
+_NORMAL_BATCH = 256
+_PAIR_ROWS = 512
 
 
 @dataclass(frozen=True)
@@ -143,17 +150,44 @@ def _face_boxes(hull: _Hull, normals: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Families 1 and 2: for each box-face normal u, the boxes whose second axis is flush with
     an edge on the silhouette seen along u (the rotating-calipers candidates of the hull's
     projection). Returns (volumes (M,), axes (M, 3, 3))."""
-    silhouette = (normals @ hull.normal_a.T) * (normals @ hull.normal_b.T) <= _ARC_SLACK    # (K, E)
-    k, e = np.nonzero(silhouette)
-    u, d = normals[k], hull.directions[e]
-    along = d - np.einsum("ij,ij->i", d, u)[:, None] * u
-    length = np.linalg.norm(along, axis=1)
-    ok = length > 1e-9          # an edge seen end-on projects to a point, not a side
-    k, u, along = k[ok], u[ok], along[ok] / length[ok, None]
-    axes = np.stack([u, along, np.cross(u, along)], axis=1)
     width = _widths(hull.vertices, normals)
-    sides = _widths(hull.vertices, axes[:, 1:].reshape(-1, 3)).reshape(-1, 2)
-    return width[k] * sides[:, 0] * sides[:, 1], axes
+    volumes, axes = [], []
+    # The projection's outline is the projection of the silhouette, so the in-plane widths
+    # need only the silhouette's vertices: a few per cent of a large hull's.
+    for start in range(0, len(normals), _NORMAL_BATCH):
+        batch = normals[start:start + _NORMAL_BATCH]
+        silhouette = (batch @ hull.normal_a.T) * (batch @ hull.normal_b.T) <= _ARC_SLACK    # (K, E)
+        k, e = np.nonzero(silhouette)
+        u, d = batch[k], hull.directions[e]
+        along = d - np.einsum("ij,ij->i", d, u)[:, None] * u
+        length = np.linalg.norm(along, axis=1)
+        ok = length > 1e-9          # an edge seen end-on projects to a point, not a side
+        k, e, u, along = k[ok], e[ok], u[ok], along[ok] / length[ok, None]
+        if not len(k):
+            continue
+        # each normal's silhouette vertices, padded (with its first) to a common count
+        on_outline = np.zeros((len(batch), len(hull.vertices)), dtype=bool)
+        on_outline[k[:, None], hull.ends[e]] = True
+        counts = on_outline.sum(axis=1)
+        rows, columns = np.nonzero(on_outline)
+        slot = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
+        padded = np.zeros((len(batch), counts.max()), dtype=np.intp)
+        padded[:] = np.where(counts > 0, columns[np.minimum(np.cumsum(counts) - counts, len(columns) - 1)], 0)[:, None]
+        padded[rows, slot] = columns
+        outline = hull.vertices[padded]                                                 # (K, P, 3)
+        third = np.cross(u, along)
+        sides = np.empty((len(k), 2))
+        for first in range(0, len(k), _BATCH):
+            part = slice(first, first + _BATCH)
+            points = outline[k[part]]
+            for column, direction in enumerate((along[part], third[part])):
+                projected = np.einsum("ipj,ij->ip", points, direction)
+                sides[part, column] = projected.max(axis=1) - projected.min(axis=1)
+        volumes.append(width[start + k] * sides[:, 0] * sides[:, 1])
+        axes.append(np.stack([u, along, third], axis=1))
+    if not volumes:
+        return np.empty(0), np.empty((0, 3, 3))
+    return np.concatenate(volumes), np.concatenate(axes)
 
 
 def _opposite_edge_normals(hull: _Hull) -> np.ndarray:
@@ -171,27 +205,48 @@ def _opposite_edge_normals(hull: _Hull) -> np.ndarray:
     return u[valid]
 
 
+def _compatible_pairs(hull: _Hull) -> tuple[np.ndarray, np.ndarray]:
+    """Edge pairs i < j that can support orthogonal box faces, as CSR (indptr, indices of j)."""
+    # Edges i and j can (u1 on arc i, u2 on arc j, u1 . u2 = 0) iff some great circle _|_ u1
+    # crosses arc j, i.e. (u1 . a_j)(u1 . b_j) <= 0 somewhere on arc i. Each factor is a
+    # sinusoid along arc i with at most one zero there (the arc is shorter than a half turn),
+    # so that holds iff it holds at an end of arc i, or both factors change sign along it.
+    a, b = hull.normal_a, hull.normal_b
+    count, slack = len(a), _ARC_SLACK
+    rows, columns = [], []
+    for start in range(0, count, _PAIR_ROWS):
+        p0, q0 = a[start:start + _PAIR_ROWS] @ a.T, a[start:start + _PAIR_ROWS] @ b.T
+        p1, q1 = b[start:start + _PAIR_ROWS] @ a.T, b[start:start + _PAIR_ROWS] @ b.T
+        compatible = (p0 * q0 <= slack) | (p1 * q1 <= slack) | ((p0 * p1 <= slack) & (q0 * q1 <= slack))
+        i, j = np.nonzero(compatible)
+        i += start
+        later = j > i
+        rows.append(i[later])
+        columns.append(j[later])
+    rows, columns = np.concatenate(rows), np.concatenate(columns)
+    return np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=count))]), columns
+
+
 def _edge_triple_axes(hull: _Hull) -> np.ndarray:
     """Family 3: orthonormal u1, u2, u3 with edge k supporting u_k for three edges (M, 3, 3)."""
     count = len(hull.directions)
     if count < 3:
         return np.empty((0, 3, 3))
-    # Edges i and j can support orthogonal box faces (u1 on arc i, u2 on arc j, u1 . u2 = 0)
-    # iff some great circle _|_ u1 crosses arc j, i.e. (u1 . a_j)(u1 . b_j) <= 0 somewhere on
-    # arc i. Each factor is a sinusoid along arc i with at most one zero there (the arc is
-    # shorter than a half turn), so that holds iff it holds at an end of arc i, or both
-    # factors change sign along it.
-    a, b = hull.normal_a, hull.normal_b
-    p0, q0, p1, q1 = a @ a.T, a @ b.T, b @ a.T, b @ b.T
-    slack = _ARC_SLACK
-    compatible = ((p0 * q0 <= slack) | (p1 * q1 <= slack) | ((p0 * p1 <= slack) & (q0 * q1 <= slack)))
-    first, second = np.nonzero(np.triu(compatible, 1))
-    later = np.arange(count)
+    # triples i < j < k pairwise compatible: the triangles of the compatibility graph, listed
+    # as k in the later neighbours of j (CSR rows), kept where (i, k) is compatible too
+    indptr, later = _compatible_pairs(hull)
+    first = np.repeat(np.arange(count), np.diff(indptr))
+    pair_key = first * count + later                   # sorted: rows ascend, columns ascend per row
     triples = []
     for start in range(0, len(first), _BATCH):
-        i, j = first[start:start + _BATCH], second[start:start + _BATCH]
-        pair, k = np.nonzero(compatible[i] & compatible[j] & (later[None, :] > j[:, None]))
-        triples.append((i[pair], j[pair], k))
+        i, j = first[start:start + _BATCH], later[start:start + _BATCH]
+        degree = indptr[j + 1] - indptr[j]
+        offsets = np.repeat(indptr[j] - np.cumsum(degree) + degree, degree) + np.arange(degree.sum())
+        i, j, k = np.repeat(i, degree), np.repeat(j, degree), later[offsets]
+        key = i * count + k
+        found = np.searchsorted(pair_key, key)
+        keep = pair_key[np.minimum(found, len(pair_key) - 1)] == key
+        triples.append((i[keep], j[keep], k[keep]))
     if not triples:
         return np.empty((0, 3, 3))
     return _solve_triples(hull, *(np.concatenate(part) for part in zip(*triples)))

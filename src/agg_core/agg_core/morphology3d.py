@@ -21,7 +21,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from agg_core.bounding_box import OrientedBox
+from agg_core.bounding_box import BoundingBoxError, OrientedBox
+from agg_core.bounding_box import minimum_volume_box as exact_minimum_volume_box
 from agg_core.errors import AggError
 
 __all__ = [
@@ -96,102 +97,16 @@ def is_closed(faces: np.ndarray) -> bool:
     return bool(len(counts)) and bool((counts == 2).all())
 
 
-def _min_area_rectangle(points_2d: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Smallest-area enclosing rectangle of 2D points by rotating calipers over the hull
-    edges: (area, unit direction of one side (2,), extents (2,))."""
-    try:
-        hull = points_2d[ConvexHull(points_2d).vertices]
-    except Exception:  # collinear projection (a flat face of a needle): zero area
-        span = points_2d.max(axis=0) - points_2d.min(axis=0)
-        return 0.0, np.array([1.0, 0.0]), span
-    edges = np.roll(hull, -1, axis=0) - hull
-    lengths = np.linalg.norm(edges, axis=1)
-    directions = edges[lengths > 1e-15] / lengths[lengths > 1e-15, None]       # (E, 2)
-    normals = np.stack([-directions[:, 1], directions[:, 0]], axis=1)           # (E, 2)
-    along = hull @ directions.T                                                  # (P, E)
-    across = hull @ normals.T
-    widths = along.max(axis=0) - along.min(axis=0)
-    heights = across.max(axis=0) - across.min(axis=0)
-    best = int(np.argmin(widths * heights))
-    return float(widths[best] * heights[best]), directions[best], np.array([widths[best], heights[best]])
-
-
-_CANDIDATE_FACETS = 64
-_REFINE_STEPS_DEG = (4.0, 2.0, 1.0, 0.5, 0.25, 0.1)
-
-
-def _box_volume(vertices: np.ndarray, axes: np.ndarray) -> float:
-    return float(np.prod(np.ptp(vertices @ axes.T, axis=0)))
-
-
-def _flush_box_axes(vertices: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Axes of the smallest box with one face perpendicular to `normal`."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(normal, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(normal, u)
-    _, direction, _ = _min_area_rectangle(np.stack([vertices @ u, vertices @ v], axis=1))
-    axis_1 = direction[0] * u + direction[1] * v
-    return np.stack([axis_1, np.cross(normal, axis_1), normal])
-
-
-def _rotation(axis: int, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = [k for k in range(3) if k != axis]
-    r = np.eye(3)
-    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
-    return r
-
-
 def minimum_volume_box(points: np.ndarray) -> OrientedBox:
-    """Minimum-volume oriented bounding box of points (m): a heuristic.
-
-    Candidates are the boxes flush with the largest hull facets and the principal axes, each
-    sized by rotating calipers; the best one is then refined by small rotations about its own
-    axes. Exact for boxes and prisms, within a fraction of a percent on rock shapes, but twice
-    the minimum for a tetrahedron given as its vertices. `agg_core.bounding_box` is exact and
-    replaces this once it is fast on symmetric hulls (spheres) and the stored truth is
-    re-measured with it.
+    """Minimum-volume oriented bounding box of points (m), exact on their convex hull
+    (`agg_core.bounding_box`); bad input raises MorphologyError like the rest of this module.
 
     points: (N, 3) float, N >= 4, not all coplanar.
     """
-    points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 4:
-        raise MorphologyError(f"need (N>=4, 3) points for a bounding box, got {points.shape}")
     try:
-        hull = ConvexHull(points)
-    except Exception as error:
-        raise MorphologyError(f"points are degenerate (coplanar or collinear): {error}") from None
-    vertices = points[hull.vertices]
-    # facets: hull triangles grouped by normal, weighted by their area
-    corners = points[hull.simplices]
-    areas = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) / 2
-    keys, inverse = np.unique(np.round(hull.equations[:, :3], 5), axis=0, return_inverse=True)
-    facet_area = np.bincount(inverse.reshape(-1), weights=areas)
-    normals = keys[np.argsort(facet_area)[::-1][:_CANDIDATE_FACETS]]
-    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    centred = vertices - vertices.mean(axis=0)
-    principal = np.linalg.svd(centred, full_matrices=False)[2]
-    candidates = [_flush_box_axes(vertices, n) for n in normals] + [principal]
-    volumes = [_box_volume(vertices, axes) for axes in candidates]
-    axes = candidates[int(np.argmin(volumes))]
-    volume = min(volumes)
-    for step in np.radians(_REFINE_STEPS_DEG):
-        improved = True
-        while improved:
-            improved = False
-            for axis in range(3):
-                for sign in (1.0, -1.0):
-                    trial = _rotation(axis, sign * step) @ axes
-                    trial_volume = _box_volume(vertices, trial)
-                    if trial_volume < volume * (1 - 1e-9):
-                        axes, volume, improved = trial, trial_volume, True
-    projected = vertices @ axes.T
-    low, high = projected.min(axis=0), projected.max(axis=0)
-    extents = high - low
-    center = ((low + high) / 2.0) @ axes
-    order = np.argsort(extents)
-    return OrientedBox(center=center, axes=axes[order], extents=extents[order])
+        return exact_minimum_volume_box(points)
+    except BoundingBoxError as error:
+        raise MorphologyError(str(error)) from None
 
 
 def _indices(volume: float, area: float, box: OrientedBox, method: str) -> Morphology3D:
