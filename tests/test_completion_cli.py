@@ -61,6 +61,10 @@ def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_pa
     assert "split test: 8 pairs of 1 rocks" in output and "MAPE % vs complete cloud" in output
     summary = json.loads((tmp_path / "pairs.json").read_text())["summary"]
     assert summary["pairs"] == 8 and 0 < summary["chamfer_mm"] < 5
+    # where the 3D FER error comes from: per sensor count, and the shape's part along the truth's box axes
+    assert "along the complete cloud's box axes" in output and "by sensors seeing the partial" in output
+    assert sum(row["pairs"] for row in summary["fer_by_sensors"].values()) == 8
+    assert 0 <= summary["fer_in_truth_box_mape_pct"] < 100
     weights = tmp_path / "tiny.pt"
     arguments = ["train", "completion", "--dataset", str(tiny_pairs), "--out", str(weights), "--epochs", "1",
                  "--limit", "8", "--batch-size", "4", "--output-factors", "1,2", "--quiet"]
@@ -99,3 +103,21 @@ def test_the_commands_name_bad_input(harness, tmp_path):
     code, output = harness.run_agg("train", "completion", "--dataset", str(tmp_path), "--out", str(tmp_path / "w.pt"),
                                    "--output-factors", "one,two")
     assert code != 0 and "--output-factors" in output
+
+
+def test_fer_along_the_truths_box_axes_separates_shape_from_box_orientation():
+    """The complete cloud itself has no FER error along its own box axes; the same shape turned
+    45 degrees about its longest axis has the same FER in its own box but not along the truth's
+    axes (that part of an error is the box turning, not the shape)."""
+    import numpy as np
+    from agg_core.morphology3d import morphology_of_points
+    from agg_eval.completion import fer_in_truth_box_error_pct
+
+    rng = np.random.default_rng(0)
+    complete = rng.uniform(-1, 1, size=(3000, 3)) * np.array([0.06, 0.03, 0.015])
+    true_fer = morphology_of_points(complete).flat_elongated_ratio
+    assert fer_in_truth_box_error_pct(complete, complete, true_fer) == pytest.approx(0, abs=1e-6)
+    angle = np.radians(45)
+    turned = complete @ np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]]).T
+    assert morphology_of_points(turned).flat_elongated_ratio == pytest.approx(true_fer, rel=0.01)
+    assert fer_in_truth_box_error_pct(turned, complete, true_fer) < -30

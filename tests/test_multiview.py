@@ -169,6 +169,27 @@ def test_a_wrong_blob_in_one_image_does_not_cost_the_marker():
     assert triangulate(projections[:2], uvs[:2], 3.0) is None
 
 
+def test_many_views_with_pixel_noise_give_the_marker_every_time():
+    """24 orbit views at two heights (1600 x 1200), detections with 1.2 px of noise: the
+    refined point keeps the views it reprojects within 3 px. Requiring every view of the
+    first consensus to stay within 3 px after the (algebraic) refinement lost the marker on
+    16 of 40 such seeds (2026-12-22; on the 1600 x 1200 test orbits it lost a marker in each)."""
+    k = np.array([[1200.0, 0, 800], [0, 1200, 600], [0, 0, 1]])
+    marker = np.array([-1.05, 1.05, 0.1])
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        projections, uvs = [], []
+        for index, angle in enumerate(np.linspace(0, 2 * np.pi, 25)[:-1]):
+            eye = [3.5 * np.cos(angle), 3.5 * np.sin(angle), 2.5 if index % 2 else 4.0]
+            projections.append(k @ Camera.from_fov(1600, 1200, 60, eye, [0, 0, 0]).world_to_camera[:3])
+            uvw = projections[-1] @ np.append(marker, 1.0)
+            uvs.append(uvw[:2] / uvw[2] + rng.normal(0, 1.2, 2))
+        solved = triangulate(projections, uvs, 3.0)
+        assert solved is not None, seed
+        point, residual_px, views = solved
+        assert np.linalg.norm(point - marker) < 0.005 and views >= 18 and residual_px < 2.0, (seed, views)
+
+
 def test_the_blue_ball_is_not_taken_for_the_blue_marker(orbit):
     ball = calibration_ball((0.0, 0.0, 0.0286))
     geometry = SceneGeometry(meshes=list(ball.meshes))

@@ -44,8 +44,11 @@ def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_p
         if array.scale_source == "ball":
             assert array.ball_diameter_px > 0 and array.scale_m_per_px > 0
             esd = np.array([r.morphology.equivalent_diameter_m for r in rocks])
-            assert np.all((esd > 0.005) & (esd < 1.0))             # riprap-sized, in metres
-            assert all(r.estimated_mass_kg > 0 for r in rocks)
+            masses = np.array([r.estimated_mass_kg for r in rocks])
+            # a sliver too thin for a Feret width is measured as NaN with a diagnostic, never as 0:
+            # the real-photo default U-Net (2026-12-22) leaves one or two in a few of these photos
+            assert np.all(masses[np.isfinite(masses)] > 0) and np.isfinite(masses).mean() >= 0.97
+            assert np.all((esd[np.isfinite(esd)] > 0.005) & (esd[np.isfinite(esd)] < 1.0))   # riprap-sized, in metres
         else:
             assert array.scale_source == "none" and array.scale_m_per_px == 0
         mask = msg_to_mask(rocks[0].mask)

@@ -13,9 +13,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed
+from agg_complete.core.completion import STRAY_STD_RATIO, measured_points
 from agg_core.errors import AggError
-from agg_core.morphology3d import COMPARED_INDICES, Morphology3D, morphology_of_points, percentage_errors
+from agg_core.morphology3d import (
+    COMPARED_INDICES,
+    Morphology3D,
+    minimum_volume_box,
+    morphology_of_points,
+    percentage_errors,
+)
 from scipy.spatial import cKDTree
 
 __all__ = ["PairResult", "chamfer_l1_m", "evaluate_pairs", "summarise_pairs", "truth_morphologies"]
@@ -29,6 +35,10 @@ class PairResult:
     chamfer_mm: float
     errors_pct: dict[str, float] = field(default_factory=dict)         # against the complete cloud
     mesh_errors_pct: dict[str, float] = field(default_factory=dict)    # against the library mesh
+    # the completed rock's 3D FER taken along the complete cloud's own minimum-box axes,
+    # against the complete cloud's FER: the shape's part of the FER error, without the part
+    # where the completed rock's own minimum box turns to another orientation
+    fer_in_truth_box_error_pct: float = float("nan")
 
 
 def chamfer_l1_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -64,13 +74,21 @@ def evaluate_pairs(files: list[Path], completer, truths: dict[str, Morphology3D]
                 completes.append(pair["complete"].astype(np.float64))
         for path, partial, completed, complete in zip(chunk, partials, completer.complete(partials, views), completes):
             shape, _, visibility = path.stem.rsplit("_", 2)
-            estimate = measure_completed(completed, partial if hull_with_observed else None, std_ratio=std_ratio)
+            points = measured_points(completed, partial if hull_with_observed else None, std_ratio=std_ratio)
+            estimate, truth = morphology_of_points(points), morphology_of_points(complete)
             results.append(PairResult(path.stem, shape, int(visibility[1:]), 1000 * chamfer_l1_m(completed, complete),
-                                      percentage_errors(estimate, morphology_of_points(complete)),
-                                      percentage_errors(estimate, truths[shape])))
+                                      percentage_errors(estimate, truth), percentage_errors(estimate, truths[shape]),
+                                      fer_in_truth_box_error_pct(points, complete, truth.flat_elongated_ratio)))
         if progress:
             progress(len(chunk))
     return results
+
+
+def fer_in_truth_box_error_pct(points: np.ndarray, complete: np.ndarray, true_fer: float) -> float:
+    """The FER of `points` measured along the complete cloud's minimum-volume box axes (its
+    extents there, longest over shortest) against the true FER, in percent."""
+    extents = np.ptp(np.asarray(points) @ minimum_volume_box(complete).axes.T, axis=0)
+    return float(100 * (extents.max() / extents.min() / true_fer - 1))
 
 
 def summarise_pairs(results: list[PairResult]) -> dict:
@@ -83,4 +101,12 @@ def summarise_pairs(results: list[PairResult]) -> dict:
             errors = np.array([getattr(r, attribute)[name] for r in results])
             summary[f"{prefix}{name}_mape_pct"] = float(np.mean(np.abs(errors)))
             summary[f"{prefix}{name}_mpe_pct"] = float(np.mean(errors))
+    in_box = np.array([r.fer_in_truth_box_error_pct for r in results])
+    summary["fer_in_truth_box_mape_pct"] = float(np.nanmean(np.abs(in_box))) if np.isfinite(in_box).any() else float("nan")
+    summary["fer_in_truth_box_mpe_pct"] = float(np.nanmean(in_box)) if np.isfinite(in_box).any() else float("nan")
+    summary["fer_by_sensors"] = {
+        str(count): {"pairs": int(len(errors)), "mape_pct": float(np.mean(np.abs(errors))),
+                     "mpe_pct": float(np.mean(errors))}
+        for count in sorted({r.visibility for r in results})
+        for errors in [np.array([r.errors_pct["flat_elongated_ratio"] for r in results if r.visibility == count])]}
     return summary

@@ -1,11 +1,11 @@
-"""Evaluation of a stockpile-photo segmenter against a `agg sim images` dataset: the seed's
+"""Evaluation of a stockpile-photo segmenter against labelled photos (an `agg sim images` dataset,
+or a COCO file of real photos: agg_core.labelled_photos): the seed's
 completeness and precision (matched at IoU >= 0.5), COCO mask AP and AP50, and the error of
 the predicted size distribution (ESD of instances clear of the image border) against the
 true one, per image and averaged."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,15 +13,13 @@ import cv2
 import numpy as np
 from agg_core.errors import UsageError
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
+from agg_core.labelled_photos import PhotoDataset, sim_dataset
 from agg_core.morphology2d import enclosing_circle
 from agg_segment2d.core.instances import InstanceSegmenter
 from agg_segment2d.core.stockpile_photo import find_ball, touches_border
 
 __all__ = ["ImageScores", "evaluate_images", "summarise_images"]
 
-#: labels at or above this are scale references (ball 1000, marker blocks 1001-1003), not rocks
-REFERENCE_LABELS = 1000
-BALL_LABEL = 1000
 #: truth fragments smaller than this are not in the dataset's COCO annotations (a sliver of a
 #: rock between others): they are not ground truth here either
 MIN_TRUTH_PX = 30
@@ -68,18 +66,6 @@ def _score_ball(rgb: np.ndarray, instances, true_ball: np.ndarray) -> tuple[str,
     return "found", float(100 * (detection.diameter_px / enclosing_circle(true_ball)[1] - 1))
 
 
-def _visible_fractions(dataset: Path, coco: dict) -> dict[int, dict[int, float]]:
-    """Per image id, per truth instance id: the share of the rock in view (`agg sim images`
-    annotations' visible_fraction). A dataset made before they were is a UsageError."""
-    fractions: dict[int, dict[int, float]] = {}
-    for annotation in coco["annotations"]:
-        if "visible_fraction" not in annotation:
-            raise UsageError(f"{dataset}: its annotations have no visible_fraction (made before 2026-12-20 "
-                             "afternoon): make the dataset again with `agg sim images` (the same photos)")
-        fractions.setdefault(annotation["image_id"], {})[annotation["instance_id"]] = annotation["visible_fraction"]
-    return fractions
-
-
 def _drop_hidden_rocks(truth: np.ndarray, predicted, fractions: dict[int, float], min_visible_fraction: float):
     """The seed's labelling leaves out "highly occluded" rocks (ch. 5): truth rocks with less
     than `min_visible_fraction` of themselves in view are taken out of the truth, and a
@@ -96,28 +82,37 @@ def _drop_hidden_rocks(truth: np.ndarray, predicted, fractions: dict[int, float]
     return np.where(hidden, 0, truth), predicted.select(~matches_hidden)
 
 
-def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int | None = None,
-                    min_visible_fraction: float = 0.0, progress=lambda n: None) -> list[ImageScores]:
-    """Every photo of the dataset (the first `limit`) segmented and scored. Truth: the rocks of
-    at least MIN_TRUTH_PX pixels; with `min_visible_fraction` > 0 only those with at least that
-    share of themselves in view (`_drop_hidden_rocks`, the seed's labelling)."""
-    dataset = Path(dataset)
-    coco = json.loads((dataset / "annotations.json").read_text())
-    fractions = _visible_fractions(dataset, coco) if min_visible_fraction > 0 else {}
+def open_dataset(dataset) -> PhotoDataset:
+    """A PhotoDataset as given, or an `agg sim images` folder."""
+    return dataset if isinstance(dataset, PhotoDataset) else sim_dataset(Path(dataset))
+
+
+def evaluate_images(dataset, segmenter: InstanceSegmenter, *, limit: int | None = None,
+                    min_visible_fraction: float = 0.0, overlays: Path | None = None,
+                    progress=lambda n: None) -> list[ImageScores]:
+    """Every photo of the dataset (an `agg sim images` folder or any agg_core PhotoDataset,
+    a COCO file of real photos among them; the first `limit`) segmented and scored. Truth: the
+    rocks of at least MIN_TRUTH_PX pixels; with `min_visible_fraction` > 0 only those with at
+    least that share of themselves in view (`_drop_hidden_rocks`, the seed's labelling: a
+    dataset must know the shares). `overlays`: a folder for one PNG per photo to look at."""
+    photos = open_dataset(dataset)
+    if min_visible_fraction > 0 and not photos.has_visible_fraction:
+        raise UsageError(f"{photos.name}: its annotations have no visible_fraction (the share of each rock in "
+                         "view, written by `agg sim images` since 2026-12-20 afternoon): evaluate it without "
+                         "--min-visible-fraction, or make the dataset again with `agg sim images` (the same photos)")
+    if overlays is not None:
+        Path(overlays).mkdir(parents=True, exist_ok=True)
     results = []
-    for image in coco["images"][:limit]:
-        rgb = cv2.cvtColor(cv2.imread(str(dataset / image["file_name"])), cv2.COLOR_BGR2RGB)
-        truth = cv2.imread(str(dataset / image["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
-        true_ball = truth == BALL_LABEL
-        truth = np.where((truth > 0) & (truth < REFERENCE_LABELS), truth, 0).astype(np.int64)
+    for index in range(len(photos) if limit is None else min(limit, len(photos))):
+        photo = photos.load(index)
+        rgb, truth = photo.rgb, photo.labels
         truth = np.where(np.bincount(truth.ravel())[truth] >= MIN_TRUTH_PX, truth, 0)
         instances = segmenter.segment(rgb)
         predicted = instances.rocks()                      # the ball is no rock
         if min_visible_fraction > 0:
-            truth, predicted = _drop_hidden_rocks(truth, predicted, fractions.get(image["id"], {}),
-                                                  min_visible_fraction)
-        ball, ball_error = _score_ball(rgb, instances, true_ball)
-        iou, _, truth_ids = label_iou_matrix(predicted.labels, truth)
+            truth, predicted = _drop_hidden_rocks(truth, predicted, photo.visible_fraction, min_visible_fraction)
+        ball, ball_error = _score_ball(rgb, instances, photo.ball)
+        iou, predicted_ids, truth_ids = label_iou_matrix(predicted.labels, truth)
         scores = score_instances(iou)
         areas = np.bincount(truth.ravel())
         best = iou.max(axis=0) if iou.shape[0] else np.zeros(len(truth_ids))
@@ -125,11 +120,38 @@ def evaluate_images(dataset: Path, segmenter: InstanceSegmenter, *, limit: int |
         true_esd, predicted_esd = _esd_clear_of_border(truth), _esd_clear_of_border(predicted.labels)
         d50 = (100 * (np.median(predicted_esd) / np.median(true_esd) - 1)
                if len(true_esd) and len(predicted_esd) else float("nan"))
-        results.append(ImageScores(image["file_name"], image.get("camera", ""), scores.ground_truth, scores.predicted,
-                                   scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50), ball,
-                                   ball_error, [int(areas[t]) for t in truth_ids], [float(b) for b in best]))
+        result = ImageScores(photo.file_name, photo.camera, scores.ground_truth, scores.predicted,
+                             scores.completeness, scores.precision, ap["ap"], ap["ap50"], float(d50), ball,
+                             ball_error, [int(areas[t]) for t in truth_ids], [float(b) for b in best])
+        if overlays is not None:
+            _write_overlay(Path(overlays), rgb, truth, predicted.labels, (predicted_ids, truth_ids, scores.pairs), result)
+        results.append(result)
         progress(1)
     return results
+
+
+def _write_overlay(folder: Path, rgb: np.ndarray, truth: np.ndarray, predicted: np.ndarray, matching,
+                   result: ImageScores) -> None:
+    """The photo with the truth rocks outlined (green where found, yellow where missed) and the
+    predictions (blue where matched, red where they match no rock), its figures on top."""
+    from agg_segment2d.core.overlay import draw_outlines, label_text
+
+    predicted_ids, truth_ids, pairs = matching
+    found = {int(truth_ids[t]) for _, t, _ in pairs}
+    matched = {int(predicted_ids[p]) for p, _, _ in pairs}
+    scale = max(1, int(np.ceil(512 / max(rgb.shape[:2]))))         # small photos enlarged to look at
+    big = lambda image: cv2.resize(image.astype(np.uint16), None, fx=scale, fy=scale,   # noqa: E731
+                                   interpolation=cv2.INTER_NEAREST) if scale > 1 else image
+    canvas = cv2.resize(rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR) if scale > 1 else rgb
+    truth_big, predicted_big = big(truth), big(predicted)
+    outlines = [(truth_big == i, (40, 220, 40) if int(i) in found else (255, 220, 0)) for i in truth_ids]
+    outlines += [(predicted_big == i, (60, 120, 255) if int(i) in matched else (255, 40, 40)) for i in predicted_ids]
+    canvas = draw_outlines(canvas, outlines, thickness=1 if scale == 1 else 2)
+    label_text(canvas, [f"{result.file_name}: {result.ground_truth} rocks, {result.predicted} predicted",
+                        f"completeness {100 * result.completeness:.1f}%, precision {100 * result.precision:.1f}%, "
+                        f"AP {100 * result.ap:.1f}"], scale=0.45)
+    name = Path(result.file_name).with_suffix(".png").name
+    cv2.imwrite(str(folder / name), cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR))
 
 
 #: truth rock sizes (px) for the breakdown: where the metrics are lost

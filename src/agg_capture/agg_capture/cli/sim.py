@@ -39,8 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             verb.add_argument("--rocks", type=int, default=150, help="rocks per pile")
         elif name == "images":
             verb.add_argument("--scenes", type=int, default=4)
-            verb.add_argument("--width", type=int, default=1024)
-            verb.add_argument("--height", type=int, default=768)
+            verb.add_argument("--style", choices=("pile", "belt"), default="pile",
+                              help="pile: a pile seen from around it (ring, UAV, hand-held; the default); belt: a "
+                              "densely packed rock field seen from above on a belt or soil, with fines, clumps, rock "
+                              "colours beyond grey and a belt camera's exposure (core/belt_photos.py)")
+            verb.add_argument("--views", type=int, default=8, help="belt: photos per scene")
+            verb.add_argument("--width", type=int, help="default: pile 1024, belt 320")
+            verb.add_argument("--height", type=int, help="default: pile 768, belt 320")
             verb.add_argument("--rocks", type=int, default=150, help="rocks per pile")
         elif name == "conveyor":
             verb.add_argument("--rocks", type=int, default=10)
@@ -105,8 +110,14 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     elif args.sim_verb == "images":
         bar, update = _progress(args.scenes, "scenes", args.quiet)
-        datasets.write_images(out, args.scenes, args.seed, width=args.width, height=args.height, rocks=args.rocks,
-                              progress=update)
+        if args.style == "belt":
+            from agg_capture.core.belt_photos import write_belt_images
+
+            write_belt_images(out, args.scenes, args.seed, views=args.views, width=args.width or 320,
+                              height=args.height or 320, rocks=args.rocks, progress=update)
+        else:
+            datasets.write_images(out, args.scenes, args.seed, width=args.width or 1024, height=args.height or 768,
+                                  rocks=args.rocks, progress=update)
         bar.close()
     elif args.sim_verb == "conveyor":
         bar, update = _progress(args.rocks, "rocks", args.quiet)

@@ -12,7 +12,7 @@ from agg_core.morphology3d import Morphology3D, morphology_of_points
 from agg_core.pointsampling import resample_points
 
 __all__ = ["STRAY_STD_RATIO", "WEIGHTS_DIR", "ShapeCompleter", "default_completion_weights", "measure_completed",
-           "without_stray_points"]
+           "measured_points", "without_stray_points"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 _DEFAULT_WEIGHTS = "completion_snowflake.pt"
@@ -138,7 +138,14 @@ def measure_completed(points: np.ndarray, observed: np.ndarray | None = None, *,
     points it was completed from when given: they lie on the rock, where the network's output
     is a smoothed guess (Chamfer training pulls it in from edges and tips), so they keep the
     hull from coming out thin on the seen side."""
+    return morphology_of_points(measured_points(points, observed, std_ratio=std_ratio))
+
+
+def measured_points(points: np.ndarray, observed: np.ndarray | None = None, *,
+                    std_ratio: float = STRAY_STD_RATIO) -> np.ndarray:
+    """The points `measure_completed` takes the hull of: the completion less its strays, with
+    the observed points."""
     kept = without_stray_points(points, std_ratio=std_ratio)
     if observed is not None and len(observed):
         kept = np.concatenate([kept, np.asarray(observed, np.float64).reshape(-1, 3)])
-    return morphology_of_points(kept)
+    return kept

@@ -19,9 +19,10 @@ VERB = "eval"
 HELP = "evaluate a stage against ground truth and print its figures"
 
 
-def add_dataset_arguments(parser: argparse.ArgumentParser, *, made_by: str, models: tuple[str, ...], unit: str) -> None:
+def add_dataset_arguments(parser: argparse.ArgumentParser, *, made_by: str, models: tuple[str, ...], unit: str,
+                          dataset_required: bool = True) -> None:
     """The arguments every evaluation takes: its dataset, the model, a limit, JSON output."""
-    parser.add_argument("--dataset", required=True, type=Path, help=f"folder written by `{made_by}`")
+    parser.add_argument("--dataset", required=dataset_required, type=Path, help=f"folder written by `{made_by}`")
     parser.add_argument("--model", default=models[0], choices=models)
     parser.add_argument("--limit", type=int, help=f"first N {unit} only")
     parser.add_argument("--json", type=Path, help=f"write the per-{unit.rstrip('s')} results here")

@@ -22,15 +22,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grace", type=float, default=10.0, metavar="S",
                         help="seconds between SIGINT and SIGTERM at shutdown (default 10)")
     parser.add_argument("--check", action="store_true", help="validate the graph file and exit")
+    parser.add_argument("--set", action="append", default=None, metavar="NODE.PARAMETER=VALUE", dest="overrides",
+                        help="set a node's parameter over the graph file (repeat for several; the value as YAML), "
+                        "e.g. --set photo_player.bag=bags/my_photos")
 
 
 def run(args: argparse.Namespace) -> int:
     from agg_core.launch import Supervisor, load_graph
+    from agg_core.launch.graph import override_parameters
 
-    graph = load_graph(args.graph)
+    graph = override_parameters(load_graph(args.graph), args.overrides or [])
     if args.check:
         for spec in graph.nodes:
             print(f"{spec.name}: {' '.join(spec.command)}")
+            for name, value in (spec.parameters.items() if args.overrides else ()):
+                print(f"    {name}: {value!r}")
         return ExitCode.OK
     supervisor = Supervisor(graph, grace_s=args.grace)
     interrupted = {"signal": None}

@@ -177,6 +177,29 @@ def load_graph(path: str | Path) -> Graph:
     return graph
 
 
+def override_parameters(graph: Graph, assignments: list[str]) -> Graph:
+    """`agg launch --set NODE.PARAMETER=VALUE`: the graph with those ROS parameters set (the
+    value read as YAML: 3, 0.5, true, [a, b], text), as `ros2 launch` takes arguments. A node
+    the graph lacks, or one that is not a ROS node, is a GraphFileError."""
+    nodes = {spec.name: spec for spec in graph.nodes}
+    for assignment in assignments:
+        target, separator, text = assignment.partition("=")
+        node, dot, parameter = target.partition(".")
+        if not separator or not dot or not node or not parameter:
+            raise GraphFileError(f"--set {assignment!r}: write NODE.PARAMETER=VALUE (e.g. photo_player.bag=bags/mine)")
+        if node not in nodes:
+            raise GraphFileError(f"--set {assignment!r}: the graph has no node {node!r} "
+                                 f"(it has: {', '.join(nodes)})")
+        if not nodes[node].ros:
+            raise GraphFileError(f"--set {assignment!r}: node {node!r} is a command, not a ROS node with parameters")
+        try:
+            value = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            value = text
+        nodes[node].parameters = {**nodes[node].parameters, parameter: value}
+    return graph
+
+
 def inline_parameters(graph: Graph, executable: str) -> dict[str, Any]:
     """The inline parameters of the graph's one ROS node running `executable` (a tool that
     runs or measures what a shipped graph runs takes its settings from here)."""

@@ -76,6 +76,15 @@ def run(args: argparse.Namespace) -> int:
     print(summary_table(summary))
     print(f"Chamfer L1 {summary['chamfer_mm']:.3f} mm; worst index MAPE {max(summary[n + '_mape_pct'] for n in _SHORT):.2f}% "
           f"vs the complete cloud, {max(summary['mesh_' + n + '_mape_pct'] for n in _SHORT):.2f}% vs the mesh")
+    if summary["pairs"]:
+        print("3D FER against the complete cloud, where its error comes from: MAPE "
+              f"{summary['flat_elongated_ratio_mape_pct']:.2f}% in each rock's own minimum box; "
+              f"{summary['fer_in_truth_box_mape_pct']:.2f}% (MPE "
+              f"{summary['fer_in_truth_box_mpe_pct']:+.2f}%) along the complete cloud's box axes (the shape's part; the "
+              "rest is the completed rock's box turning to another orientation)")
+        print("  by sensors seeing the partial (of 16): " + "; ".join(
+            f"{count}: {row['mape_pct']:.2f}% (MPE {row['mpe_pct']:+.2f}%, {row['pairs']} pairs)"
+            for count, row in summary["fer_by_sensors"].items()))
     if args.json:
         dump_json(args.json, {"split": args.split, "weights": str(completer.weights), "views": args.views,
                               "completed_std_ratio": args.completed_std_ratio,

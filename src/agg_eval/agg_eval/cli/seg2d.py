@@ -1,10 +1,14 @@
-"""Stockpile-photo instance segmentation against a dataset from `agg sim images`: per image
-and averaged, the seed's completeness (matched at IoU >= 0.5 over the ground truth) and
-precision (mean IoU of the matched), COCO mask AP and AP50, and the error of the median
-size (ESD) of instances clear of the border.
+"""Stockpile-photo instance segmentation against labelled photos, a dataset from `agg sim
+images` or a COCO file of real photos (`--coco`, the rock categories by `--category`, the
+rest not-rock; `--split` a fixed list of its photos): per image and averaged, the seed's
+completeness (matched at IoU >= 0.5 over the ground truth) and precision (mean IoU of the
+matched), COCO mask AP and AP50, and the error of the median size (ESD) of instances clear
+of the border; `--overlays` draws each photo's truth and predictions.
 
     agg sim images --out data/images_test --scenes 4 --seed 100
     agg eval seg2d --dataset data/images_test --model watershed
+    agg eval seg2d --coco ../shared/data/real-rocks/annotations.json --category roca \
+        --split datasets/real-rocks/val.txt --overlays out/real_val
 """
 
 from __future__ import annotations
@@ -16,13 +20,17 @@ from pathlib import Path
 from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
+from agg_core.labelled_photos import add_coco_arguments, coco_datasets_from_arguments, sim_dataset
 from agg_segment2d.models.registry import RUNTIMES, SEGMENTERS
 
 HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_dataset_arguments(parser, made_by="agg sim images", models=SEGMENTERS, unit="images")
+    add_dataset_arguments(parser, made_by="agg sim images", models=SEGMENTERS, unit="images", dataset_required=False)
+    add_coco_arguments(parser)
+    parser.add_argument("--overlays", type=Path, metavar="DIR", help="one PNG per photo here: truth outlined green "
+                        "(found) or yellow (missed), predictions blue (matched) or red (matching no rock)")
     parser.add_argument("--weights", type=Path, help="unet/maskrcnn: weights from `agg train seg2d` "
                         "(default: the committed ones)")
     parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
@@ -53,8 +61,10 @@ def run(args: argparse.Namespace) -> int:
 
     from agg_eval.seg2d import evaluate_images, summarise_by_size, summarise_images
 
-    if not (args.dataset / "annotations.json").is_file():
-        raise UsageError(f"{args.dataset}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    coco = coco_datasets_from_arguments(args)
+    if bool(coco) == (args.dataset is not None):
+        raise UsageError("give the photos to evaluate: --dataset DIR (from `agg sim images`) or --coco ANNOTATIONS.json")
+    photos = coco[0] if coco else sim_dataset(args.dataset)
     if not 0.0 <= args.min_visible_fraction <= 1.0:
         raise UsageError(f"--min-visible-fraction {args.min_visible_fraction}: a share, from 0 to 1")
     if (args.seed_h is not None or args.min_score is not None or args.min_side_px is not None
@@ -71,21 +81,25 @@ def run(args: argparse.Namespace) -> int:
 
         segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
-        results = evaluate_images(args.dataset, segmenter, limit=args.limit,
-                                  min_visible_fraction=args.min_visible_fraction, progress=bar.update)
-    print(f"{'image':28} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")
+        results = evaluate_images(photos, segmenter, limit=args.limit, min_visible_fraction=args.min_visible_fraction,
+                                  overlays=args.overlays, progress=bar.update)
+    width = max([28, *(len(r.file_name) for r in results)])
+    print(f"{'image':{width}} {'truth':>6} {'pred':>6} {'complete':>9} {'precision':>9} {'AP':>6} {'AP50':>6} {'D50 err %':>9}")
     for r in results:
-        print(f"{r.file_name:28} {r.ground_truth:6d} {r.predicted:6d} {100 * r.completeness:8.1f}% {100 * r.precision:8.1f}% "
+        print(f"{r.file_name:{width}} {r.ground_truth:6d} {r.predicted:6d} {100 * r.completeness:8.1f}% {100 * r.precision:8.1f}% "
               f"{100 * r.ap:5.1f} {100 * r.ap50:5.1f} {r.d50_error_pct:+9.1f}")
     summary = summarise_images(results)
     runtime = f" ({segmenter.runtime})" if hasattr(segmenter, "runtime") else ""
-    print(f"{args.model}{runtime} on {summary['images']} images: completeness {100 * summary['completeness']:.1f}%, precision "
+    print(f"{args.model}{runtime} on {summary['images']} images: "
+          f"completeness {100 * summary['completeness']:.1f}%, precision "
           f"{100 * summary['precision']:.1f}%, mask AP {100 * summary['ap']:.1f}, AP50 {100 * summary['ap50']:.1f}, "
           f"|D50 error| {summary['d50_abs_error_pct']:.1f}%")
+    print(f"  photos: {photos.name} ({photos.kind})")
     print("  truth: rocks of 30 px and up" + (f" with at least {args.min_visible_fraction:.2f} of themselves in view"
                                               if args.min_visible_fraction > 0 else ""))
-    print(f"  calibration ball: found in {summary['ball_found']} of {summary['ball_measurable']} photos with it fully in "
-          f"view, {summary['ball_false']} false, |diameter error| {summary['ball_abs_diameter_error_pct']:.1f}%")
+    if summary["ball_measurable"] or summary["ball_false"]:
+        print(f"  calibration ball: found in {summary['ball_found']} of {summary['ball_measurable']} photos with it fully in "
+              f"view, {summary['ball_false']} false, |diameter error| {summary['ball_abs_diameter_error_pct']:.1f}%")
     paths = sorted({r.camera.split("_")[0] for r in results if r.camera})
     if len(paths) > 1:
         for path in paths:
@@ -97,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         f"{row['min_px']}-{'' if row['max_px'] == float('inf') else int(row['max_px'])} px: {row['rocks']} rocks, "
         f"{100 * row['matched']:.0f}% matched, IoU {row['matched_iou']:.2f}" for row in by_size if row["rocks"]))
     if args.json:
-        dump_json(args.json, {"model": args.model, "min_visible_fraction": args.min_visible_fraction, "summary": summary,
+        dump_json(args.json, {"model": args.model, "photos": photos.name,
+                              "min_visible_fraction": args.min_visible_fraction, "summary": summary,
                               "by_size": by_size, "images": [asdict(r) for r in results]})
     return 0

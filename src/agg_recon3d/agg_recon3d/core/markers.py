@@ -158,8 +158,9 @@ def _detect_labels(hsv: np.ndarray, config: MarkerConfig) -> dict[str, MarkerDet
 def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reprojection_px: float):
     """Linear (DLT) triangulation by consensus: every pair of views proposes a point, the
     one the most views reproject within the limit wins (ties: the smaller mean residual),
-    refined over those views; returns (point, mean residual px, views used) or None when no
-    two views agree. A wrong blob in a few images (a yellow rock, a half-hidden marker)
+    refined over those views (and the views taken again as those the refined point reprojects
+    within the limit, until they settle); returns (point, mean residual px, views used) or None
+    when no two views agree. A wrong blob in a few images (a yellow rock, a half-hidden marker)
     drags a least-squares point away from every view, and dropping the worst view of it
     then drops good ones (simulated orbit seed 1: 7 of 8 yellow detections within 1.5 px,
     the eighth 574 px off, and greedy dropping found no point).
@@ -167,7 +168,7 @@ def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reproj
     its own tracks, not points detected outside its feature pipeline."""
     projections = [np.asarray(p, float) for p in projections]
     uvs = [np.asarray(uv, float) for uv in uvs]
-    best = None                                   # (views, -mean residual, inlier indices)
+    best = None                                   # (views, -mean residual, inlier indices, the pair's point)
     for i in range(len(projections)):
         for j in range(i + 1, len(projections)):
             point = _dlt([projections[i], projections[j]], [uvs[i], uvs[j]])
@@ -179,14 +180,27 @@ def triangulate(projections: list[np.ndarray], uvs: list[np.ndarray], max_reproj
                 continue
             key = (len(inliers), -float(residuals[inliers].mean()))
             if best is None or key > best[:2]:
-                best = (*key, inliers)
+                best = (*key, inliers, point)
     if best is None:
         return None
-    inliers = best[2]
-    point = _dlt([projections[k] for k in inliers], [uvs[k] for k in inliers])
-    residuals = _reprojection_residuals(point, projections, uvs) if point is not None else None
-    if residuals is None or not (residuals[inliers] <= max_reprojection_px).all():
-        return None
+    # refined over its views, which are then taken again as those the refined point reprojects
+    # within the limit, until they settle. The linear refinement minimises an algebraic error,
+    # not pixels: over 24 views of an orbit it moved a marker 2.7-3.5 px off some of them, and
+    # requiring every first inlier to stay within the limit threw the marker (and the metric
+    # scale) away; a refinement keeping fewer than 2 views keeps the pair's point
+    inliers, point = best[2], best[3]
+    for _ in range(10):
+        refined = _dlt([projections[k] for k in inliers], [uvs[k] for k in inliers])
+        if refined is None:
+            break
+        kept = np.flatnonzero(_reprojection_residuals(refined, projections, uvs) <= max_reprojection_px)
+        if len(kept) < 2:
+            break
+        point, settled, inliers = refined, np.array_equal(kept, inliers), kept
+        if settled:
+            break
+    residuals = _reprojection_residuals(point, projections, uvs)
+    inliers = np.flatnonzero(residuals <= max_reprojection_px)
     return point, float(residuals[inliers].mean()), len(inliers)
 
 

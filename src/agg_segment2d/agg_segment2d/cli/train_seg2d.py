@@ -1,8 +1,9 @@
-"""Train a stockpile-photo instance model (the distance U-Net, or the seed's Mask R-CNN) on an
-`agg sim images` dataset. Checkpoints every epoch to OUT.ckpt and resumes from it when run
-again; the final float16 weights (under 50 MB) go to OUT with the command's settings and
-the loss history (and, with --init, the stage before). The committed weights' exact commands
-are in the README (Stockpile photos).
+"""Train a stockpile-photo instance model (the distance U-Net, or the seed's Mask R-CNN) on
+labelled photos: `agg sim images` datasets (--dataset), COCO files of real photos (--coco, with
+--category and a --split list), or both mixed in a stated share (--real-share). Checkpoints
+every epoch to OUT.ckpt and resumes from it when run again; the final float16 weights (under
+50 MB) go to OUT with the command's settings and the loss history (and, with --init, the stage
+before). The committed weights' exact commands are in the README (Stockpile photos).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from agg_core.errors import UsageError
+from agg_core.labelled_photos import add_coco_arguments, coco_datasets_from_arguments, sim_dataset
 
 HELP = "train a stockpile-photo instance model (unet or maskrcnn)"
 
@@ -19,8 +21,16 @@ DEFAULTS = {"unet": (8, 8, 2e-3, 256, 4), "maskrcnn": (24, 2, 0.01, 512, 1)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--dataset", required=True, type=Path, nargs="+",
+    parser.add_argument("--dataset", type=Path, nargs="+", default=[],
                         help="folder(s) written by `agg sim images` (several: their photos together)")
+    add_coco_arguments(parser, several=True)
+    parser.add_argument("--real-share", type=float, metavar="S",
+                        help="with both --dataset and --coco: this share of each epoch's samples from the COCO "
+                        "photos (default: every photo crops-per-image times, whatever its source)")
+    parser.add_argument("--inference-scale", action="store_true",
+                        help="unet: present each photo at the size the node's network will see it (the weights' "
+                        "min_side_px / shrink_side_px: a 250 px belt photo enlarged to 720 px) before the random "
+                        "rescale")
     parser.add_argument("--out", required=True, type=Path, help="weights file to write (.pt)")
     parser.add_argument("--architecture", choices=sorted(DEFAULTS), default="unet")
     parser.add_argument("--epochs", type=int, help="default: unet 8, maskrcnn 24")
@@ -42,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-side-px", type=int,
                         help="unet: photos with a shorter side are enlarged to it for the network, saved with "
                              "the weights like --seed-h (default: 720, or the --init weights' own; 0: never)")
+    parser.add_argument("--min-score", type=float,
+                        help="unet: rocks with a lower mean foreground probability are dropped, saved with the "
+                             "weights like --seed-h (default: 0.8, or the --init weights' own)")
     parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
                         help="random rescale of each photo before cropping (default 0.75 1.35)")
     parser.add_argument("--widen", type=int, nargs="+", metavar="WIDTH",
@@ -57,15 +70,21 @@ def run(args: argparse.Namespace) -> int:
     from agg_segment2d.models.training import TrainConfig, train
     from agg_segment2d.models.unet import UNetConfig
 
-    for folder in args.dataset:
-        if not (folder / "annotations.json").is_file():
-            raise UsageError(f"{folder}: not an images dataset (no annotations.json; make one with `agg sim images`)")
+    sources = [sim_dataset(folder) for folder in args.dataset] + coco_datasets_from_arguments(args, several=True)
+    if not sources:
+        raise UsageError("no photos to train on: --dataset DIR (from `agg sim images`) and/or --coco ANNOTATIONS.json")
+    if args.real_share is not None and (not args.dataset or not args.coco or not 0 < args.real_share < 1):
+        raise UsageError(f"--real-share {args.real_share}: a share between 0 and 1, with both --dataset and --coco")
+    if args.inference_scale and args.architecture != "unet":
+        raise UsageError("--inference-scale: a unet setting")
     if args.init is not None and not args.init.is_file():
         raise UsageError(f"--init {args.init}: no such file")
     if args.seed_h is not None and (args.architecture != "unet" or not 0 < args.seed_h < 1):
         raise UsageError(f"--seed-h {args.seed_h}: a unet setting between 0 and 1 (the distance is normalised to 1)")
     if args.min_side_px is not None and (args.architecture != "unet" or args.min_side_px < 0):
         raise UsageError(f"--min-side-px {args.min_side_px}: a unet setting, 0 (never enlarge) or a pixel count")
+    if args.min_score is not None and (args.architecture != "unet" or not 0 <= args.min_score <= 1):
+        raise UsageError(f"--min-score {args.min_score}: a unet setting, a probability from 0 to 1")
     if args.widen and (args.architecture != "unet" or args.init is None):
         raise UsageError("--widen: a unet going on from saved weights (--init) only")
     low, high = args.scale_range
@@ -77,14 +96,15 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(architecture=args.architecture, epochs=pick(args.epochs, epochs),
                          batch_size=pick(args.batch_size, batch), learning_rate=pick(args.learning_rate, rate),
                          crop_px=pick(args.crop, crop), crops_per_image=pick(args.crops_per_image, crops),
-                         scale_range=(low, high), warmup_steps=args.warmup, seed=args.seed, limit_images=args.limit)
+                         scale_range=(low, high), warmup_steps=args.warmup, seed=args.seed, limit_images=args.limit,
+                         real_share=args.real_share, inference_scale=args.inference_scale)
     if args.architecture == "maskrcnn":
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:
         model = UNetConfig()
-    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px))
-                if value is not None}
-    metadata = train(args.dataset, args.out, config, model, init=args.init, decoding=decoding,
+    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
+                                              ("min_score", args.min_score)) if value is not None}
+    metadata = train(sources, args.out, config, model, init=args.init, decoding=decoding,
                      widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "
           f"({metadata['device']})")

@@ -9,7 +9,8 @@ from agg_core.errors import UsageError
 
 from agg_segment2d.core.instances import InstanceSegmenter
 
-__all__ = ["DEFAULT_MODEL", "RUNTIMES", "SEGMENTERS", "default_weights", "make_segmenter"]
+__all__ = ["DEFAULT_MODEL", "NAMED_WEIGHTS", "RUNTIMES", "SEGMENTERS", "default_weights", "make_segmenter",
+           "resolve_weights"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 SEGMENTERS = ("unet", "maskrcnn", "watershed")
@@ -18,17 +19,30 @@ DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg e
 #: torch. Here, not in models.unet, so argument parsers can offer them without importing torch.
 RUNTIMES = ("auto", "torch", "onnxruntime")
 _WEIGHT_FILES = {"unet": "seg2d_unet.pt", "maskrcnn": "seg2d_maskrcnn.pt"}
+#: committed alternatives by name (`weights: unet_synthetic` in a graph, `--weights unet_synthetic`)
+NAMED_WEIGHTS = {"unet_synthetic": "seg2d_unet_synthetic.pt"}
 
 
 def default_weights(model: str) -> Path | None:
     return WEIGHTS_DIR / _WEIGHT_FILES[model] if model in _WEIGHT_FILES else None
 
 
+def resolve_weights(model: str, weights: str | Path | None) -> Path | None:
+    """A weights file: empty, the model's committed default; a name of NAMED_WEIGHTS, that
+    committed file; else the path given."""
+    if not weights:
+        return default_weights(model)
+    if str(weights) in NAMED_WEIGHTS:
+        return WEIGHTS_DIR / NAMED_WEIGHTS[str(weights)]
+    return Path(weights)
+
+
 def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
                    tile_px: int = 768, min_side_px: int | None = None, shrink_side_px: int | None = None,
                    min_score: float | None = None,
                    flip_average: bool = False, runtime: str = "auto") -> InstanceSegmenter:
-    """`weights` empty: the committed file for the model. `min_side_px` (unet): the short side
+    """`weights` empty: the committed file for the model; a name of NAMED_WEIGHTS: that
+    committed alternative. `min_side_px` (unet): the short side
     smaller photos are enlarged to for the network, None: the weights' own setting.
     `shrink_side_px` (unet): the short side larger photos are shrunk to, None: the weights' own
     setting (1024 for the committed ones; 0: never). `min_score` (unet): rocks scored lower are
@@ -54,7 +68,7 @@ def make_segmenter(model: str, weights: str | Path | None = None, *, score_thres
         from agg_segment2d.core.watershed import WatershedSegmenter
 
         return WatershedSegmenter()
-    path = Path(weights) if weights else default_weights(model)
+    path = resolve_weights(model, weights)
     if not path.is_file():
         raise UsageError(f"model {model}: weights {path} not found (train them with `agg train seg2d "
                          f"--architecture {model}`)")

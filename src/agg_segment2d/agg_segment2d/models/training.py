@@ -1,23 +1,23 @@
-"""Training of the stockpile-photo models (Mask R-CNN, distance U-Net) on `agg sim images`
-datasets: random rescale, crop and flip, and photometric randomisation (gamma, brightness,
+"""Training of the stockpile-photo models (Mask R-CNN, distance U-Net) on labelled photos:
+`agg sim images` datasets and COCO files of real photos (agg_core.labelled_photos), alone or
+mixed in a stated share. Random rescale, crop and flip, and photometric randomisation (gamma, brightness,
 contrast, saturation, colour cast, blur, noise) so a model trained on renders meets real
 photos with less surprise. Seeded, resumable from the checkpoint beside the output
 (`OUT.ckpt`, every epoch), progress shown, CUDA used when present."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
+from agg_core.labelled_photos import BALL_LABEL, PhotoDataset, sim_dataset
 from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
 
 __all__ = ["ARCHITECTURES", "StockpileCrops", "TrainConfig", "train"]
 
-BALL_LABEL = 1000             # the ball; 1001-1003 marker blocks (not rocks, not trained on)
 ARCHITECTURES = ("unet", "maskrcnn")
 
 
@@ -36,31 +36,62 @@ class TrainConfig:
     seed: int = 0
     limit_images: int | None = None
     warmup_steps: int = 300
+    # share of each epoch's samples drawn from the COCO (real) photos when they are mixed with
+    # `agg sim images` ones (None: every photo crops_per_image times, whatever its source)
+    real_share: float | None = None
+    # each photo first scaled as the U-Net's inference will scale it (the weights' min_side_px
+    # and shrink_side_px, `unet.working_size`), then by the random factor: a 250 px belt photo
+    # is enlarged to 720 px at inference, so its rocks are learnt at that size
+    inference_scale: bool = False
+
+
+def _as_dataset(source) -> PhotoDataset:
+    return source if isinstance(source, PhotoDataset) else sim_dataset(Path(source))
 
 
 class StockpileCrops(torch.utils.data.Dataset):
-    """Augmented (RGB uint8, instance labels) crops of the photos of one or more datasets
-    (several `agg sim images` runs with other seeds bring other rock libraries: more shapes
-    than one library's 30)."""
+    """Augmented (RGB uint8, instance labels: rocks 1-999, the ball 1000) crops of the photos
+    of one or more datasets: `agg sim images` folders (several runs with other seeds bring
+    other rock libraries) and COCO datasets of real photos (agg_core.labelled_photos). With
+    `config.real_share` an epoch of len(photos) x crops_per_image samples draws that share
+    from the COCO photos, cycling through each group in order (the loader shuffles)."""
 
-    def __init__(self, folders: Path | list[Path], config: TrainConfig):
-        folders = [Path(folders)] if isinstance(folders, (str, Path)) else [Path(f) for f in folders]
-        self.images = []               # (folder, image entry), in the order the folders are given
-        for folder in folders:
-            coco = json.loads((folder / "annotations.json").read_text())
-            self.images += [(folder, entry) for entry in coco["images"]]
+    def __init__(self, sources, config: TrainConfig, *, working_size=None):
+        sources = [sources] if isinstance(sources, (str, Path, PhotoDataset)) else list(sources)
+        self.images = []               # (dataset, index), in the order the sources are given
+        for dataset in map(_as_dataset, sources):
+            self.images += [(dataset, index) for index in range(len(dataset))]
         self.images = self.images[: config.limit_images]
+        if not self.images:
+            raise ValueError("no photos to train on")
         self.config = config
+        self.working_size = working_size
+        self.order = list(range(len(self.images) * config.crops_per_image))
+        if config.real_share is not None:
+            real = [i for i, (dataset, _) in enumerate(self.images) if dataset.kind == "coco"]
+            simulated = [i for i in range(len(self.images)) if i not in set(real)]
+            if not real or not simulated or not 0 < config.real_share < 1:
+                raise ValueError("real_share: a share between 0 and 1 of a mix of COCO and simulated photos")
+            total = len(self.order)
+            count = round(config.real_share * total)
+            self.order = [real[k % len(real)] for k in range(count)] + [simulated[k % len(simulated)]
+                                                                         for k in range(total - count)]
+        else:
+            self.order = [k % len(self.images) for k in self.order]
 
     def __len__(self) -> int:
-        return len(self.images) * self.config.crops_per_image
+        return len(self.order)
 
     def sample(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng([self.config.seed, index, int(torch.initial_seed()) % 2**31])
-        folder, entry = self.images[index % len(self.images)]
-        rgb = cv2.cvtColor(cv2.imread(str(folder / entry["file_name"])), cv2.COLOR_BGR2RGB)
-        labels = cv2.imread(str(folder / entry["file_name"].replace("images/", "instances/")), cv2.IMREAD_UNCHANGED)
+        dataset, photo_index = self.images[self.order[index]]
+        photo = dataset.load(photo_index)
+        rgb = photo.rgb
+        labels = np.where(photo.ball, BALL_LABEL, photo.labels).astype(np.uint16)
         scale = rng.uniform(*self.config.scale_range)
+        if self.working_size is not None:
+            work_height, _ = self.working_size(*rgb.shape[:2])
+            scale *= work_height / rgb.shape[0]
         if abs(scale - 1) > 0.02:
             size = (max(8, round(rgb.shape[1] * scale)), max(8, round(rgb.shape[0] * scale)))
             rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
@@ -216,7 +247,15 @@ def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConf
     else:
         optimiser = torch.optim.SGD(parameters, lr=config.learning_rate, momentum=config.momentum,
                                     weight_decay=config.weight_decay)
-    data = StockpileCrops(dataset, config)
+    sizing = None
+    if config.inference_scale:
+        if config.architecture != "unet":
+            raise ValueError("inference_scale: the U-Net's inference sizing (min_side_px, shrink_side_px)")
+        from agg_segment2d.models.unet import working_size
+
+        min_side, shrink_side = task.model_config.min_side_px, task.model_config.shrink_side_px
+        sizing = lambda height, width: working_size(height, width, min_side, shrink_side)   # noqa: E731
+    data = StockpileCrops(dataset, config, working_size=sizing)
     generator = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(data, batch_size=config.batch_size, shuffle=True, collate_fn=task.collate,
                                          generator=generator, drop_last=len(data) > config.batch_size)
@@ -224,7 +263,8 @@ def train(dataset: Path | list[Path], out: Path, config: TrainConfig = TrainConf
     history = run_epochs(model, optimiser, schedule, lambda epoch: loader, lambda batch, step: task.loss(*batch, device),
                          epochs=config.epochs, checkpoint_path=checkpoint_path, seed=config.seed, device=device,
                          progress=progress, log=log)
-    datasets = [str(dataset)] if isinstance(dataset, (str, Path)) else [str(d) for d in dataset]
+    sources = [dataset] if isinstance(dataset, (str, Path, PhotoDataset)) else list(dataset)
+    datasets = [s.name if isinstance(s, PhotoDataset) else str(s) for s in sources]
     metadata = {"dataset": datasets[0] if len(datasets) == 1 else datasets, "train": asdict(config),
                 "history": history, "device": device}
     if init is not None:

@@ -195,6 +195,25 @@ def instance_targets(labels: np.ndarray, ball_label: int = 1000) -> tuple[np.nda
     return classes, boundary.astype(np.float32), distance.astype(np.float32)
 
 
+def working_size(height: int, width: int, min_side_px: int, shrink_side_px: int) -> tuple[int, int]:
+    """(height, width) the network sees a photo at: enlarged so the short side reaches
+    `min_side_px` (as torchvision's detectors resize to their `min_size`), shrunk so it is at
+    most `shrink_side_px`, else native (0 turns either off). Training's `inference_scale`
+    presents photos at this size too."""
+    short = min(height, width)
+    if shrink_side_px and short > shrink_side_px:
+        factor = shrink_side_px / short
+        return max(1, round(height * factor)), max(1, round(width * factor))
+    if not min_side_px or short >= min_side_px:
+        return height, width
+    # a thin strip (or a large min side) would be enlarged to an enormous image: the
+    # factor stops where the network's input reaches MAX_WORKING_PIXELS
+    factor = min(min_side_px / short, np.sqrt(MAX_WORKING_PIXELS / (height * width)))
+    if factor <= 1:
+        return height, width
+    return round(height * factor), round(width * factor)
+
+
 def h_maxima_by_component(image: np.ndarray, h: float) -> np.ndarray:
     """skimage's h-maxima of a non-negative image, pixel for pixel, computed per 8-connected
     component of its positive pixels: the zero background between them caps every path at 0,
@@ -337,21 +356,7 @@ class UNetSegmenter:
         self.flip_average = bool(flip_average)
 
     def working_size(self, height: int, width: int) -> tuple[int, int]:
-        """(height, width) the network sees: enlarged so the short side reaches
-        `min_side_px` (as torchvision's detectors resize to their `min_size`), shrunk so it
-        is at most `shrink_side_px`, else native."""
-        short = min(height, width)
-        if self.config.shrink_side_px and short > self.config.shrink_side_px:
-            factor = self.config.shrink_side_px / short
-            return max(1, round(height * factor)), max(1, round(width * factor))
-        if not self.config.min_side_px or short >= self.config.min_side_px:
-            return height, width
-        # a thin strip (or a large min side) would be enlarged to an enormous image: the
-        # factor stops where the network's input reaches MAX_WORKING_PIXELS
-        factor = min(self.config.min_side_px / short, np.sqrt(MAX_WORKING_PIXELS / (height * width)))
-        if factor <= 1:
-            return height, width
-        return round(height * factor), round(width * factor)
+        return working_size(height, width, self.config.min_side_px, self.config.shrink_side_px)
 
     @torch.inference_mode()
     def segment(self, rgb: np.ndarray) -> Instances:
