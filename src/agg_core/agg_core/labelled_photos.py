@@ -24,8 +24,8 @@ import numpy as np
 
 from agg_core.errors import UsageError
 
-__all__ = ["BALL_LABEL", "REFERENCE_LABELS", "LabelledPhoto", "PhotoDataset", "add_coco_arguments", "coco_dataset",
-           "coco_datasets_from_arguments", "read_file_list", "sim_dataset"]
+__all__ = ["BALL_LABEL", "REFERENCE_LABELS", "LabelledPhoto", "PhotoDataset", "add_coco_arguments", "as_photo_dataset",
+           "coco_dataset", "coco_datasets_from_arguments", "read_file_list", "sim_dataset"]
 
 #: label ids at or above this in an `agg sim images` label image are scale references, not rocks
 REFERENCE_LABELS = 1000
@@ -154,6 +154,12 @@ def sim_dataset(folder: Path) -> PhotoDataset:
                               label_path=folder / image["file_name"].replace("images/", "instances/", 1),
                               visible_fraction=fractions.get(image["id"], {})))
     return PhotoDataset(str(folder), entries, kind="simulated", has_visible_fraction=has_fraction)
+
+
+def as_photo_dataset(source) -> PhotoDataset:
+    """A PhotoDataset as given, or the `agg sim images` folder named (training and evaluation
+    take either)."""
+    return source if isinstance(source, PhotoDataset) else sim_dataset(Path(source))
 
 
 def coco_dataset(annotations: Path, images: Path | None = None, categories: tuple[str, ...] | list[str] = ()) -> PhotoDataset:

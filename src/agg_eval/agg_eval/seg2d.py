@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from agg_core.errors import UsageError
 from agg_core.instance_metrics import coco_mask_ap, finite_mean, label_iou_matrix, score_instances
-from agg_core.labelled_photos import PhotoDataset, sim_dataset
+from agg_core.labelled_photos import as_photo_dataset
 from agg_core.morphology2d import enclosing_circle
 from agg_segment2d.core.instances import InstanceSegmenter
 from agg_segment2d.core.stockpile_photo import find_ball, touches_border
@@ -82,11 +82,6 @@ def _drop_hidden_rocks(truth: np.ndarray, predicted, fractions: dict[int, float]
     return np.where(hidden, 0, truth), predicted.select(~matches_hidden)
 
 
-def open_dataset(dataset) -> PhotoDataset:
-    """A PhotoDataset as given, or an `agg sim images` folder."""
-    return dataset if isinstance(dataset, PhotoDataset) else sim_dataset(Path(dataset))
-
-
 def evaluate_images(dataset, segmenter: InstanceSegmenter, *, limit: int | None = None,
                     min_visible_fraction: float = 0.0, overlays: Path | None = None,
                     progress=lambda n: None) -> list[ImageScores]:
@@ -95,7 +90,7 @@ def evaluate_images(dataset, segmenter: InstanceSegmenter, *, limit: int | None 
     rocks of at least MIN_TRUTH_PX pixels; with `min_visible_fraction` > 0 only those with at
     least that share of themselves in view (`_drop_hidden_rocks`, the seed's labelling: a
     dataset must know the shares). `overlays`: a folder for one PNG per photo to look at."""
-    photos = open_dataset(dataset)
+    photos = as_photo_dataset(dataset)
     if min_visible_fraction > 0 and not photos.has_visible_fraction:
         raise UsageError(f"{photos.name}: its annotations have no visible_fraction (the share of each rock in "
                          "view, written by `agg sim images` since 2026-12-20 afternoon): evaluate it without "

@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from agg_core.labelled_photos import BALL_LABEL, PhotoDataset, sim_dataset
+from agg_core.labelled_photos import BALL_LABEL, PhotoDataset, as_photo_dataset
 from agg_core.training import checkpoint_path_for, run_epochs, warmup_then_drop
 
 __all__ = ["ARCHITECTURES", "StockpileCrops", "TrainConfig", "train"]
@@ -45,10 +45,6 @@ class TrainConfig:
     inference_scale: bool = False
 
 
-def _as_dataset(source) -> PhotoDataset:
-    return source if isinstance(source, PhotoDataset) else sim_dataset(Path(source))
-
-
 class StockpileCrops(torch.utils.data.Dataset):
     """Augmented (RGB uint8, instance labels: rocks 1-999, the ball 1000) crops of the photos
     of one or more datasets: `agg sim images` folders (several runs with other seeds bring
@@ -59,7 +55,7 @@ class StockpileCrops(torch.utils.data.Dataset):
     def __init__(self, sources, config: TrainConfig, *, working_size=None):
         sources = [sources] if isinstance(sources, (str, Path, PhotoDataset)) else list(sources)
         self.images = []               # (dataset, index), in the order the sources are given
-        for dataset in map(_as_dataset, sources):
+        for dataset in map(as_photo_dataset, sources):
             self.images += [(dataset, index) for index in range(len(dataset))]
         self.images = self.images[: config.limit_images]
         if not self.images:
