@@ -82,6 +82,9 @@ demo-bag: setup
 bags: setup
 	@$(AGG) sim bags --out bags
 
+docs: setup
+	@$(AGG) docs
+
 docs-renders: setup
 	@$(PY) tools/make_docs_renders.py
 

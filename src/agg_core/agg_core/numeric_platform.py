@@ -114,4 +114,4 @@ def dataset_origin_note(folder: str | os.PathLike) -> str | None:
     if not reasons:
         return None
     return ("note: " + "; ".join(reasons) + ". The same seed may give another copy now (`agg sim` caps numpy at AVX2 "
-            "so that every machine makes the same one): regenerate it to compare figures with the README")
+            "so that every machine makes the same one): regenerate it to compare figures with docs/results.md")

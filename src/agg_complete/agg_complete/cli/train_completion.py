@@ -1,7 +1,7 @@
 """Train the completion SnowflakeNet on an `agg sim pairs` dataset (its train split).
 Checkpoints every epoch to OUT.ckpt and resumes from it when run again; the final float16
 weights go to OUT with the settings and the loss history. The committed weights' exact
-command is in the README.
+command is in docs/training.md.
 """
 
 from __future__ import annotations

@@ -59,38 +59,25 @@ class StockpileConfig:
     min_points: int = 30                 # fewer observed points carry no shape to complete
     volume_correction: str = "none"
     # instances the segmenter is less sure of are mostly two rocks merged or half a rock: their
-    # completions are reported but left out of the statistics, like low-SP ones. The ScoreNet
-    # predicts the instance's IoU; 0.9 chosen on the 9 validation piles (data/piles_val and
-    # data/piles_val2, `agg eval stockpile --min-instance-score 0 --json`, then by threshold):
-    # it keeps 412 of 752 SP-accepted rocks and takes the volume MAPE from 35.8% to 19.0%
-    # (0.85: 582 rocks, 24.3%; 0.95: 74 rocks, 17.1%)
+    # completions are reported but left out of the statistics, like low-SP ones (the ScoreNet
+    # predicts the instance's IoU)
     min_instance_score: float = 0.9
-    # drop statistical outliers of each partial before completing it (stray points of a
-    # neighbour stretch the partial's normalisation radius and inflate the completed rock).
-    # On by default: on the validation piles (`agg eval stockpile --dataset data/piles_val
-    # [--no-clean-partial]`, the committed weights) volume MAPE 9.4% with it, 16.3% without
+    # drop statistical outliers of each partial before completing it: stray points of a
+    # neighbour stretch the partial's normalisation radius and inflate the completed rock
     clean_partial: bool = True
-    # how far out a point must lie to be dropped (sigmas of the mean neighbour distance). 2
-    # also drops the sparse flanks a scan sees at grazing angles, and with them the rock's
-    # height: on the validation piles (the committed weights, 146 rocks) 2 gave shortest
-    # dimension MAPE 13.2%, 3D FER 16.9%, volume 7.0%; 3 gave 9.1 / 12.4 / 8.2%; 4 6.8 / 9.7 /
-    # 12.0% (volume +10%: the neighbours' strays come back)
+    # how far out a point must lie to be dropped (sigmas of the mean neighbour distance); too
+    # low also drops the sparse flanks a scan sees at grazing angles, and with them the height
     partial_std_ratio: float = 3.0
     # each (cleaned) partial's points moved onto the plane of this many neighbours before it
-    # is completed and measured (projected_to_local_planes; 0: off, the analysis' default: how
-    # much to smooth depends on the sensor's noise, so each rig's graph sets it (README).
-    # graphs/uav_stockpile.yaml: 40, for the depth noise of stereo clouds. graphs/
-    # lidar_stockpile.yaml: 10; on the LiDAR validation piles (data/piles_val, 146 accepted
-    # rocks; data/piles_val2, 287) ESD MAPE 2.7 -> 2.1% and 3.4 -> 2.9%, volume 8.2 -> 6.1%
-    # and 10.7 -> 8.7%, 3D FER 12.4 -> 13.1% and 11.7 -> 11.5%, surface area 5.3 -> 8.3% and
-    # 6.3 -> 9.1%; 20 and 40 shaved real relief (volume MPE +4.5 -> -4.7 and -7.8%)
+    # is completed and measured (projected_to_local_planes; 0: off). How much to smooth
+    # depends on the sensor's noise, so each rig's graph sets it (LiDAR 10, stereo 40)
     smooth_partial_neighbours: int = 0
     # a rock that enters the statistics (its SP and score pass) is completed from this many
     # turns of its partial about the vertical, united (ShapeCompleter.complete); the others,
     # reported only, from one, which keeps a 200k-point pile within the time budget
     completion_views: int = 4
     # the observed (cleaned) points join the completed ones in the measured hull
-    # (measure_completed); chosen on the validation piles and the training pairs (README)
+    # (measure_completed): the network's output is a smoothed guess where points were seen
     hull_with_observed: bool = True
     # the completed cloud's stray points (the point deconvolution's scatter) are dropped
     # beyond this many sigmas before the hull is measured (measure_completed)

@@ -1,4 +1,4 @@
-"""`agg eval WHAT ...`: evaluation commands that print the figures the README reports.
+"""`agg eval WHAT ...`: evaluation commands that print the figures docs/results.md reports.
 
 Each package contributes its evaluations through the `agg.eval` entry point group, one
 module per evaluation with HELP, add_arguments(parser) and run(args) -> int, e.g.

@@ -14,7 +14,7 @@ import sys
 from agg_core.errors import AggError, ExitCode
 from agg_core.numeric_platform import pin_portable_simd
 
-VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report")
+VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report", "docs")
 
 #: Commands whose output must be the same bytes on every machine for a seed: the generators
 #: (`agg sim`), which write the data and its truth once. numpy's loops are capped at AVX2 for
@@ -39,11 +39,11 @@ def _plugin_verbs() -> list:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agg_core.cli import bag, diagnostics, echo, evaluate, launch, play, record, report, topic, train
+    from agg_core.cli import bag, diagnostics, docs, echo, evaluate, launch, play, record, report, topic, train
 
     parser = argparse.ArgumentParser(prog="agg", description="Aggregate imaging graph: bags, topics, launch.")
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, report,
+    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, report, docs,
                    *_plugin_verbs()):
         name = getattr(module, "VERB", module.__name__.rsplit(".", 1)[1])
         sub = verbs.add_parser(name, help=module.HELP, description=module.__doc__,

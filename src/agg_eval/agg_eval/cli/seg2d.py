@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-visible-fraction", type=float, default=0.0, metavar="F",
                         help="truth: only rocks with at least this share of themselves in view, as the seed's "
                         "labelling leaves out highly occluded ones (a prediction of a left-out rock is ignored; "
-                        "0, the default: every rock of 30 px and up; the README reports 1/3 beside it)")
+                        "0, the default: every rock of 30 px and up; docs/results.md reports 1/3 beside it)")
     parser.add_argument("--runtime", choices=RUNTIMES, default="auto", help="unet: how the "
                         "network runs (auto: ONNX Runtime on a CPU when installed, else torch; the node's runtime)")
 

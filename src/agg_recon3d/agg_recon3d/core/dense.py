@@ -43,10 +43,8 @@ class DenseConfig:
     min_consistent_views: int = 2        # other views that must agree with a point
     depth_tolerance: float = 0.005       # relative depth agreement for consistency
     max_disparities: int = 384           # cap of the SGBM search range (px at `scale`)
-    # fused point = mean of the agreeing views' points: more accurate, less complete. On the
-    # simulated orbits (`agg eval recon --dataset data/orbits_test [--dense-average]`) surface
-    # error median / p95 3.67 / 11.1 -> 3.35 / 10.0 mm but completeness at 5 mm 82.9 -> 62.9%
-    # (each view's scatter also reaches true surface that the mean misses); through the stockpile
+    # fused point = mean of the agreeing views' points: more accurate, less complete (each
+    # view's scatter also reaches true surface that the mean misses); through the stockpile
     # chain the thinner rock surfaces give better sizes (graphs/uav_stockpile.yaml turns it on)
     average_consistent: bool = False
     voxel: float = 0.0                   # output thinning edge in pose units (0: none)

@@ -1,7 +1,7 @@
 """Train the stockpile PointGroup on `agg sim piles` datasets (give --dataset once per folder,
 e.g. one RR3, one RR4 and one mix folder). Checkpoints every epoch to OUT.ckpt and resumes
 from it when run again; the final float16 weights go to OUT with the settings and the loss
-history. The committed weights' exact command is in the README.
+history. The committed weights' exact command is in docs/training.md.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ __all__ = ["PointGroupConfig", "PointGroupNet", "PointGroupSegmenter", "VoxelSce
            "settle_ground_contact"]
 
 #: settings of the network itself, kept in the weights file; the others only decode its
-#: output, their defaults are the values chosen on the validation piles (README)
+#: output, their defaults are the values chosen on the validation piles (docs/notebook.md)
 ARCHITECTURE_FIELDS = ("voxel_m", "widths", "score_widths")
 INPUT_FEATURES = 4          # 1, and where the voxel's points lie inside it (x, y, z in voxel units)
 
@@ -41,7 +41,7 @@ class PointGroupConfig:
     voxel_m: float = 0.015
     widths: tuple[int, ...] = (16, 32, 48, 64, 96)     # per U-Net level (voxels 1.5, 3, 6, 12, 24 cm)
     score_widths: tuple[int, ...] = (16, 32)
-    # decoding: defaults chosen on the validation piles (data/piles_val; README)
+    # decoding: defaults chosen on the validation piles (data/piles_val; docs/notebook.md)
     cluster_radius_m: float = 0.02                     # breadth-first clustering radius (P and Q)
     min_cluster_voxels: int = 8
     min_shifted_neighbours: int = 5                    # > 1: core points only grow Q clusters (DBSCAN)
@@ -63,11 +63,9 @@ class PointGroupConfig:
     # > 0: rock points within this many ground-noise sigmas of the plane go to the ground
     ground_band_sigmas: float = 3.0
     vote_neighbours: int = 4                           # > 0: a rock point outvoted by its nearest points takes their rock
-    # > 1: rock scores and offsets averaged over this many turns of the cloud about z; 3 chosen
-    # on the validation piles (`agg eval seg3d --set test_time_turns=N`, box completeness / IoU
-    # AP): piles_val 90.0 / 90.5 (2 turns) -> 90.3 / 91.0 (3) and 91.1 / 90.5 (4); piles_val2
-    # 92.2 / 88.1 -> 92.3 / 89.1 and 91.8 / 88.3. Turns of a third are not grid-aligned, so
-    # the voxels themselves differ from pass to pass
+    # > 1: rock scores and offsets averaged over this many turns of the cloud about z (chosen
+    # on the validation piles). Turns of a third are not grid-aligned, so the voxels themselves
+    # differ from pass to pass and each pass errs differently
     test_time_turns: int = 3
 
 

@@ -3,7 +3,7 @@ labelled photos: `agg sim images` datasets (--dataset), COCO files of real photo
 --category and a --split list), or both mixed in a stated share (--real-share). Checkpoints
 every epoch to OUT.ckpt and resumes from it when run again; the final float16 weights (under
 50 MB) go to OUT with the command's settings and the loss history (and, with --init, the stage
-before). The committed weights' exact commands are in the README (Stockpile photos).
+before). The committed weights' exact commands are in docs/training.md.
 """
 
 from __future__ import annotations

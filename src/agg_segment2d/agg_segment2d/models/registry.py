@@ -14,7 +14,7 @@ __all__ = ["DEFAULT_MODEL", "NAMED_WEIGHTS", "RUNTIMES", "SEGMENTERS", "default_
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 SEGMENTERS = ("unet", "maskrcnn", "watershed")
-DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg eval seg2d` (README)
+DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg eval seg2d` (docs/results.md)
 #: how the unet network runs at inference: auto = ONNX Runtime on a CPU when it is installed, else
 #: torch. Here, not in models.unet, so argument parsers can offer them without importing torch.
 RUNTIMES = ("auto", "torch", "onnxruntime")

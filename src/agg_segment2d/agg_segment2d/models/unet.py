@@ -41,28 +41,24 @@ class UNetConfig:
     widths: tuple[int, ...] = (16, 32, 64, 96, 128)   # per level; len - 1 downsamplings
     seed_h: float = 0.06            # centre seeds: maxima of the distance at least this prominent ...
     boundary_threshold: float = 0.5  # ... off pixels with a boundary probability above this (1: all)
-    # pixels whose foreground probability is above this are rock or ball; 0.5 on validation
-    # (1024 x 768: 0.3 / 0.4 / 0.6 / 0.7 gave precision 86.1 / 86.5 / 86.5 / 86.3% against 86.7%)
+    # pixels whose foreground probability is above this are rock or ball (chosen on the
+    # validation photos: docs/notebook.md)
     foreground_threshold: float = 0.5
     distance_smoothing_px: float = 0.0   # Gaussian sigma on the distance before seeding
     min_area_px: int = 12           # instances smaller than this are dropped (native pixels)
     # rocks whose mean foreground probability (their score) is below this are dropped: the
-    # doubtful slivers that drag the size distribution down. 0.8 on validation (1024 x 768: median
-    # ESD error 5.8 -> 4.1%, completeness 89.1 -> 89.0%; 640 x 480: 3.3 -> 3.3%, 89.6 -> 89.5%;
-    # 0.85 cost 0.3-0.5 points of completeness)
+    # doubtful slivers that drag the size distribution down (saved with the weights, chosen on
+    # each training's validation split)
     min_score: float = 0.8
     # photos whose short side is below this are enlarged to it for the network, whose outputs
     # are then averaged back to the photo's pixels and decoded there (0: never); larger photos
-    # are left as they are. 720 chosen on the validation split: at 640 x 480 the stage-4
-    # weights reached 88.7 / 83.7% with it against 86.7 / 81.9% without (README)
+    # are left as they are: the network sees rocks best at the size it was trained on (saved
+    # with the weights, chosen on each training's validation split)
     min_side_px: int = 720
     # photos whose short side is above this are shrunk to it for the network (0: never), its
     # outputs enlarged back and decoded at the photo's pixels: the network knows rocks at the
-    # scale of its training photos, and a 12 MP phone photo's rocks are several times larger.
-    # 1024 on the 2048 x 1536 validation photos (README, Large photos): against never, mask AP
-    # +3.5 and the median-size error 14.4 -> 8.3% (rocks a third in view or more: +4.5, 16.0 ->
-    # 10.6%) for completeness -0.9 / +0.1 and precision -0.3 / -0.3 points; 1024 x 768 and
-    # smaller photos are left as they are
+    # scale of its training photos, and a 12 MP phone photo's rocks are several times larger;
+    # 1024 x 768 and smaller photos are left as they are
     shrink_side_px: int = 1024
 
 
@@ -370,8 +366,8 @@ class UNetSegmenter:
         if self.flip_average:
             outputs = (outputs + self._network_outputs(rgb[:, ::-1])[:, :, ::-1]) / 2
         if scaled:
-            # decoded at the photo's own pixels: on validation this beat decoding at the working
-            # size and shrinking the labels (88.7 / 83.7% against 87.1 / 80.5%, min side 720)
+            # decoded at the photo's own pixels (better on validation than decoding at the working
+            # size and shrinking the labels: boundaries keep the photo's resolution)
             # (enlarged back bilinearly: OpenCV's INTER_AREA magnifies like nearest neighbour)
             outputs = np.stack([cv2.resize(channel, (width, height),
                                            interpolation=cv2.INTER_LINEAR if shrunk else cv2.INTER_AREA)

@@ -81,15 +81,16 @@ class Stockpile2DParameters:
 _DESCRIPTIONS = {
     "camera": "topics are <camera>/image_raw and <camera>/camera_info",
     "model": f"segmenter: {', '.join(SEGMENTERS)}",
-    "weights": "weights file of the model (empty: the committed weights)",
+    "weights": "weights of the model: empty, the committed default; unet_synthetic, the synthetic-only U-Net; "
+               "or a file",
     "score_threshold": "maskrcnn: confidence kept (seed: 0.7)",
     "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles",
     "min_side_px": "unet: images with a shorter side are enlarged to it for the network (-1: the weights' "
-                   "setting, 720 for the committed ones; 0: never)",
+                   "setting: 375 for the committed default, 720 for unet_synthetic; 0: never)",
     "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
                       "their own size (-1: the weights' setting, 1024 for the committed ones; 0: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (-1: the weights' "
-                 "setting, 0.8 for the committed ones)",
+                 "setting: 0.7 for the committed default, 0.8 for unet_synthetic)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
     "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "
