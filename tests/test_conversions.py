@@ -129,6 +129,24 @@ def test_camera_info_round_trip_and_zero_focal_length():
         camera_info_to_intrinsics(CameraInfo(width=640, height=480))
 
 
+def test_a_camera_info_opencv_could_not_use_is_refused_naming_the_field():
+    intrinsics = CameraIntrinsics(640, 480, np.array([[500.0, 0, 320], [0, 510.0, 240], [0, 0, 1]]),
+                                  np.zeros(5), "plumb_bob")
+    for coefficients in (3, 100):
+        message = intrinsics_to_camera_info(intrinsics)
+        message.d = [0.01] * coefficients
+        with pytest.raises(ConversionError, match=f"distortion D has {coefficients} coefficients"):
+            camera_info_to_intrinsics(message)
+    message = intrinsics_to_camera_info(intrinsics)
+    message.d = [0.1, float("nan"), 0.0, 0.0, 0.0]
+    with pytest.raises(ConversionError, match="non-finite"):
+        camera_info_to_intrinsics(message)
+    for coefficients in (0, 4, 5, 8, 12, 14):                     # every model OpenCV has
+        message = intrinsics_to_camera_info(intrinsics)
+        message.d = [0.0] * coefficients
+        assert len(camera_info_to_intrinsics(message).distortion) == coefficients
+
+
 _ENCODINGS = st.sampled_from(["rgb8", "mono8", "mono16", "32FC1", "bgra8"])
 
 

@@ -115,6 +115,28 @@ def test_run_gradation_accumulates_photos():
     assert summary.count == 3 and summary.std == pytest.approx(0, abs=1e-12)
 
 
+def test_a_photo_run_undistorts_with_its_camera_and_accumulates_the_run():
+    from types import SimpleNamespace
+
+    from agg_segment2d.core.stockpile_photo import PhotoRun
+
+    rgb, instances = _photo()
+    run = PhotoRun(FixedSegmenter(instances))
+    plain = run.analyse(rgb)
+    assert plain.notes == [] and plain.run_gradations["equivalent_diameter_m"].sample_size == 1
+    assert plain.labels.dtype == np.uint16 and plain.overlay.shape == rgb.shape
+    k = np.array([[400.0, 0, 200], [0, 400.0, 150], [0, 0, 1]])
+    barrel = SimpleNamespace(width=400, height=300, k=k, distortion=np.array([-0.3, 0.0, 0.0, 0.0, 0.0]))
+    undistorted = run.analyse(rgb, barrel)
+    assert not np.array_equal(undistorted.rgb, rgb)                     # the lens undone before measuring
+    assert undistorted.run_gradations["equivalent_diameter_m"].sample_size == 2
+    other_size = SimpleNamespace(width=640, height=480, k=k, distortion=barrel.distortion)
+    assert np.array_equal(run.analyse(rgb, other_size).rgb, rgb)       # another camera's: not applied
+    bare, bare_instances = _photo(ball=False)
+    no_ball = PhotoRun(FixedSegmenter(bare_instances)).analyse(bare)
+    assert no_ball.run_gradations == {} and "no calibration ball" in no_ball.notes[0]
+
+
 def test_instances_decode_back_from_perfect_unet_outputs():
     rng = np.random.default_rng(2)
     labels = np.zeros((200, 260), np.int32)

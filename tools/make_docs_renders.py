@@ -1,4 +1,4 @@
-"""Example renders of the synthetic world for the README (docs/world_*.png).
+"""Example renders of the synthetic world for the docs (docs/world_*.png).
 
     .venv/bin/python tools/make_docs_renders.py [--out docs] [--seed 0]
 """

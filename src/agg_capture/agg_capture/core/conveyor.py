@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from agg_core.rig import THREE_VIEW_AXES
+from agg_core.rig import CONVEYOR_BALL_DIAMETER_M, THREE_VIEW_AXES
 from scipy.spatial.transform import Rotation
 
 from agg_capture.core.particles import Particle
@@ -40,7 +40,7 @@ class ConveyorRig:
     elevation_deg: float = 1.5                                     # front and side look very slightly down
     angle_jitter_deg: float = 3.0                                  # off orthogonal (azimuth, elevation)
     backdrop_offset_m: float = 0.5                                 # boards behind the spot, front and side
-    ball_diameter_m: float = 0.0381                                # 1.5 in. white ball
+    ball_diameter_m: float = CONVEYOR_BALL_DIAMETER_M              # 1.5 in. white ball
 
     def cameras(self, rng: np.random.Generator) -> list[Camera]:
         """Top, front, side. Each is off its nominal direction by about angle_jitter_deg in

@@ -26,6 +26,7 @@ import numpy as np
 import open3d as o3d
 from agg_core.jsonio import dump_json
 from agg_core.numeric_platform import numeric_platform
+from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
 from pycocotools import mask as coco_mask
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
@@ -370,7 +371,7 @@ class OrbitCapture:
                 "markers": {"red_m": tops[0], "blue_m": tops[1], "yellow_m": tops[2], "edge_m": self.markers.size_m,
                             "blue_red_m": float(np.linalg.norm(tops[1] - tops[0])),
                             "blue_yellow_m": float(np.linalg.norm(tops[1] - tops[2]))},
-                "calibration_ball": {"diameter_m": 2.25 * 0.0254}}
+                "calibration_ball": {"diameter_m": STOCKPILE_BALL_DIAMETER_M}}
 
 
 def orbit_capture(seed: int, *, images: int = 24, width: int = 1024, height: int = 768,

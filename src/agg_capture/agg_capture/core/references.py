@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from agg_core.units import INCH_M
+from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
 
 __all__ = ["BALL_LABEL", "BLOCK_LABELS", "TURNTABLE_COLOURS", "TURNTABLE_LABELS", "ScaleReference", "calibration_ball",
            "marker_blocks", "turntable_labels"]
@@ -36,7 +36,7 @@ class ScaleReference:
     marker_points: np.ndarray       # (K, 3) m: ball centre, or the blocks' top-cross centres
 
 
-def calibration_ball(centre, *, diameter_m: float = 2.25 * INCH_M, colour: str = "blue") -> ScaleReference:
+def calibration_ball(centre, *, diameter_m: float = STOCKPILE_BALL_DIAMETER_M, colour: str = "blue") -> ScaleReference:
     sphere = o3d.geometry.TriangleMesh.create_sphere(radius=diameter_m / 2, resolution=30)
     sphere.translate(np.asarray(centre, float))
     albedo = BLUE if colour == "blue" else WHITE

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
 from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image, pack_rgb
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
@@ -82,7 +83,7 @@ def stockpile_photos(seed: int, *, path: str = "handheld", width: int = 640, hei
     markers = pile_markers(scene)
     recording = RigRecording(truth={"rig": path, "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
                                     "instances": pile_truth(scene), "images": [],
-                                    "calibration_ball": {"diameter_m": 0.05715, "label": 1000},
+                                    "calibration_ball": {"diameter_m": STOCKPILE_BALL_DIAMETER_M, "label": 1000},
                                     "marker_blocks": {"edge_m": markers.size_m, "top_centres_m": markers.marker_points.tolist(),
                                                       "labels": [1001, 1002, 1003]}})
     for index, (camera, output) in enumerate(zip(cameras, outputs)):

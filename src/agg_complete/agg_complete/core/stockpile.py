@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from agg_core.gradation import STANDARD_BINS, Gradation, MetricSummary, gradation, summarise_metric
 from agg_core.morphology3d import Morphology3D, MorphologyError
+from agg_core.pointsampling import farthest_point_indices
 from agg_core.units import WATER_DENSITY_KG_M3
 
 from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed, projected_to_local_planes, without_stray_points
@@ -82,8 +83,14 @@ class StockpileConfig:
     # the completed cloud's stray points (the point deconvolution's scatter) are dropped
     # beyond this many sigmas before the hull is measured (measure_completed)
     completed_std_ratio: float = STRAY_STD_RATIO
+    # larger instances are thinned (farthest points) before anything else: the shape
+    # percentage and the completion need the shape, not every point of a dense scan
+    max_points_per_rock: int = 200_000
 
     def __post_init__(self) -> None:
+        if self.sp_directions < 10 or self.min_points < 10 or self.max_points_per_rock < self.min_points:
+            raise ValueError(f"sp_directions {self.sp_directions} and min_points {self.min_points} must be >= 10, "
+                             f"max_points_per_rock {self.max_points_per_rock} >= min_points")
         if not 1 <= self.completion_views <= 16:
             raise ValueError(f"completion_views {self.completion_views}: must lie in [1, 16]")
         if self.smooth_partial_neighbours != 0 and not 3 <= self.smooth_partial_neighbours <= 1000:
@@ -126,6 +133,7 @@ class StockpileAnalysis:
     summaries: dict[str, MetricSummary] = field(default_factory=dict)
     correction: tuple[str, float, str] = ("none", 1.0, "no correction")
     sp_threshold: float = DEFAULT_SP_THRESHOLD
+    density_kg_m3: float = 2.65 * WATER_DENSITY_KG_M3
 
     @property
     def accepted(self) -> list[CompletedRock]:
@@ -161,17 +169,21 @@ def _prepared_partial(points: np.ndarray, config: StockpileConfig) -> np.ndarray
 
 
 def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config: StockpileConfig = StockpileConfig(),
-                      *, scores: dict[int, float] | None = None) -> StockpileAnalysis:
+                      *, scores: dict[int, float] | None = None,
+                      unreadable: dict[int, str] | None = None) -> StockpileAnalysis:
     """instances: (id, (N, 3) points in m); scores: the segmenter's confidence per id (absent:
-    1). Rocks that cannot be completed keep a diagnostic; the rest of the pile is analysed
-    all the same. A rock is accepted when SP >= sp_threshold and its score >=
-    min_instance_score."""
+    1); unreadable: instances whose points could not be read, with the reason (reported as
+    diagnosed rocks, counted as left out). Rocks that cannot be completed keep a diagnostic;
+    the rest of the pile is analysed all the same. A rock is accepted when SP >= sp_threshold
+    and its score >= min_instance_score."""
     scores = scores or {}
     correction = volume_correction_factor(config.volume_correction)
     rocks, to_complete = [], []
     for instance_id, points in instances:
         points = np.asarray(points, np.float64).reshape(-1, 3)
         points = points[np.isfinite(points).all(axis=1)]
+        if len(points) > config.max_points_per_rock:
+            points = points[farthest_point_indices(points, config.max_points_per_rock)]
         rock = CompletedRock(int(instance_id), points, float("nan"), float(scores.get(int(instance_id), 1.0)))
         rocks.append(rock)
         if len(points) < config.min_points:
@@ -196,7 +208,11 @@ def analyse_instances(instances: list[tuple[int, np.ndarray]], completer, config
         rock.corrected_volume_m3 = rock.morphology.volume_m3 * correction[1]
         rock.corrected_mass_kg = rock.corrected_volume_m3 * config.density_kg_m3
         rock.accepted = _passes_filters(rock, config)
-    analysis = StockpileAnalysis(rocks, correction=correction, sp_threshold=config.sp_threshold)
+    for instance_id, reason in (unreadable or {}).items():
+        rocks.append(CompletedRock(int(instance_id), np.zeros((0, 3)), float("nan"),
+                                   float(scores.get(int(instance_id), 1.0)), diagnostic=reason))
+    analysis = StockpileAnalysis(rocks, correction=correction, sp_threshold=config.sp_threshold,
+                                 density_kg_m3=config.density_kg_m3)
     analysis.gradations, analysis.summaries = stockpile_gradations(rocks, config, correction[1])
     return analysis
 

@@ -356,7 +356,14 @@ class CameraIntrinsics:
         return float(self.k[1, 2])
 
 
+#: distortion vectors OpenCV's undistortion takes: k1 k2 p1 p2 [k3 [k4 k5 k6 [s1-s4 [tx ty]]]]
+_DISTORTION_LENGTHS = (0, 4, 5, 8, 12, 14)
+
+
 def camera_info_to_intrinsics(msg: CameraInfo) -> CameraIntrinsics:
+    """A CameraInfo's intrinsics, validated: a message OpenCV could not use (non-finite or
+    non-positive focal length, zero size, a distortion vector of a length no model has, or
+    non-finite) is a ConversionError naming the field, before anything applies it."""
     k = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
     if not np.isfinite(k).all():
         raise ConversionError("camera matrix K has non-finite entries")
@@ -364,9 +371,14 @@ def camera_info_to_intrinsics(msg: CameraInfo) -> CameraIntrinsics:
         raise ConversionError(f"focal length must be positive (fx={k[0, 0]}, fy={k[1, 1]})")
     if msg.width == 0 or msg.height == 0:
         raise ConversionError(f"camera info has zero size ({msg.width}x{msg.height})")
+    distortion = np.asarray(msg.d, dtype=np.float64)
+    if len(distortion) not in _DISTORTION_LENGTHS:
+        raise ConversionError(f"distortion D has {len(distortion)} coefficients: OpenCV's models take "
+                              f"{', '.join(str(n) for n in _DISTORTION_LENGTHS[1:])} (or none)")
+    if not np.isfinite(distortion).all():
+        raise ConversionError("distortion D has non-finite coefficients")
     return CameraIntrinsics(width=int(msg.width), height=int(msg.height), k=k,
-                            distortion=np.asarray(msg.d, dtype=np.float64),
-                            distortion_model=msg.distortion_model or "plumb_bob")
+                            distortion=distortion, distortion_model=msg.distortion_model or "plumb_bob")
 
 
 def intrinsics_to_camera_info(intrinsics: CameraIntrinsics, header: Header | None = None) -> CameraInfo:

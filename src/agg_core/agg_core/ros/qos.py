@@ -21,6 +21,7 @@ __all__ = [
     "SENSOR_QOS",
     "qos_from_dict",
     "qos_to_dict",
+    "sensor_input_qos",
     "subscription_qos_for",
 ]
 
@@ -30,6 +31,15 @@ SENSOR_QOS = QoSProfile(depth=5, history=qos_profile_sensor_data.history,
                         durability=qos_profile_sensor_data.durability)
 #: Per-frame results: reliable, depth 10.
 RESULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Inputs from other nodes of a graph are RESULT_QOS; sensor inputs take sensor_input_qos.
+
+
+def sensor_input_qos(best_effort: bool, depth: int = 10) -> QoSProfile:
+    """A node's subscription to a sensor stream: best effort (SENSOR_QOS, as most drivers
+    publish) when asked, else reliable with this keep-last depth."""
+    return SENSOR_QOS if best_effort else QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
 #: One-shot products (reports, models): reliable and latched for late joiners.
 ONE_SHOT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)

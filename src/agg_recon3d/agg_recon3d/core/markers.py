@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from agg_core.rig import MARKER_BLUE_RED_M, MARKER_HEIGHT_M
 
 from agg_recon3d.core.sfm import SfmResult
 
@@ -39,9 +40,9 @@ LAYOUTS = ("field", "turntable")
 @dataclass(frozen=True)
 class MarkerConfig:
     layout: str = "field"                # field: three crossed blocks; turntable: four corner labels
-    blue_red_m: float = 1.6              # field: measured distances between the cross centres
-    blue_yellow_m: float = 1.6 * np.sqrt(2)
-    marker_height_m: float = 0.10        # field: cross above the ground (block edge)
+    blue_red_m: float = MARKER_BLUE_RED_M        # field: measured distances between the cross centres
+    blue_yellow_m: float = MARKER_BLUE_RED_M * np.sqrt(2)
+    marker_height_m: float = MARKER_HEIGHT_M     # field: cross above the ground (block edge)
     turntable_side_m: float = 0.25       # turntable: measured side of the labels' square
     min_saturation: int = 130            # of 255
     min_value: int = 50

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.cloudprep import remove_ground, thin_to_density
+from agg_core.rig import MARKER_BLUE_RED_M, MARKER_HEIGHT_M, STOCKPILE_BALL_DIAMETER_M
 
 from agg_recon3d.core.dense import DenseConfig, colmap_has_cuda, dense_colmap, dense_cpu
 from agg_recon3d.core.markers import (
@@ -42,7 +43,7 @@ class ReconstructionConfig:
     scale_reference: str = "markers"     # markers | ball | none
     dense_method: str = "auto"           # auto (COLMAP patch-match with CUDA, else CPU) | cpu | colmap
     markers: MarkerConfig = MarkerConfig()
-    ball_diameter_m: float = 2.25 * 0.0254
+    ball_diameter_m: float = STOCKPILE_BALL_DIAMETER_M
     voxel_m: float = 0.002               # fused points merged per voxel of this edge (m)
     remove_ground: bool = False
     ground_distance_m: float = 0.01      # RANSAC inlier distance of the ground plane
@@ -66,11 +67,11 @@ class ReconstructionParameters:
     settings the same way."""
     scale_reference: str = "markers"
     marker_layout: str = "field"
-    blue_red_m: float = 1.6
+    blue_red_m: float = MARKER_BLUE_RED_M
     blue_yellow_m: float = 2.2627
-    marker_height_m: float = 0.10
+    marker_height_m: float = MARKER_HEIGHT_M
     turntable_side_m: float = 0.25
-    ball_diameter_m: float = 0.05715
+    ball_diameter_m: float = STOCKPILE_BALL_DIAMETER_M
     matching: str = "auto"
     max_image_size: int = 1600
     sfm_threads: int = -1             # -1: every core; 1: the same poses every run (COLMAP's threads race)

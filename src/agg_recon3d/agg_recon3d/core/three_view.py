@@ -28,7 +28,7 @@ import skimage.measure
 from agg_core.errors import AggError
 from agg_core.morphology2d import Morphology2D, morphology_of_mask
 from agg_core.morphology3d import Morphology3D, morphology_of_mesh
-from agg_core.rig import THREE_VIEW_AXES
+from agg_core.rig import CONVEYOR_BALL_DIAMETER_M, THREE_VIEW_AXES
 
 __all__ = ["BallCalibration", "Correction", "ThreeViewConfig", "ThreeViewError", "ThreeViewResult",
            "design_matrix", "reconstruct", "resolution_correction"]
@@ -49,7 +49,7 @@ class ThreeViewError(AggError, ValueError):
 
 @dataclass(frozen=True)
 class ThreeViewConfig:
-    ball_diameter_m: float = 0.0381                 # 1.5 in. white ball (seed ch. 4)
+    ball_diameter_m: float = CONVEYOR_BALL_DIAMETER_M   # 1.5 in. white ball (seed ch. 4)
     specific_gravity: float = 2.65
     systematic_correction: float = SYSTEMATIC_CORRECTION
     resolution_correction: bool = True

@@ -44,12 +44,11 @@ from agg_core.ros.convert import (
 from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
 from agg_core.ros.worker import BoundedWorker, WorkItem
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_srvs.srv import Trigger
@@ -153,7 +152,7 @@ class MultiviewReconstructionNode(Node):
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("multiview_worker", self._reconstruct, self.diagnostics, depth=1, policy="oldest",
                                     what="reconstruction", why_slow="a reconstruction is still running")
-        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        qos = sensor_input_qos(p.sensor_qos, depth=50)
         base = p.camera.rstrip("/")
         self.cloud_publisher = self.create_publisher(PointCloud2, "cloud", RESULT_QOS)
         self.poses_publisher = self.create_publisher(PoseArray, "camera_poses", RESULT_QOS)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from agg_core.errors import UsageError
+from agg_core.rig import CONVEYOR_BALL_DIAMETER_M
 from agg_core.ros.agg_convert import morphology2d_to_msg, morphology3d_to_msg
 from agg_core.ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
@@ -32,12 +33,11 @@ from agg_core.ros.convert import (
 from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
 from agg_core.ros.worker import BoundedWorker, WorkItem
 from agg_core.sync import StampPairer
 from agg_segment2d.core.colour import ColourSegmentationConfig
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from agg_msgs.msg import ParticleVolume, VolumeCorrection
@@ -49,7 +49,7 @@ from agg_recon3d.core.three_view_rig import ThreeViewRig, triplet_overlay
 class ThreeViewParameters:
     camera_prefix: str = ""                 # run the node in the rig's namespace (e.g. /conveyor)
     view_axes: tuple[str, ...] = ("top:+x,-y", "front:+x,-z", "side:+y,-z")
-    ball_diameter_m: float = 0.0381
+    ball_diameter_m: float = CONVEYOR_BALL_DIAMETER_M
     specific_gravity: float = 2.65
     systematic_correction: float = SYSTEMATIC_CORRECTION
     resolution_correction: bool = True
@@ -144,7 +144,7 @@ class ThreeViewNode(Node):
         # outputs first: whoever sees our subscriptions (a player) finds the outputs announced
         self.volume_publisher = self.create_publisher(ParticleVolume, "particle_volume", RESULT_QOS)
         self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
-        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = sensor_input_qos(p.sensor_qos)
         prefix = p.camera_prefix.rstrip("/")
         for view in view_axes:
             base = f"{prefix}/{view}" if prefix else view

@@ -28,11 +28,10 @@ from agg_core.ros.convert import (
 from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
 from agg_core.ros.worker import BoundedWorker, WorkItem
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2
 
@@ -91,7 +90,7 @@ class StockpileSeg3DNode(Node):
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_seg3d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="cloud", why_slow="segmenting is slower than the scans")
-        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = sensor_input_qos(p.sensor_qos)
         self.instances_publisher = self.create_publisher(Instance3DArray, "instances", RESULT_QOS)
         self.labelled_publisher = self.create_publisher(PointCloud2, "labelled_cloud", RESULT_QOS)
         # input last: whoever sees our subscription (a player) finds the outputs announced

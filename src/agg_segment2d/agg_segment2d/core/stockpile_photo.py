@@ -7,7 +7,7 @@ truncated."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -23,14 +23,15 @@ from agg_core.morphology2d import (
     enclosing_circle,
     morphology_of_mask,
 )
+from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
 
 from agg_segment2d.core.instances import BALL, Instances, InstanceSegmenter
 
-__all__ = ["BALL_DIAMETER_M", "BallDetection", "PhotoAnalysis", "PhotoConfig", "RockMeasurement", "RunGradation",
-           "Scale", "analyse_photo", "empty_gradations", "find_ball", "photo_gradations", "photo_summaries",
-           "photo_overlay", "rock_values", "touches_border"]
+__all__ = ["BALL_DIAMETER_M", "BallDetection", "PhotoAnalysis", "PhotoConfig", "PhotoResult", "PhotoRun",
+           "RockMeasurement", "RunGradation", "Scale", "analyse_photo", "empty_gradations", "find_ball",
+           "photo_gradations", "photo_summaries", "photo_overlay", "rock_values", "touches_border", "undistorted"]
 
-BALL_DIAMETER_M = 2.25 * 0.0254        # the seed's stockpile calibration ball, 2.25 in.
+BALL_DIAMETER_M = STOCKPILE_BALL_DIAMETER_M        # the seed's stockpile calibration ball
 
 SCALE_BALL, SCALE_PARAMETER, SCALE_CAMERA_DISTANCE, SCALE_NONE = "ball", "parameter", "camera_distance", "none"
 
@@ -235,6 +236,66 @@ def _summaries(values: dict[str, list[float]]) -> dict[str, MetricSummary]:
 def photo_summaries(analysis: PhotoAnalysis, *, exclude_border: bool, specific_gravity: float) -> dict[str, MetricSummary]:
     """D10 ... D90 of one photo's rocks (those its gradations count)."""
     return _summaries(rock_values(analysis.rocks, exclude_border=exclude_border, specific_gravity=specific_gravity))
+
+
+def undistorted(rgb: np.ndarray, camera) -> tuple[np.ndarray, float]:
+    """The photo with its lens distortion undone and the focal length (px) for a
+    camera-distance scale, when `camera` (k (3, 3), distortion, width, height: a validated
+    CameraIntrinsics) is of the photo's size; else the photo as it is and 0."""
+    if camera is None or (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
+        return rgb, 0.0
+    focal_px = float(np.sqrt(camera.k[0, 0] * camera.k[1, 1]))
+    if np.any(camera.distortion):
+        rgb = cv2.undistort(rgb, camera.k, camera.distortion)
+    return rgb, focal_px
+
+
+@dataclass
+class PhotoResult:
+    """Everything one photo of a run gives: its analysis, the photo as analysed (undistorted)
+    and its overlay, its own gradations' summaries, the run's gradations and summaries so far
+    (empty when the photo had no scale: nothing comparable was added), and what was odd."""
+    analysis: PhotoAnalysis
+    rgb: np.ndarray
+    overlay: np.ndarray
+    photo_summaries: dict[str, MetricSummary]
+    run_gradations: dict[str, Gradation]
+    run_summaries: dict[str, MetricSummary]
+    notes: list[str]
+
+    @property
+    def labels(self) -> np.ndarray:
+        """One instance id per pixel, as uint16 (0: none)."""
+        return np.minimum(self.analysis.instances.labels, 65535).astype(np.uint16)
+
+    @property
+    def size_note(self) -> str:
+        measured = [r for r in self.analysis.rocks if r.morphology is not None]
+        return (f"median ESD {np.median([r.morphology.equivalent_diameter_m for r in measured]) * 1000:.0f} mm"
+                if measured else "no sizes")
+
+
+class PhotoRun:
+    """A run of photos (a belt shift, a stockpile walk-around): each photo undistorted with
+    its camera, segmented and measured (analyse_photo), and added to the run's gradation."""
+
+    def __init__(self, segmenter: InstanceSegmenter, config: PhotoConfig = PhotoConfig()) -> None:
+        self.segmenter = segmenter
+        self.config = config
+        self.gradation = RunGradation()
+
+    def analyse(self, rgb: np.ndarray, camera=None) -> PhotoResult:
+        rgb, focal_px = undistorted(rgb, camera)
+        config = replace(self.config, focal_px=focal_px)
+        analysis = analyse_photo(rgb, self.segmenter, config)
+        notes = ([analysis.scale.detail] if analysis.scale.source != SCALE_BALL else []) + analysis.problems
+        options = {"exclude_border": config.exclude_border, "specific_gravity": config.specific_gravity}
+        run_gradations, run_summaries = {}, {}
+        if analysis.gradations:
+            self.gradation.add(analysis, **options)
+            run_gradations, run_summaries = dict(self.gradation.gradations), self.gradation.summaries()
+        return PhotoResult(analysis, rgb, photo_overlay(rgb, analysis), photo_summaries(analysis, **options),
+                           run_gradations, run_summaries, notes)
 
 
 #: outline colours: rocks cycle through these, rocks cut by the border are grey, the ball blue

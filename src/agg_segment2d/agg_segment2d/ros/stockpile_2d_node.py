@@ -17,14 +17,13 @@ scale_source "none" and a diagnostic; it never gets an invented scale.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import cv2
-import numpy as np
 from agg_core.errors import UsageError
-from agg_core.ros.agg_convert import gradation_to_msg, mask_to_msg, morphology2d_to_msg
+from agg_core.ros.agg_convert import gradation_to_msg, instances2d_to_msg
 from agg_core.ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
+    CameraIntrinsics,
     ConversionError,
     camera_info_to_intrinsics,
     image_to_rgb,
@@ -34,22 +33,13 @@ from agg_core.ros.convert import (
 from agg_core.ros.diagnostics import NodeDiagnostics
 from agg_core.ros.node import run_node
 from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, SENSOR_QOS
+from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
 from agg_core.ros.worker import BoundedWorker, WorkItem
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image, RegionOfInterest
+from sensor_msgs.msg import CameraInfo, Image
 
-from agg_msgs.msg import GradationReport, Instance2D, Instance2DArray
-from agg_segment2d.core.stockpile_photo import (
-    BALL_DIAMETER_M,
-    PhotoAnalysis,
-    PhotoConfig,
-    RunGradation,
-    analyse_photo,
-    photo_overlay,
-    photo_summaries,
-)
+from agg_msgs.msg import GradationReport, Instance2DArray
+from agg_segment2d.core.stockpile_photo import BALL_DIAMETER_M, PhotoConfig, PhotoRun
 from agg_segment2d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
 
@@ -132,12 +122,12 @@ class Stockpile2DNode(Node):
         self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
                                   specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
                                   scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
-        self.run_gradation = RunGradation()
-        self.camera_info: CameraInfo | None = None
+        self.run = PhotoRun(self.segmenter, self.config)
+        self.camera: CameraIntrinsics | None = None
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_2d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="image", why_slow="segmenting is slower than the camera")
-        qos = SENSOR_QOS if p.sensor_qos else QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = sensor_input_qos(p.sensor_qos)
         base = p.camera.rstrip("/")
         self.instances_publisher = self.create_publisher(Instance2DArray, "instances", RESULT_QOS)
         self.labels_publisher = self.create_publisher(Image, "labels", RESULT_QOS)
@@ -152,11 +142,10 @@ class Stockpile2DNode(Node):
 
     def on_camera_info(self, message: CameraInfo) -> None:
         try:
-            camera_info_to_intrinsics(message)
+            self.camera = camera_info_to_intrinsics(message)
         except ConversionError as error:
-            self.diagnostics.diagnose("camera_info", f"ignored: {error}", inputs=0)
-            return
-        self.camera_info = message
+            kept = "the last good one kept" if self.camera is not None else "none applied"
+            self.diagnostics.diagnose("camera_info", f"ignored ({kept}): {error}", inputs=0)
 
     def on_image(self, message: Image) -> None:
         self.diagnostics.count("received")
@@ -166,81 +155,33 @@ class Stockpile2DNode(Node):
         except ConversionError as error:
             self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
-        focal_px = 0.0
-        if self.camera_info is not None:
-            intrinsics = camera_info_to_intrinsics(self.camera_info)
-            if (intrinsics.width, intrinsics.height) == (rgb.shape[1], rgb.shape[0]):
-                focal_px = float(np.sqrt(intrinsics.k[0, 0] * intrinsics.k[1, 1]))
-                if np.any(intrinsics.distortion):
-                    rgb = cv2.undistort(rgb, intrinsics.k, intrinsics.distortion)
-        self.worker.submit(WorkItem((rgb, message.header, focal_px), stamp))
+        self.worker.submit(WorkItem((rgb, self.camera, message.header), stamp))
 
     def destroy_node(self) -> None:
         self.worker.stop()
         super().destroy_node()
 
     def _segment(self, item: WorkItem) -> None:
-        rgb, header, focal_px = item.payload
-        config = replace(self.config, focal_px=focal_px)
-        analysis = analyse_photo(rgb, self.segmenter, config)
+        rgb, camera, header = item.payload
+        result = self.run.analyse(rgb, camera)
         self.diagnostics.count("answered")
-        if analysis.scale.source != "ball":
-            self.diagnostics.diagnose("image_raw", f"image at {item.stamp_ns} ns: {analysis.scale.detail}",
-                                      inputs=0, stamp_ns=item.stamp_ns)
-        for problem in analysis.problems:
-            self.diagnostics.diagnose("image_raw", f"image at {item.stamp_ns} ns, {problem}", inputs=0)
-        self.instances_publisher.publish(self._instances_message(analysis, header, rgb.shape))
-        self.labels_publisher.publish(numpy_to_image(np.minimum(analysis.instances.labels, 65535).astype(np.uint16),
-                                                     "mono16", header))
-        self.overlay_publisher.publish(numpy_to_image(photo_overlay(rgb, analysis), "rgb8", header))
-        if analysis.gradations:
-            self.run_gradation.add(analysis, exclude_border=config.exclude_border,
-                                   specific_gravity=config.specific_gravity)
-            photo_summary = photo_summaries(analysis, exclude_border=config.exclude_border,
-                                            specific_gravity=config.specific_gravity)
-            for name, photo in analysis.gradations.items():
+        for note in result.notes:
+            self.diagnostics.diagnose("image_raw", f"image at {item.stamp_ns} ns: {note}", inputs=0,
+                                      stamp_ns=item.stamp_ns)
+        self.instances_publisher.publish(instances2d_to_msg(result.analysis, header,
+                                                            specific_gravity=self.config.specific_gravity))
+        self.labels_publisher.publish(numpy_to_image(result.labels, "mono16", header))
+        self.overlay_publisher.publish(numpy_to_image(result.overlay, "rgb8", header))
+        if result.run_gradations:
+            sample = self.parameters.sample_id
+            for name, photo in result.analysis.gradations.items():
                 self.image_gradation_publisher.publish(gradation_to_msg(
-                    photo, [photo_summary[name]], sample_id=f"{self.parameters.sample_id}/{item.stamp_ns}", header=header))
-            summaries = self.run_gradation.summaries()
-            for name, run in self.run_gradation.gradations.items():
-                self.gradation_publisher.publish(gradation_to_msg(run, [summaries[name]],
-                                                                  sample_id=self.parameters.sample_id, header=header))
-        measured = [r for r in analysis.rocks if r.morphology is not None]
-        size = (f"median ESD {np.median([r.morphology.equivalent_diameter_m for r in measured]) * 1000:.0f} mm"
-                if measured else "no sizes")
-        self.get_logger().info(f"image at {item.stamp_ns} ns: {len(analysis.rocks)} rocks, scale "
-                               f"{analysis.scale.source}, {size}")
-
-    def _instances_message(self, analysis: PhotoAnalysis, header, shape) -> Instance2DArray:
-        message = Instance2DArray(header=header, image_height=int(shape[0]), image_width=int(shape[1]))
-        message.scale_m_per_px = float(analysis.scale.m_per_px)
-        message.scale_source = analysis.scale.source
-        message.ball_diameter_px = float(analysis.ball.diameter_px) if analysis.ball is not None else 0.0
-        nan = float("nan")
-        for rock in analysis.rocks:
-            x, y, w, h = rock.bbox_xywh
-            instance = Instance2D(header=header, id=rock.instance, score=float(rock.score), label="rock",
-                                  bbox=RegionOfInterest(x_offset=x, y_offset=y, width=w, height=h),
-                                  touches_border=rock.touches_border)
-            instance.mask = mask_to_msg(rock.mask(analysis.instances.labels), shape=shape[:2],
-                                        offset=(rock.window[0].start, rock.window[1].start))
-            instance.morphology = morphology2d_to_msg(rock.morphology)
-            instance.morphology.scale_m_per_px = float(analysis.scale.m_per_px)
-            ellipsoid = rock.ellipsoid
-            instance.ellipsoid_volume_m3 = float(ellipsoid.volume_m3) if ellipsoid else nan
-            instance.estimated_mass_kg = float(ellipsoid.mass_kg(self.config.specific_gravity)) if ellipsoid else nan
-            instance.fer_3d_rejected = bool(ellipsoid.fer_rejected) if ellipsoid else False
-            message.instances.append(instance)
-        if analysis.ball is not None:
-            ys, xs = np.nonzero(analysis.ball.mask)
-            ball = Instance2D(header=header, id=len(analysis.rocks) + 1, score=1.0, label="calibration_ball",
-                              bbox=RegionOfInterest(x_offset=int(xs.min()), y_offset=int(ys.min()),
-                                                    width=int(np.ptp(xs) + 1), height=int(np.ptp(ys) + 1)))
-            ball.mask = mask_to_msg(analysis.ball.mask)
-            ball.morphology = morphology2d_to_msg(None)
-            ball.ellipsoid_volume_m3 = ball.estimated_mass_kg = nan
-            message.instances.append(ball)
-        return message
+                    photo, [result.photo_summaries[name]], sample_id=f"{sample}/{item.stamp_ns}", header=header))
+            for name, run in result.run_gradations.items():
+                self.gradation_publisher.publish(gradation_to_msg(run, [result.run_summaries[name]], sample_id=sample,
+                                                                  header=header))
+        self.get_logger().info(f"image at {item.stamp_ns} ns: {len(result.analysis.rocks)} rocks, scale "
+                               f"{result.analysis.scale.source}, {result.size_note}")
 
 
 def main(args=None) -> int:
