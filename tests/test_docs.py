@@ -51,3 +51,31 @@ def test_the_readme_is_an_entrance_not_a_notebook():
     assert len(text.splitlines()) <= 200
     # current figures only: dates belong to the results page, the changelog and the notebook
     assert len(re.findall(r"20\d\d-\d\d-\d\d", text)) <= 2
+
+
+def test_a_parameter_defaulting_to_none_is_declared_typed_and_unset():
+    """`X | None = None` fields are parameters of type X without a value: None end to end,
+    no sentinel such as -1; set, they are typed like any other."""
+    from dataclasses import dataclass
+
+    import rclpy
+    from agg_core.ros.params import declare_dataclass_parameters
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.node import Node
+
+    @dataclass(frozen=True)
+    class Settings:
+        side_px: int | None = None
+        floor: float | None = None
+        name: str = "run"
+
+    rclpy.init(args=["--ros-args", "-p", "floor:=0.7"])
+    try:
+        node = Node("declares_optional")
+        values = declare_dataclass_parameters(node, Settings, {"side_px": "a side"})
+        assert values == Settings(side_px=None, floor=0.7, name="run")
+        side, floor = node.describe_parameters(["side_px", "floor"])
+        assert (side.type, floor.type) == (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -63,10 +63,10 @@ def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     assert missing.returncode == 2 and "not an images dataset" in missing.stderr
     unet_only = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                 "--model", "watershed", "--flip-average"], capture_output=True, text=True, timeout=120)
-    assert unet_only.returncode == 2 and "--model unet only" in unet_only.stderr
+    assert unet_only.returncode == 2 and "flip_average applies to the unet model only" in unet_only.stderr
     score_floor = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                   "--model", "watershed", "--min-score", "0.5"], capture_output=True, text=True, timeout=120)
-    assert score_floor.returncode == 2 and "--min-score" in score_floor.stderr
+    assert score_floor.returncode == 2 and "min_score applies to the unet model only" in score_floor.stderr
     widen_alone = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--dataset", str(tmp_path),
                                   "--out", str(tmp_path / "w.pt"), "--widen", "24", "48", "96", "144", "192"],
                                  capture_output=True, text=True, timeout=120)

@@ -38,6 +38,8 @@ def _cell(text: object) -> str:
 
 
 def _default(value: object) -> str:
+    if value is None:
+        return "unset"
     if isinstance(value, str):
         return f"`{value}`" if value else '`""`'
     if isinstance(value, (list, tuple)):

@@ -116,9 +116,11 @@ def _read_interface(node: Node, entry, module_name: str, required: set[str]) -> 
     for descriptor in node.describe_parameters(names):
         # an empty array parameter is declared by type only: rclpy holds it uninitialised
         value = node.get_parameter_or(descriptor.name, None).value
-        default = "(required)" if descriptor.name in required else ([] if value is None else value)
-        interface.parameters.append(ParameterInfo(descriptor.name, _TYPE_NAMES.get(descriptor.type, "?"), default,
-                                                  descriptor.description))
+        kind = _TYPE_NAMES.get(descriptor.type, "?")
+        if value is None:
+            value = [] if kind.endswith("[]") else None             # None: declared without a value (unset)
+        default = "(required)" if descriptor.name in required else value
+        interface.parameters.append(ParameterInfo(descriptor.name, kind, default, descriptor.description))
     for endpoints in (interface.publishers, interface.subscriptions, interface.services):
         endpoints.sort(key=lambda e: e.name)
     return interface

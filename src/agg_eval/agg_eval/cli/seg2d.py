@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(found) or yellow (missed), predictions blue (matched) or red (matching no rock)")
     parser.add_argument("--weights", type=Path, help="unet/maskrcnn: weights from `agg train seg2d` "
                         "(default: the committed ones)")
-    parser.add_argument("--score-threshold", type=float, default=0.7, help="maskrcnn: confidence kept (seed: 0.7)")
+    parser.add_argument("--score-threshold", type=float, help="maskrcnn: confidence kept (default: the seed's 0.7)")
     parser.add_argument("--seed-h", type=float, help="unet: prominence of the distance maxima that seed rocks "
                         "(default: the weights' setting; tune it on a validation split, not the test split)")
     parser.add_argument("--min-score", type=float, help="unet: rocks with a lower mean foreground probability "
@@ -67,19 +67,11 @@ def run(args: argparse.Namespace) -> int:
     photos = coco[0] if coco else sim_dataset(args.dataset)
     if not 0.0 <= args.min_visible_fraction <= 1.0:
         raise UsageError(f"--min-visible-fraction {args.min_visible_fraction}: a share, from 0 to 1")
-    if (args.seed_h is not None or args.min_score is not None or args.min_side_px is not None
-            or args.shrink_side_px is not None or args.flip_average
-            or args.runtime != "auto") and args.model != "unet":
-        raise UsageError("--seed-h, --min-score, --min-side-px, --shrink-side-px, --flip-average and --runtime apply to "
-                         "--model unet only")
+    # each option belongs to its model (agg_segment2d.models.registry); one given to another is refused there
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
                                min_side_px=args.min_side_px, shrink_side_px=args.shrink_side_px,
-                               min_score=args.min_score, flip_average=args.flip_average,
+                               min_score=args.min_score, seed_h=args.seed_h, flip_average=args.flip_average,
                                runtime=args.runtime)
-    if args.seed_h is not None:
-        from dataclasses import replace
-
-        segmenter.config = replace(segmenter.config, seed_h=args.seed_h)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(photos, segmenter, limit=args.limit, min_visible_fraction=args.min_visible_fraction,
                                   overlays=args.overlays, progress=bar.update)

@@ -50,6 +50,15 @@ class PhotoConfig:
     distance_m: float = 0.0
     min_ball_roundness: float = 0.8     # ball area / its enclosing circle's area
 
+    def __post_init__(self) -> None:
+        for name in ("ball_diameter_m", "specific_gravity"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)}: must be positive")
+        if not self.fer_3d >= 1:
+            raise ValueError(f"fer_3d={self.fer_3d}: must be at least 1 (c/a with c >= a)")
+        if self.scale_m_per_px < 0 or self.distance_m < 0 or self.focal_px < 0:
+            raise ValueError("scale_m_per_px, distance_m and focal_px must not be negative")
+
 
 @dataclass(frozen=True)
 class BallDetection:

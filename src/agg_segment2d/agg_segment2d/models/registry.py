@@ -3,17 +3,18 @@ for the node, `agg eval seg2d` and the benchmarks to build them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from agg_core.errors import UsageError
 
 from agg_segment2d.core.instances import InstanceSegmenter
 
-__all__ = ["DEFAULT_MODEL", "NAMED_WEIGHTS", "RUNTIMES", "SEGMENTERS", "default_weights", "make_segmenter",
-           "resolve_weights"]
+__all__ = ["DEFAULT_MODEL", "MODELS", "NAMED_WEIGHTS", "RUNTIMES", "SEGMENTERS", "MaskRCNNOptions", "UNetOptions",
+           "WatershedOptions", "default_weights", "make_segmenter", "resolve_weights"]
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
-SEGMENTERS = ("unet", "maskrcnn", "watershed")
 DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg eval seg2d` (docs/results.md)
 #: how the unet network runs at inference: auto = ONNX Runtime on a CPU when it is installed, else
 #: torch. Here, not in models.unet, so argument parsers can offer them without importing torch.
@@ -37,61 +38,109 @@ def resolve_weights(model: str, weights: str | Path | None) -> Path | None:
     return Path(weights)
 
 
-def make_segmenter(model: str, weights: str | Path | None = None, *, score_threshold: float = 0.7,
-                   tile_px: int = 768, min_side_px: int | None = None, shrink_side_px: int | None = None,
-                   min_score: float | None = None,
-                   flip_average: bool = False, runtime: str = "auto") -> InstanceSegmenter:
-    """`weights` empty: the committed file for the model; a name of NAMED_WEIGHTS: that
-    committed alternative. `min_side_px` (unet): the short side
-    smaller photos are enlarged to for the network, None: the weights' own setting.
-    `shrink_side_px` (unet): the short side larger photos are shrunk to, None: the weights' own
-    setting (1024 for the committed ones; 0: never). `min_score` (unet): rocks scored lower are
-    dropped, None: the weights' own setting (0.8).
-    `flip_average` (unet): the network's outputs averaged with those of the mirrored photo.
-    `runtime` (unet): auto (ONNX Runtime on a CPU when installed), torch or onnxruntime."""
-    if model not in SEGMENTERS:
-        raise UsageError(f"model {model!r}: choose {', '.join(SEGMENTERS)}")
-    if flip_average and model != "unet":
-        raise UsageError(f"flip_average applies to the unet model only, not {model}")
-    if runtime not in RUNTIMES:
-        raise UsageError(f"runtime {runtime!r}: choose {', '.join(RUNTIMES)}")
-    if min_score is not None and model != "unet":
-        raise UsageError(f"min_score applies to the unet model only; {model} has score_threshold (maskrcnn) or none")
-    for name, value in (("min_side_px", min_side_px), ("shrink_side_px", shrink_side_px)):
-        if value is not None and model != "unet":     # refused, not silently ignored
-            raise UsageError(f"{name} applies to the unet model only, not {model} (maskrcnn tiles: tile_px)")
-    if min_score is not None and not 0.0 <= min_score <= 1.0:
-        raise UsageError(f"min_score {min_score}: a probability, from 0 to 1")
-    if runtime != "auto" and model != "unet":
-        raise UsageError(f"runtime {runtime} applies to the unet model only; {model} runs on torch (leave it auto)")
-    if model == "watershed":
-        from agg_segment2d.core.watershed import WatershedSegmenter
+@dataclass(frozen=True)
+class UNetOptions:
+    """What a user may set on the U-Net (None: the weights' own setting)."""
+    min_side_px: int | None = None       # photos with a shorter side are enlarged to it (0: never)
+    shrink_side_px: int | None = None    # photos with a longer short side are shrunk to it (0: never)
+    min_score: float | None = None       # rocks with a lower mean foreground probability are dropped
+    seed_h: float | None = None          # the decoding's seed prominence
+    flip_average: bool = False           # average with the mirrored photo's outputs (a second pass)
+    runtime: str = "auto"                # auto: ONNX Runtime on a CPU when installed, else torch
 
-        return WatershedSegmenter()
-    path = resolve_weights(model, weights)
-    if not path.is_file():
-        raise UsageError(f"model {model}: weights {path} not found (train them with `agg train seg2d "
-                         f"--architecture {model}`)")
-    if model == "unet":
-        from dataclasses import replace
+    def __post_init__(self) -> None:
+        for name in ("min_side_px", "shrink_side_px"):
+            value = getattr(self, name)
+            if value is not None and value < 0:
+                raise ValueError(f"{name} {value}: 0 (never) or a pixel count")
+        if self.min_score is not None and not 0.0 <= self.min_score <= 1.0:
+            raise ValueError(f"min_score {self.min_score}: a probability, from 0 to 1")
+        if self.seed_h is not None and not self.seed_h > 0:
+            raise ValueError(f"seed_h {self.seed_h}: must be positive")
+        if self.runtime not in RUNTIMES:
+            raise ValueError(f"runtime {self.runtime!r}: choose {', '.join(RUNTIMES)}")
 
-        from agg_segment2d.models.unet import UNetSegmenter
 
-        try:
-            segmenter = UNetSegmenter(path, flip_average=flip_average, runtime=runtime)
-        except ValueError as error:
-            raise UsageError(f"model unet: {error}") from error
-        if min_side_px is not None:
-            if min_side_px < 0:
-                raise UsageError(f"min_side_px {min_side_px}: 0 (never enlarge) or a pixel count")
-            segmenter.config = replace(segmenter.config, min_side_px=min_side_px)
-        if shrink_side_px is not None:
-            if shrink_side_px < 0:
-                raise UsageError(f"shrink_side_px {shrink_side_px}: 0 (never shrink) or a pixel count")
-            segmenter.config = replace(segmenter.config, shrink_side_px=shrink_side_px)
-        if min_score is not None:
-            segmenter.config = replace(segmenter.config, min_score=min_score)
-        return segmenter
+@dataclass(frozen=True)
+class MaskRCNNOptions:
+    """What a user may set on the seed's Mask R-CNN (None: its defaults)."""
+    score_threshold: float | None = None  # confidence kept (None: the seed's 0.7)
+    tile_px: int | None = None            # larger photos are segmented in overlapping tiles (None: 768)
+
+    def __post_init__(self) -> None:
+        if self.score_threshold is not None and not 0.0 <= self.score_threshold <= 1.0:
+            raise ValueError(f"score_threshold {self.score_threshold}: a probability, from 0 to 1")
+        if self.tile_px is not None and self.tile_px < 64:
+            raise ValueError(f"tile_px {self.tile_px}: at least 64")
+
+
+@dataclass(frozen=True)
+class WatershedOptions:
+    """The classical baseline has nothing to set."""
+
+
+def _build_unet(path: Path, options: UNetOptions) -> InstanceSegmenter:
+    from agg_segment2d.models.unet import UNetSegmenter
+
+    try:
+        segmenter = UNetSegmenter(path, flip_average=options.flip_average, runtime=options.runtime)
+    except ValueError as error:
+        raise UsageError(f"model unet: {error}") from error
+    overrides = {name: getattr(options, name) for name in ("min_side_px", "shrink_side_px", "min_score", "seed_h")
+                 if getattr(options, name) is not None}
+    segmenter.config = replace(segmenter.config, **overrides)
+    return segmenter
+
+
+def _build_maskrcnn(path: Path, options: MaskRCNNOptions) -> InstanceSegmenter:
     from agg_segment2d.models.segmenter import MaskRCNNSegmenter
 
-    return MaskRCNNSegmenter(path, score_threshold=score_threshold, tile_px=tile_px)
+    given = {name: getattr(options, name) for name in ("score_threshold", "tile_px") if getattr(options, name) is not None}
+    return MaskRCNNSegmenter(path, **given)
+
+
+def _build_watershed(path: Path | None, options: WatershedOptions) -> InstanceSegmenter:
+    from agg_segment2d.core.watershed import WatershedSegmenter
+
+    return WatershedSegmenter()
+
+
+@dataclass(frozen=True)
+class ModelEntry:
+    options: type
+    build: Callable[[Path | None, object], InstanceSegmenter]
+
+
+#: every segmenter by name: the options it takes (their own dataclass, validated there) and how
+#: it is built from its weights (as torchvision builds its models from named entries)
+MODELS = {"unet": ModelEntry(UNetOptions, _build_unet), "maskrcnn": ModelEntry(MaskRCNNOptions, _build_maskrcnn),
+          "watershed": ModelEntry(WatershedOptions, _build_watershed)}
+SEGMENTERS = tuple(MODELS)
+#: settings every model accepts at these values: no mirrored pass, the model's own runtime
+_NEUTRAL = {"flip_average": False, "runtime": "auto"}
+
+
+def make_segmenter(model: str, weights: str | Path | None = None, **options) -> InstanceSegmenter:
+    """The segmenter `model` with `weights` (empty: the committed file; a name of
+    NAMED_WEIGHTS: that committed alternative; else a path) and its options (MODELS[model]'s
+    dataclass; None: unset). An option the model does not have is refused, naming the models
+    that have it, not silently ignored."""
+    if model not in MODELS:
+        raise UsageError(f"model {model!r}: choose {', '.join(SEGMENTERS)}")
+    entry = MODELS[model]
+    own = {f.name for f in fields(entry.options)}
+    for name, value in options.items():
+        if name not in own and value is not None and _NEUTRAL.get(name, object()) != value:
+            owners = [m for m, e in MODELS.items() if name in {f.name for f in fields(e.options)}]
+            if not owners:
+                raise UsageError(f"{name}: no segmenter has this setting")
+            raise UsageError(f"{name} applies to the {' and '.join(owners)} model only, not {model}")
+    try:
+        settings = entry.options(**{name: value for name, value in options.items() if name in own and value is not None})
+    except ValueError as error:
+        raise UsageError(f"model {model}: {error}") from None
+    path = resolve_weights(model, weights) if model in _WEIGHT_FILES else None
+    if path is not None and not path.is_file():
+        raise UsageError(f"model {model}: weights {path} not found (train them with `agg train seg2d "
+                         f"--architecture {model}`)")
+    return entry.build(path, settings)

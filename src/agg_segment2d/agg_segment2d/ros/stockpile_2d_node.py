@@ -48,11 +48,13 @@ class Stockpile2DParameters:
     camera: str = "camera"
     model: str = DEFAULT_MODEL
     weights: str = ""
-    score_threshold: float = 0.7
-    tile_px: int = 768
-    min_side_px: int = -1
-    shrink_side_px: int = -1
-    min_score: float = -1.0
+    # each model's own options (agg_segment2d.models.registry: UNetOptions, MaskRCNNOptions);
+    # unset: the weights' or the model's own setting
+    score_threshold: float | None = None
+    tile_px: int | None = None
+    min_side_px: int | None = None
+    shrink_side_px: int | None = None
+    min_score: float | None = None
     flip_average: bool = False
     runtime: str = "auto"
     ball_diameter_m: float = BALL_DIAMETER_M
@@ -73,13 +75,13 @@ _DESCRIPTIONS = {
     "model": f"segmenter: {', '.join(SEGMENTERS)}",
     "weights": "weights of the model: empty, the committed default; unet_synthetic, the synthetic-only U-Net; "
                "or a file",
-    "score_threshold": "maskrcnn: confidence kept (seed: 0.7)",
-    "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles",
-    "min_side_px": "unet: images with a shorter side are enlarged to it for the network (-1: the weights' "
+    "score_threshold": "maskrcnn: confidence kept (unset: the seed's 0.7)",
+    "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles (unset: 768)",
+    "min_side_px": "unet: images with a shorter side are enlarged to it for the network (unset: the weights' "
                    "setting: 375 for the committed default, 720 for unet_synthetic; 0: never)",
     "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
-                      "their own size (-1: the weights' setting, 1024 for the committed ones; 0: never)",
-    "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (-1: the weights' "
+                      "their own size (unset: the weights' setting, 1024 for the committed ones; 0: never)",
+    "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (unset: the weights' "
                  "setting: 0.7 for the committed default, 0.8 for unet_synthetic)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
@@ -102,26 +104,16 @@ class Stockpile2DNode(Node):
     def __init__(self) -> None:
         super().__init__("stockpile_2d")
         p = declare_dataclass_parameters(self, Stockpile2DParameters, _DESCRIPTIONS)
-        for name in ("ball_diameter_m", "specific_gravity"):
-            if not getattr(p, name) > 0:
-                raise UsageError(f"parameter {name}={getattr(p, name)}: must be positive")
-        if not p.fer_3d >= 1:
-            raise UsageError(f"parameter fer_3d={p.fer_3d}: must be at least 1 (c/a with c >= a)")
-        if p.scale_m_per_px < 0 or p.distance_m < 0:
-            raise UsageError("parameters scale_m_per_px and distance_m must not be negative")
         self.parameters = p
-        if p.min_side_px < -1:
-            raise UsageError(f"parameter min_side_px={p.min_side_px}: -1 (the weights' setting), 0 (never) or pixels")
-        if p.shrink_side_px < -1:
-            raise UsageError(f"parameter shrink_side_px={p.shrink_side_px}: -1 (the weights' setting), 0 (never) or pixels")
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
-                                        min_side_px=None if p.min_side_px == -1 else p.min_side_px,
-                                        shrink_side_px=None if p.shrink_side_px == -1 else p.shrink_side_px,
-                                        min_score=None if p.min_score == -1 else p.min_score,
-                                        flip_average=p.flip_average, runtime=p.runtime)
-        self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
-                                  specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
-                                  scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
+                                        min_side_px=p.min_side_px, shrink_side_px=p.shrink_side_px,
+                                        min_score=p.min_score, flip_average=p.flip_average, runtime=p.runtime)
+        try:
+            self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
+                                      specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
+                                      scale_m_per_px=p.scale_m_per_px, distance_m=p.distance_m)
+        except ValueError as error:
+            raise UsageError(f"parameters: {error}") from None
         self.run = PhotoRun(self.segmenter, self.config)
         self.camera: CameraIntrinsics | None = None
         self.diagnostics = NodeDiagnostics(self)
