@@ -20,7 +20,7 @@ from agg_core.pointsampling import farthest_point_indices
 from agg_core.units import WATER_DENSITY_KG_M3
 
 from agg_complete.core.completion import STRAY_STD_RATIO, measure_completed, projected_to_local_planes, without_stray_points
-from agg_complete.core.shape_percentage import DEFAULT_SP_THRESHOLD, shape_percentage
+from agg_complete.core.shape_percentage import DEFAULT_SP_THRESHOLD, passes_sp, shape_percentage
 
 __all__ = ["VOLUME_CORRECTIONS", "CompletedRock", "StockpileAnalysis", "StockpileConfig", "analyse_instances",
            "volume_correction_factor"]
@@ -155,7 +155,8 @@ def _degenerate(points: np.ndarray) -> str:
 
 
 def _passes_filters(rock: CompletedRock, config: StockpileConfig) -> bool:
-    return bool(rock.shape_percentage >= config.sp_threshold and rock.instance_score >= config.min_instance_score)
+    """The statistics' filters: the seed's shape percentage (passes_sp) and the segmentation score."""
+    return passes_sp(rock.shape_percentage, config.sp_threshold) and rock.instance_score >= config.min_instance_score
 
 
 def _prepared_partial(points: np.ndarray, config: StockpileConfig) -> np.ndarray:
