@@ -50,7 +50,7 @@ demo: setup
 		--title "UAV stockpile: reconstructed, segmented, completed, SP >= 0.75"
 
 # Two workers, a test file each (pytest-xdist; each test's graph on a ROS domain of its
-# worker's own, agg_core.testing), the slowest files first (tests/conftest.py): on 2 cores
+# worker's own, agg_tools.testing), the slowest files first (tests/conftest.py): on 2 cores
 # the suite takes about half the time of one process.
 PYTEST_PARALLEL := -n 2 --dist loadfile --no-loadscope-reorder
 

@@ -1,4 +1,4 @@
-"""Fixtures of the replay-test harness (agg_core.testing) and shared paths."""
+"""Fixtures of the replay-test harness (agg_tools.testing) and shared paths."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ if not NUMPY_CAPPED and "NPY_DISABLE_CPU_FEATURES" not in os.environ and "NPY_EN
     print("tests: numpy was imported before conftest, its SIMD loops are not capped at AVX2", file=sys.stderr)
 
 import pytest  # noqa: E402
-from agg_core.testing import ReplayHarness, isolated_ros_environment  # noqa: E402
+from agg_tools.testing import ReplayHarness, isolated_ros_environment  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_BAGS = REPO.parent / "shared" / "data" / "ros2-bags"

@@ -38,26 +38,47 @@ def test_core_and_models_never_import_ros():
     assert offenders == []
 
 
-def test_agg_core_imports_ros_only_in_its_ros_facing_modules():
-    allowed = {"ros", "cli", "testing"}  # ROS-facing: conversions, nodes, verbs, harness
+PROJECT_PACKAGES = ("agg_core", "agg_ros", "agg_tools", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d",
+                    "agg_complete", "agg_eval")
+PERCEPTION_PACKAGES = ("agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete")
+
+
+def test_agg_core_is_only_core():
+    """agg_core is the pure shared core: no ROS, and none of the layers built on it (the ROS
+    layer agg_ros, the tools agg_tools)."""
     offenders = []
     for path in _python_files("agg_core", "agg_core", "**", "*.py"):
-        relative = path.relative_to(SRC / "agg_core" / "agg_core")
-        if relative.parts[0] in allowed:
-            continue
-        bad = sorted(n for n in _imports(path) if _is_ros(n))
+        bad = sorted(n for n in _imports(path) if _is_ros(n) or n in PROJECT_PACKAGES[1:])
         if bad:
-            offenders.append(f"{relative}: {', '.join(bad)}")
+            offenders.append(f"{path.relative_to(REPO)}: {', '.join(bad)}")
+    assert offenders == []
+
+
+def test_agg_ros_builds_on_the_core_alone_and_the_nodes_need_no_tools():
+    """agg_ros (conversions, QoS, diagnostics, parameters, node runner) imports no project
+    package but agg_core; the perception packages never import agg_tools (the CLI, bag I/O,
+    launcher, test harness), so a rig runs their nodes without them."""
+    offenders = []
+    for path in _python_files("agg_ros", "agg_ros", "**", "*.py"):
+        bad = sorted(n for n in _imports(path) if n in PROJECT_PACKAGES and n not in ("agg_core", "agg_ros"))
+        if bad:
+            offenders.append(f"{path.relative_to(REPO)}: {', '.join(bad)}")
+    for package in PERCEPTION_PACKAGES:
+        for path in _python_files(package, package, "**", "*.py"):
+            if "agg_tools" in _imports(path):
+                offenders.append(f"{path.relative_to(REPO)}: agg_tools")
+        if "<exec_depend>agg_tools</exec_depend>" in (SRC / package / "package.xml").read_text():
+            offenders.append(f"src/{package}/package.xml declares agg_tools")
     assert offenders == []
 
 
 def test_packages_import_each_other_only_as_declared_and_without_cycles():
-    """agg_core (and agg_msgs) are shared by all; beyond that a package imports another only
-    when its package.xml declares the dependency (agg_recon3d's three-view rig uses
-    agg_segment2d's colour segmentation), and the dependencies form no cycle."""
+    """A package imports another only when its package.xml declares the dependency (agg_core
+    and agg_ros included; agg_recon3d's three-view rig uses agg_segment2d's colour
+    segmentation), and the dependencies form no cycle."""
     import re
 
-    packages = ("agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval")
+    packages = PROJECT_PACKAGES
     declared = {p: set(re.findall(r"<exec_depend>(\w+)</exec_depend>", (SRC / p / "package.xml").read_text())) for p in packages}
     offenders = []
     for package in packages:
@@ -75,7 +96,7 @@ def test_packages_import_each_other_only_as_declared_and_without_cycles():
 
 
 def test_every_package_has_the_ament_python_skeleton():
-    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"):
+    for package in PROJECT_PACKAGES:
         root = SRC / package
         assert (root / "package.xml").is_file() and "<build_type>ament_python</build_type>" in (root / "package.xml").read_text()
         assert (root / "resource" / package).is_file()
@@ -90,7 +111,7 @@ def test_nothing_but_the_simulator_imports_it_and_no_perception_package_declares
     import re
 
     offenders = []
-    for package in ("agg_core", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"):
+    for package in ("agg_core", "agg_ros", "agg_tools", *PERCEPTION_PACKAGES, "agg_eval"):
         for path in _python_files(package, package, "**", "*.py"):
             if "agg_capture" in _imports(path):
                 offenders.append(str(path.relative_to(REPO)))
@@ -105,7 +126,7 @@ def test_nothing_but_the_simulator_imports_it_and_no_perception_package_declares
 def test_evaluation_code_lives_in_agg_eval():
     """Every `agg eval` verb is agg_eval's, and the perception packages import nothing of it."""
     offenders = []
-    for package in ("agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete"):
+    for package in ("agg_core", "agg_ros", "agg_tools", "agg_capture", *PERCEPTION_PACKAGES):
         if '"agg.eval"' in (SRC / package / "setup.py").read_text():
             offenders.append(f"src/{package}/setup.py declares agg.eval verbs")
         for path in _python_files(package, package, "**", "*.py"):

@@ -6,9 +6,9 @@ import os
 import shutil
 
 import pytest
-from agg_core.bag import BagReader, BagWriter, dump_qos_profiles, message_definition, parse_qos_profiles
-from agg_core.bag.msgdefs import split_message_definition
 from agg_core.errors import BagError, TopicNotFoundError
+from agg_tools.bag import BagReader, BagWriter, dump_qos_profiles, message_definition, parse_qos_profiles
+from agg_tools.bag.msgdefs import split_message_definition
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 

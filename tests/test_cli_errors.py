@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 
 import pytest
-from agg_core.bag import BagReader, BagWriter, message_definition
 from agg_core.errors import ExitCode
-from agg_core.ros.convert import stamp_to_ns
-from agg_core.testing import read_bag_messages
-from agg_core.testing.bags import write_image_bag
+from agg_ros.convert import stamp_to_ns
+from agg_tools.bag import BagReader, BagWriter, message_definition
+from agg_tools.testing import read_bag_messages
+from agg_tools.testing.bags import write_image_bag
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 

@@ -11,7 +11,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = {"agg_msgs", "agg_core", "agg_capture", "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval"}
+PACKAGES = {
+    "agg_msgs", "agg_core", "agg_ros", "agg_tools", "agg_capture",
+    "agg_segment2d", "agg_recon3d", "agg_seg3d", "agg_complete", "agg_eval",
+}
 
 
 @pytest.mark.slow
@@ -32,8 +35,8 @@ def test_colcon_build_of_the_workspace(tmp_path):
     install = tmp_path / "install"
     site = f"lib/python{sys.version_info.major}.{sys.version_info.minor}/site-packages"
     assert (install / "agg_capture" / "lib" / "agg_capture" / "bag_player").is_file()
-    assert (install / "agg_core" / "bin" / "agg").is_file()
-    assert (install / "agg_core" / site / "agg_core" / "data" / "fastdds_large_data.xml").is_file()
+    assert (install / "agg_tools" / "bin" / "agg").is_file()
+    assert (install / "agg_ros" / site / "agg_ros" / "data" / "fastdds_large_data.xml").is_file()
     assert (install / "agg_msgs" / "share" / "agg_msgs" / "msg" / "GradationReport.msg").is_file()
     # the interfaces built by colcon import and serialise from the install prefix
     check = subprocess.run(

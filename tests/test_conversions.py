@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from agg_core.errors import ConversionError
-from agg_core.ros.convert import (
+from agg_ros.convert import (
     CameraIntrinsics,
     camera_info_to_intrinsics,
     image_to_numpy,
@@ -154,7 +154,7 @@ _ENCODINGS = st.sampled_from(["rgb8", "mono8", "mono16", "32FC1", "bgra8"])
 @given(encoding=_ENCODINGS, height=st.integers(1, 9), width=st.integers(1, 9), padding=st.integers(0, 7),
        big_endian=st.booleans(), data=st.data())
 def test_image_decoding_property(encoding, height, width, padding, big_endian, data):
-    from agg_core.ros.convert import IMAGE_ENCODINGS
+    from agg_ros.convert import IMAGE_ENCODINGS
     dtype, channels = IMAGE_ENCODINGS[encoding]
     shape = (height, width) if channels == 1 else (height, width, channels)
     array = data.draw(hnp.arrays(dtype, shape, elements=hnp.from_dtype(dtype, allow_nan=False)))

@@ -14,14 +14,14 @@ def test_node_graph_and_cli_pages_are_current(ros_env):
     """`agg docs --check` starts every node with its defaults and compares what it declares
     (topics, types, QoS, services, parameters) with docs/nodes, the graph files with
     docs/graphs and every verb's --help with docs/cli.md."""
-    run = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "docs", "--check"], cwd=REPO, env=ros_env,
+    run = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "docs", "--check"], cwd=REPO, env=ros_env,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
 
 
 def test_a_changed_declaration_makes_its_page_stale(tmp_path):
-    from agg_core.cli.docs import MARKER, render_interface
-    from agg_core.ros.introspect import Endpoint, NodeInterface, ParameterInfo
+    from agg_tools.cli.docs import MARKER, render_interface
+    from agg_tools.ros.introspect import Endpoint, NodeInterface, ParameterInfo
 
     interface = NodeInterface("n", "agg_x", "n", "agg_x.ros.n_node",
                               subscriptions=[Endpoint("/in", "sensor_msgs/msg/Image", "best effort, volatile, keep last 5")],
@@ -59,7 +59,7 @@ def test_a_parameter_defaulting_to_none_is_declared_typed_and_unset():
     from dataclasses import dataclass
 
     import rclpy
-    from agg_core.ros.params import declare_dataclass_parameters
+    from agg_ros.params import declare_dataclass_parameters
     from rcl_interfaces.msg import ParameterType
     from rclpy.node import Node
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from agg_core.bag import BagWriter, message_definition
-from agg_core.ros.convert import make_header, numpy_to_image
-from agg_core.ros.format import format_message
+from agg_ros.convert import make_header, numpy_to_image
+from agg_tools.bag import BagWriter, message_definition
+from agg_tools.ros.format import format_message
 from rclpy.serialization import serialize_message
 
 QOS = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile",

@@ -11,7 +11,7 @@ import pytest
 
 
 def _agg(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "agg_core.cli.main", *map(str, args)], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "agg_tools.cli.main", *map(str, args)], cwd=cwd, capture_output=True,
                           text=True, timeout=600)
 
 

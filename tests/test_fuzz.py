@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 from agg_core.errors import AggError
-from agg_core.ros.convert import ConversionError, camera_info_to_intrinsics, image_to_numpy
 from agg_core.sync import StampPairer
 from agg_recon3d.core.three_view import ThreeViewError, design_matrix
+from agg_ros.convert import ConversionError, camera_info_to_intrinsics, image_to_numpy
 from agg_segment2d.core.colour import ColourSegmentationError, segment_colour
 from hypothesis import given, settings
 from hypothesis import strategies as st

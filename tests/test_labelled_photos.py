@@ -124,7 +124,7 @@ def test_category_names_are_checked_and_needed_where_there_are_several(tmp_path)
 def test_eval_seg2d_scores_a_coco_dataset_and_draws_its_overlays(tmp_path):
     path = write_coco(tmp_path / "real")
     (tmp_path / "val.txt").write_text("belt01.png\n")
-    command = [sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--coco", str(path), "--category", "roca",
+    command = [sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--coco", str(path), "--category", "roca",
                "--model", "watershed", "--quiet"]
     done = subprocess.run([*command, "--json", str(tmp_path / "out.json"), "--overlays", str(tmp_path / "overlays")],
                           capture_output=True, text=True, timeout=300)
@@ -180,16 +180,16 @@ def test_training_mixes_real_and_simulated_photos_in_the_stated_share(tmp_path):
 
 def test_train_seg2d_cli_takes_coco_photos(tmp_path):
     path = write_coco(tmp_path / "real")
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--coco", str(path),
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--coco", str(path),
                            "--category", "roca", "--out", str(tmp_path / "w.pt"), "--epochs", "1", "--batch-size", "2",
                            "--crop", "64", "--warmup", "1", "--inference-scale", "--quiet"],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "w.pt").is_file() and "1 epochs" in done.stdout
-    nothing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--out", str(tmp_path / "x.pt")],
+    nothing = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--out", str(tmp_path / "x.pt")],
                              capture_output=True, text=True, timeout=120)
     assert nothing.returncode == 2 and "no photos to train on" in nothing.stderr
-    share_alone = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--coco", str(path),
+    share_alone = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--coco", str(path),
                                   "--category", "roca", "--out", str(tmp_path / "x.pt"), "--real-share", "0.5"],
                                  capture_output=True, text=True, timeout=120)
     assert share_alone.returncode == 2 and "--real-share" in share_alone.stderr

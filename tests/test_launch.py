@@ -11,8 +11,8 @@ from pathlib import Path
 import psutil
 import pytest
 from agg_core.errors import ExitCode
-from agg_core.testing import read_bag_messages
-from agg_core.testing.bags import write_image_bag
+from agg_tools.testing import read_bag_messages
+from agg_tools.testing.bags import write_image_bag
 
 
 def _descendants(pid: int) -> list[int]:
@@ -140,7 +140,7 @@ def test_malformed_graph_files(harness, tmp_path, content, reason):
 @pytest.mark.parametrize("graph", sorted((Path(__file__).resolve().parents[1] / "graphs").glob("*.yaml")),
                          ids=lambda p: p.name)
 def test_every_shipped_graph_validates(graph):
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "launch", "--check", str(graph)],
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "launch", "--check", str(graph)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
 
@@ -148,7 +148,7 @@ def test_every_shipped_graph_validates(graph):
 def test_inline_parameters_of_a_graph_node():
     """The settings tools take from a shipped graph: the one node running an executable."""
     from agg_core.errors import GraphFileError
-    from agg_core.launch.graph import inline_parameters, load_graph
+    from agg_tools.launch.graph import inline_parameters, load_graph
 
     graph = load_graph(Path(__file__).resolve().parents[1] / "graphs" / "lidar_stockpile.yaml")
     completion = inline_parameters(graph, "shape_completion")
@@ -165,8 +165,8 @@ def test_stop_from_a_signal_handler_ends_the_loop_and_any_wait():
     import os
     import threading
 
-    from agg_core.launch import Supervisor
-    from agg_core.launch.graph import parse_graph
+    from agg_tools.launch import Supervisor
+    from agg_tools.launch.graph import parse_graph
 
     sleeper = [sys.executable, "-c", "import time; time.sleep(600)"]
     graph = parse_graph({"nodes": [{"name": "sleeper", "command": sleeper}]}, base=Path("."))

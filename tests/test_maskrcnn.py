@@ -66,18 +66,18 @@ def test_tiles_cover_the_image_and_the_segmenter_merges_them(tiny_dataset, tmp_p
 
 def test_train_and_eval_commands(tiny_dataset, tmp_path):
     weights = tmp_path / "cli.pt"
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--architecture", "maskrcnn",
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--architecture", "maskrcnn",
                            "--dataset", str(tiny_dataset),
                            "--out", str(weights), "--epochs", "1", "--crop", "160", "--min-size", "160", "--quiet"],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "wrote" in done.stdout and weights.is_file()
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tiny_dataset),
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tiny_dataset),
                            "--model", "maskrcnn", "--weights", str(weights), "--quiet"], capture_output=True, text=True,
                           timeout=600)
     assert done.returncode == 0, done.stderr
     assert "maskrcnn on 2 images" in done.stdout
-    missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tiny_dataset),
+    missing = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tiny_dataset),
                               "--model", "maskrcnn", "--weights", str(tmp_path / "none.pt")], capture_output=True,
                              text=True, timeout=120)
     assert missing.returncode == 2 and "not found" in missing.stderr and "agg train seg2d" in missing.stderr

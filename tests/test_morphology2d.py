@@ -95,7 +95,7 @@ def test_gradation_curves_by_count_and_by_mass_and_accumulation():
 
 def test_gradation_report_message():
     from agg_core.gradation import gradation, summarise_metric
-    from agg_core.ros.agg_convert import gradation_to_msg
+    from agg_ros.agg_convert import gradation_to_msg
 
     sizes = np.array([0.12, 0.18, 0.25])
     report = gradation_to_msg(gradation(sizes, [0.1, 0.2, 0.3], size_metric="equivalent_diameter_m", size_unit="m"),

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from agg_core.bag import BagWriter, message_definition
-from agg_core.bag.qos import RELIABLE_VOLATILE
-from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, rgb_to_compressed_image
-from agg_core.testing import read_bag_messages
 from agg_core.truth import read_stored_surfaces
 from agg_eval.recon import evaluate_metric_cloud
+from agg_ros.convert import ns_to_stamp, pointcloud2_to_structured, rgb_to_compressed_image
+from agg_tools.bag import BagWriter, message_definition
+from agg_tools.bag.qos import RELIABLE_VOLATILE
+from agg_tools.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 UAV_BAG = REPO / "bags" / "sim_uav_orbit"

@@ -62,7 +62,7 @@ def test_the_suite_itself_runs_with_numpy_capped():
 
 
 def test_the_commands_that_make_the_world_or_its_truth_run_capped():
-    from agg_core.cli.main import needs_portable_simd
+    from agg_tools.cli.main import needs_portable_simd
 
     for words in (["sim", "images", "--out", "x"], ["eval", "recon", "--truth", "bags/sim_uav_orbit"],
                   ["eval", "stockpile", "--orbits", "data/uav_orbits"], ["eval", "completion"], ["eval", "particles"]):

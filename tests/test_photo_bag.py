@@ -11,15 +11,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from agg_core.ros.convert import stamp_to_ns
-from agg_core.testing import read_bag_messages
+from agg_ros.convert import stamp_to_ns
+from agg_tools.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 REAL_ROCKS = REPO.parent / "shared" / "data" / "real-rocks" / "images"
 
 
 def _agg(*arguments, timeout=300):
-    return subprocess.run([sys.executable, "-m", "agg_core.cli.main", *map(str, arguments)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "agg_tools.cli.main", *map(str, arguments)], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -64,7 +64,7 @@ def test_photos_become_frames_in_name_order_with_their_pixels(tmp_path):
 
 
 def test_exif_orders_the_frames_and_gives_the_camera_matrix(tmp_path):
-    from agg_core.photo_bag import FULL_FRAME_DIAGONAL_MM
+    from agg_tools.photo_bag import FULL_FRAME_DIAGONAL_MM
 
     photos = tmp_path / "photos"
     photos.mkdir()

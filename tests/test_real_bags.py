@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from agg_core.testing import read_bag_messages
+from agg_tools.testing import read_bag_messages
 
 
 def _fields(message):

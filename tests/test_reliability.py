@@ -13,11 +13,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from agg_core.bag import BagReader
-from agg_core.ros.convert import stamp_to_ns
-from agg_core.testing import read_bag_messages
-from agg_core.testing.bags import write_image_bag
-from agg_core.testing.replay import ReplayHarness, isolated_ros_environment
+from agg_ros.convert import stamp_to_ns
+from agg_tools.bag import BagReader
+from agg_tools.testing import read_bag_messages
+from agg_tools.testing.bags import write_image_bag
+from agg_tools.testing.replay import ReplayHarness, isolated_ros_environment
 
 REPO = Path(__file__).resolve().parents[1]
 CONVEYOR_BAG = REPO / "bags" / "sim_conveyor"
@@ -138,7 +138,7 @@ def test_input_size_cap_is_a_parameter(harness):
 
 
 def test_memory_growth_reads_a_leak_not_the_swing_between_messages():
-    from agg_core.testing.process import memory_report
+    from agg_tools.testing.process import memory_report
 
     rng = np.random.default_rng(0)
     swinging = list(450_000 + rng.integers(-40_000, 40_000, 200))      # +-40 MiB between messages, no leak
@@ -169,10 +169,10 @@ def _corpus_bag(path: Path) -> tuple[Path, list[tuple[str, str, str]]]:
     """Calibration, then each bad image (top view) and each bad CameraInfo (front) followed
     by a good triplet, then an out-of-order and a duplicate triplet. Returns the bag and the
     expected (input, reason) diagnostics."""
-    from agg_core.bag import BagWriter, message_definition
-    from agg_core.bag.qos import RELIABLE_VOLATILE
-    from agg_core.ros.convert import ns_to_stamp
-    from agg_core.testing.corpus import bad_camera_infos, bad_images
+    from agg_ros.convert import ns_to_stamp
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from agg_tools.testing.corpus import bad_camera_infos, bad_images
     from rclpy.serialization import serialize_message
 
     source = read_bag_messages(CONVEYOR_BAG)
@@ -239,8 +239,8 @@ def test_bad_parameters_stop_the_node_with_one_line(harness):
 
 def test_bad_clouds_are_refused_with_their_reason():
     import numpy as np
-    from agg_core.ros.convert import ConversionError, pointcloud2_to_xyz, xyz_to_pointcloud2
-    from agg_core.testing.corpus import bad_clouds
+    from agg_ros.convert import ConversionError, pointcloud2_to_xyz, xyz_to_pointcloud2
+    from agg_tools.testing.corpus import bad_clouds
 
     good = xyz_to_pointcloud2(np.random.default_rng(0).uniform(-1, 1, (500, 3)).astype(np.float32))
     for name, cloud, reason in bad_clouds(good):

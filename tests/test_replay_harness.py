@@ -1,4 +1,4 @@
-"""The replay-test harness itself (agg_core.testing): the ROS domains it hands out, in one
+"""The replay-test harness itself (agg_tools.testing): the ROS domains it hands out, in one
 process and on parallel pytest-xdist workers, and its waits on a process's output lines,
 which the node replays use instead of fixed sleeps."""
 
@@ -8,8 +8,8 @@ import re
 import sys
 
 import pytest
-from agg_core.testing import replay
-from agg_core.testing.replay import AggProcess
+from agg_tools.testing import replay
+from agg_tools.testing.replay import AggProcess
 
 
 def _domains(monkeypatch, worker: str | None, workers: str | None, count: int = 250) -> set[int]:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from agg_core.ros.convert import image_to_numpy, pointcloud2_to_xyz, stamp_to_ns
-from agg_core.testing import read_bag_messages
-from agg_core.testing.bags import write_cloud_bag, write_image_bag
+from agg_ros.convert import image_to_numpy, pointcloud2_to_xyz, stamp_to_ns
+from agg_tools.testing import read_bag_messages
+from agg_tools.testing.bags import write_cloud_bag, write_image_bag
 
 
 def _assert_same_sequence(original, recorded, decode):
@@ -39,7 +39,7 @@ def test_clouds_round_trip(harness, tmp_path):
 
 
 def test_recorded_bag_keeps_offered_qos_and_definitions(harness, tmp_path):
-    from agg_core.bag import BagReader
+    from agg_tools.bag import BagReader
 
     bag = write_image_bag(tmp_path / "few", count=5, width=32, height=24, rate_hz=50.0)
     recorded = harness.replay(bag, ["/camera/image_raw"])

@@ -51,23 +51,23 @@ def test_watershed_finds_separated_rocks():
 
 def test_eval_seg2d_prints_the_seed_metrics_and_ap(tmp_path):
     write_disc_dataset(tmp_path)
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                            "--model", "watershed", "--quiet", "--json", str(tmp_path / "out.json")],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "watershed on 2 images: completeness" in done.stdout
     summary = json.loads((tmp_path / "out.json").read_text())["summary"]
     assert summary["completeness"] == pytest.approx(1.0) and summary["precision"] > 0.8 and summary["ap50"] > 0.9
-    missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path / "x")],
+    missing = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tmp_path / "x")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "not an images dataset" in missing.stderr
-    unet_only = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+    unet_only = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                 "--model", "watershed", "--flip-average"], capture_output=True, text=True, timeout=120)
     assert unet_only.returncode == 2 and "flip_average applies to the unet model only" in unet_only.stderr
-    score_floor = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
+    score_floor = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg2d", "--dataset", str(tmp_path),
                                   "--model", "watershed", "--min-score", "0.5"], capture_output=True, text=True, timeout=120)
     assert score_floor.returncode == 2 and "min_score applies to the unet model only" in score_floor.stderr
-    widen_alone = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "train", "seg2d", "--dataset", str(tmp_path),
+    widen_alone = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--dataset", str(tmp_path),
                                   "--out", str(tmp_path / "w.pt"), "--widen", "24", "48", "96", "144", "192"],
                                  capture_output=True, text=True, timeout=120)
     assert widen_alone.returncode == 2 and "--widen: a unet going on from saved weights" in widen_alone.stderr

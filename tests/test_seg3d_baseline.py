@@ -40,13 +40,13 @@ def test_eval_seg3d_on_a_tiny_dataset(tmp_path):
     for index in range(2):
         xyz, truth = _two_rocks_on_ground(index)
         np.savez_compressed(tmp_path / f"scene_{index:04d}.npz", xyz=xyz.astype(np.float32), instance_id=truth)
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg3d", "--dataset", str(tmp_path),
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg3d", "--dataset", str(tmp_path),
                            "--model", "geometric", "--quiet", "--json", str(tmp_path / "out.json")],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "geometric on 2 piles: completeness" in done.stdout
     summary = json.loads((tmp_path / "out.json").read_text())["summary"]
     assert summary["box_completeness"] == pytest.approx(1.0) and summary["point_iou_ap"] > 0.8
-    missing = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg3d", "--dataset", str(tmp_path / "x")],
+    missing = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg3d", "--dataset", str(tmp_path / "x")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "not a piles dataset" in missing.stderr

@@ -213,7 +213,7 @@ def test_tiny_training_resumes_and_its_weights_evaluate(tmp_path):
         xyz, truth = _two_rocks_on_ground(index)
         np.savez_compressed(data / f"scene_{index:04d}.npz", xyz=xyz.astype(np.float32), instance_id=truth)
     weights = tmp_path / "pg.pt"
-    command = [sys.executable, "-m", "agg_core.cli.main", "train", "seg3d", "--dataset", str(data), "--out",
+    command = [sys.executable, "-m", "agg_tools.cli.main", "train", "seg3d", "--dataset", str(data), "--out",
                str(weights), "--widths", "8,16", "--warmup", "2", "--quiet"]
     first = subprocess.run(command + ["--epochs", "2"], capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr
@@ -224,7 +224,7 @@ def test_tiny_training_resumes_and_its_weights_evaluate(tmp_path):
     metadata = torch.load(weights, weights_only=True)["metadata"]
     assert [h["epoch"] for h in metadata["history"]] == [1, 2, 3]
     assert metadata["scenes"] == 2
-    done = subprocess.run([sys.executable, "-m", "agg_core.cli.main", "eval", "seg3d", "--dataset", str(data),
+    done = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "eval", "seg3d", "--dataset", str(data),
                            "--model", "pointgroup", "--weights", str(weights), "--quiet", "--json",
                            str(tmp_path / "eval.json")], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -12,11 +12,11 @@ import re
 from pathlib import Path
 
 import numpy as np
-from agg_core.bag import BagWriter, message_definition
-from agg_core.bag.qos import RELIABLE_VOLATILE
 from agg_core.instance_metrics import label_iou_matrix, score_instances
-from agg_core.ros.convert import ns_to_stamp, pointcloud2_to_structured, pointcloud2_to_xyz, stamp_to_ns, xyz_to_pointcloud2
-from agg_core.testing import read_bag_messages
+from agg_ros.convert import ns_to_stamp, pointcloud2_to_structured, pointcloud2_to_xyz, stamp_to_ns, xyz_to_pointcloud2
+from agg_tools.bag import BagWriter, message_definition
+from agg_tools.bag.qos import RELIABLE_VOLATILE
+from agg_tools.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 LIDAR_BAG = REPO / "bags" / "sim_lidar_stockpile"

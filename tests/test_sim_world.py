@@ -10,8 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from agg_core.bag import BagReader
 from agg_core.errors import ExitCode
+from agg_tools.bag import BagReader
 from pycocotools import mask as coco_mask
 
 REPO = Path(__file__).resolve().parents[1]
@@ -125,7 +125,7 @@ def test_rig_recordings_are_identical_from_the_same_seed():
     import numpy as np
     from agg_capture.ros.sim_messages import rig_recording
     from agg_core.jsonio import dumps_json
-    from agg_core.ros.convert import pointcloud2_to_structured
+    from agg_ros.convert import pointcloud2_to_structured
 
     a, b = rig_recording("lidar", 5), rig_recording("lidar", 5)
     assert dumps_json(a.truth) == dumps_json(b.truth)

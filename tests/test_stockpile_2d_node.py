@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from agg_core.bag import BagWriter, message_definition
-from agg_core.bag.qos import RELIABLE_VOLATILE
-from agg_core.ros.agg_convert import msg_to_mask
-from agg_core.ros.convert import ns_to_stamp, stamp_to_ns
-from agg_core.testing import read_bag_messages
+from agg_ros.agg_convert import msg_to_mask
+from agg_ros.convert import ns_to_stamp, stamp_to_ns
+from agg_tools.bag import BagWriter, message_definition
+from agg_tools.bag.qos import RELIABLE_VOLATILE
+from agg_tools.testing import read_bag_messages
 
 REPO = Path(__file__).resolve().parents[1]
 PHOTO_BAG = REPO / "bags" / "sim_stockpile_photos"

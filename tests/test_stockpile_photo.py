@@ -392,11 +392,11 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
     assert make_segmenter("unet", tmp_path / "w.pt").config.min_score == UNetConfig().min_score
     # the committed weights' sizes: a 12 MP phone photo and a 2048 x 1536 one shrunk to a 1024 px
     # short side, a 1024 x 768 and a 640 x 480 one as they are, a 250 px belt photo enlarged to
-    # 375 px (the real-photo default); the synthetic-only weights enlarge 640 x 480 to 720 px
+    # 450 px (the real-photo default); the synthetic-only weights enlarge 640 x 480 to 720 px
     committed = make_segmenter("unet")
     assert committed.working_size(3024, 4032) == (1024, 1365) and committed.working_size(1536, 2048) == (1024, 1365)
     assert committed.working_size(768, 1024) == (768, 1024) and committed.working_size(480, 640) == (480, 640)
-    assert committed.working_size(250, 250) == (375, 375)
+    assert committed.working_size(250, 250) == (450, 450)
     assert make_segmenter("unet", "unet_synthetic").working_size(480, 640) == (720, 960)
     with pytest.raises(UsageError, match="min_score 1.5"):
         make_segmenter("unet", tmp_path / "w.pt", min_score=1.5)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from agg_core.testing.bags import write_image_bag
+from agg_tools.testing.bags import write_image_bag
 
 
 def test_topic_list_info_hz(harness, tmp_path):

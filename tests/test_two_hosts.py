@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
-from agg_core.testing import read_bag_messages
-from agg_core.testing.replay import AggProcess, isolated_ros_environment
+from agg_tools.testing import read_bag_messages
+from agg_tools.testing.replay import AggProcess, isolated_ros_environment
 
 REPO = Path(__file__).resolve().parents[1]
 CONVEYOR_BAG = REPO / "bags" / "sim_conveyor"
@@ -62,7 +62,7 @@ def test_replay_across_two_hosts(two_hosts, tmp_path):
     processes = []
 
     def run(namespace: str, name: str, *args: str) -> AggProcess:
-        argv = ["ip", "netns", "exec", namespace, sys.executable, "-m", "agg_core.cli.main", *args]
+        argv = ["ip", "netns", "exec", namespace, sys.executable, "-m", "agg_tools.cli.main", *args]
         process = AggProcess(argv, env, tmp_path, name)
         processes.append(process)
         return process

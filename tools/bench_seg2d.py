@@ -15,10 +15,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from agg_core.ros.convert import image_to_rgb
-from agg_core.testing import read_bag_messages
+from agg_ros.convert import image_to_rgb
 from agg_segment2d.core.stockpile_photo import analyse_photo
 from agg_segment2d.models.registry import SEGMENTERS, default_weights, make_segmenter
+from agg_tools.testing import read_bag_messages
 
 BAG = Path(__file__).resolve().parents[1] / "bags" / "sim_stockpile_photos"
 

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 from agg_capture.core.datasets import write_piles
 from agg_core.errors import AggError
-from agg_core.launch.graph import inline_parameters, load_graph
-from agg_core.ros.convert import make_header, xyz_to_pointcloud2
-from agg_core.testing import ReplayHarness, isolated_ros_environment
-from agg_core.testing.bags import _write_sensor_bag
+from agg_ros.convert import make_header, xyz_to_pointcloud2
+from agg_tools.launch.graph import inline_parameters, load_graph
+from agg_tools.testing import ReplayHarness, isolated_ros_environment
+from agg_tools.testing.bags import _write_sensor_bag
 
 TOPIC = "/lidar/merged/points"
 REPO = Path(__file__).resolve().parents[1]

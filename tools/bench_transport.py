@@ -19,9 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from agg_core.bag import BagReader
-from agg_core.testing import ReplayHarness, isolated_ros_environment
-from agg_core.testing.bags import write_cloud_bag, write_image_bag
+from agg_tools.bag import BagReader
+from agg_tools.testing import ReplayHarness, isolated_ros_environment
+from agg_tools.testing.bags import write_cloud_bag, write_image_bag
 
 
 def _cpu() -> str:

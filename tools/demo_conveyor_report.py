@@ -7,8 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from agg_core.ros.convert import stamp_to_ns
-from agg_core.testing import read_bag_messages
+from agg_ros.convert import stamp_to_ns
+from agg_tools.testing import read_bag_messages
 
 
 def main() -> int:

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.instance_metrics import aabb_iou_matrix, label_iou_matrix, score_instances
-from agg_core.ros.convert import pointcloud2_to_structured
-from agg_core.testing import read_bag_messages
 from agg_eval.seg3d import instance_boxes
+from agg_ros.convert import pointcloud2_to_structured
+from agg_tools.testing import read_bag_messages
 
 MERGED = "/lidar/merged/points"
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.instance_metrics import label_iou_matrix, match_instances
-from agg_core.ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz
-from agg_core.testing import read_bag_messages
+from agg_ros.convert import pointcloud2_to_structured, pointcloud2_to_xyz
+from agg_tools.testing import read_bag_messages
 
 MERGED = "/lidar/merged/points"
 

@@ -34,21 +34,21 @@ def main() -> int:
     parser.add_argument("--output", type=Path, help="bag folder (default: a temporary one, removed)")
     args = parser.parse_args()
 
-    from agg_core.bag import BagReader
-    from agg_core.testing.process import memory_report, resident_kib
-    from agg_core.testing.replay import isolated_ros_environment
+    from agg_tools.bag import BagReader
+    from agg_tools.testing.process import memory_report, resident_kib
+    from agg_tools.testing.replay import isolated_ros_environment
 
     env = isolated_ros_environment()
     os.environ.update(env)
     import rclpy
-    from agg_core.cli.api import CliNode
-    from agg_core.ros.convert import make_header, xyz_to_pointcloud2
+    from agg_ros.convert import make_header, xyz_to_pointcloud2
+    from agg_tools.cli.api import CliNode
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import PointCloud2
 
     scratch = Path(tempfile.mkdtemp(prefix="agg_load_recorder_"))
     output = args.output or scratch / "recorded"
-    recorder = subprocess.Popen([sys.executable, "-m", "agg_core.cli.main", "record", "-o", str(output), "/lidar/points"],
+    recorder = subprocess.Popen([sys.executable, "-m", "agg_tools.cli.main", "record", "-o", str(output), "/lidar/points"],
                                 env={**os.environ, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     sent = []
     rss = []

@@ -41,15 +41,15 @@ def main() -> int:
     parser.add_argument("--warmup", type=float, default=None, help="seconds before the memory baseline (default: a third)")
     args = parser.parse_args()
 
-    from agg_core.ros.convert import image_to_numpy, make_header, numpy_to_image, stamp_to_ns
-    from agg_core.testing import read_bag_messages
-    from agg_core.testing.process import memory_report, resident_kib
-    from agg_core.testing.replay import isolated_ros_environment
+    from agg_ros.convert import image_to_numpy, make_header, numpy_to_image, stamp_to_ns
+    from agg_tools.testing import read_bag_messages
+    from agg_tools.testing.process import memory_report, resident_kib
+    from agg_tools.testing.replay import isolated_ros_environment
 
     env = isolated_ros_environment()
     os.environ.update(env)
     import rclpy
-    from agg_core.cli.api import CliNode
+    from agg_tools.cli.api import CliNode
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Image

@@ -18,15 +18,15 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from agg_core.bag import BagWriter, message_definition
-from agg_core.bag.qos import RELIABLE_VOLATILE
-from agg_core.ros.convert import (
+from agg_ros.convert import (
     CameraIntrinsics,
     intrinsics_to_camera_info,
     make_header,
     numpy_to_image,
     xyz_to_pointcloud2,
 )
+from agg_tools.bag import BagWriter, message_definition
+from agg_tools.bag.qos import RELIABLE_VOLATILE
 from rclpy.serialization import serialize_message
 
 SENSOR_QOS = [RELIABLE_VOLATILE]

@@ -82,7 +82,7 @@ if ! stamp_ok agg_msgs "$MSG_DIGEST" || ! "$PY" -c 'import agg_msgs.msg' 2>/dev/
 fi
 
 # --- 4. the project's Python packages, editable -------------------------------------------
-PY_PACKAGES=(agg_core agg_capture agg_segment2d agg_recon3d agg_seg3d agg_complete agg_eval)
+PY_PACKAGES=(agg_core agg_ros agg_tools agg_capture agg_segment2d agg_recon3d agg_seg3d agg_complete agg_eval)
 PKG_DIGEST="$(digest "${PY_PACKAGES[@]/#/$ROOT/src/}"/setup.py "${PY_PACKAGES[@]/#/$ROOT/src/}"/setup.cfg \
   "${PY_PACKAGES[@]/#/$ROOT/src/}"/package.xml <(printf '%s' "$REQ_DIGEST"))"
 if ! stamp_ok packages "$PKG_DIGEST" || [ ! -x "$VENV/bin/agg" ]; then

@@ -12,6 +12,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
+  <exec_depend>agg_ros</exec_depend>
+  <exec_depend>agg_tools</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

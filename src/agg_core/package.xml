@@ -3,17 +3,12 @@
 <package format="3">
   <name>agg_core</name>
   <version>0.1.0</version>
-  <description>Pure code shared by the graph: message conversions, units, morphology, bag I/O, the agg CLI and launcher.</description>
+  <description>The pure core shared by the packages: 2D and 3D morphology, gradation, instance metrics, units, rig constants, stamp pairing. No ROS.</description>
   <maintainer email="agg@example.invalid">agg maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>agg_msgs</exec_depend>
-  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

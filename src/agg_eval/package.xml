@@ -10,6 +10,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
+  <exec_depend>agg_ros</exec_depend>
+  <exec_depend>agg_tools</exec_depend>
   <exec_depend>agg_segment2d</exec_depend>
   <exec_depend>agg_recon3d</exec_depend>
   <exec_depend>agg_seg3d</exec_depend>

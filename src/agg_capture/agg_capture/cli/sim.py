@@ -156,9 +156,9 @@ def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None
     its metadata.yaml (and, where the truth is geometry, its meshes under truth/)."""
     import shutil
 
-    from agg_core.bag import BagWriter, message_definition
-    from agg_core.bag.qos import RELIABLE_VOLATILE
     from agg_core.jsonio import dump_json
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
     from rclpy.serialization import serialize_message
 
     from agg_capture.ros.sim_messages import rig_recording

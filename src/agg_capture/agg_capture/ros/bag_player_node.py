@@ -6,11 +6,11 @@ import signal
 import sys
 from dataclasses import dataclass
 
-from agg_core.bag import BagReader
 from agg_core.errors import AggError
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.player import BagPlayer, PlayOptions
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_tools.bag import BagReader
+from agg_tools.ros.player import BagPlayer, PlayOptions
 from rclpy.node import Node
 
 

@@ -6,12 +6,12 @@ import signal
 import sys
 from dataclasses import dataclass
 
-from agg_core.bag import BagWriter
 from agg_core.errors import AggError
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.recorder import BagRecorder, RecordOptions
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_tools.bag import BagWriter
+from agg_tools.ros.recorder import BagRecorder, RecordOptions
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
-from agg_core.ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image, pack_rgb
+from agg_ros.convert import CameraIntrinsics, intrinsics_to_camera_info, make_header, numpy_to_image, pack_rgb
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
 from agg_capture.core.datasets import make_pile, orbit_capture, pile_cameras, pile_markers, pile_truth, render_pile_views
@@ -99,7 +99,7 @@ def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, heigh
     (<base>/image_raw/compressed) with camera_info, one image a second; the truth holds the
     capture's parameters, and the true surfaces (every rock in its final pose, the markers,
     the ground) go beside it as a mesh (agg_core.truth)."""
-    from agg_core.ros.convert import rgb_to_compressed_image
+    from agg_ros.convert import rgb_to_compressed_image
 
     capture_args = {"seed": seed, "images": images, "width": width, "height": height, "mix": "RR3", "rocks": 100}
     capture = orbit_capture(**capture_args)
@@ -120,7 +120,7 @@ def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, heigh
 
 
 def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
-    from agg_core.ros.convert import xyz_to_pointcloud2
+    from agg_ros.convert import xyz_to_pointcloud2
 
     pool = generate_library({"RR3": 12}, seed=seed)
     from agg_capture.core.stockpile import PileConfig, assemble_pile

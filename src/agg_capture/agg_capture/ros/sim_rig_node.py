@@ -16,9 +16,9 @@ pin_portable_simd()
 
 from agg_core.errors import UsageError  # noqa: E402
 from agg_core.jsonio import dumps_json  # noqa: E402
-from agg_core.ros.node import run_node  # noqa: E402
-from agg_core.ros.params import declare_dataclass_parameters  # noqa: E402
-from agg_core.ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS  # noqa: E402
+from agg_ros.node import run_node  # noqa: E402
+from agg_ros.params import declare_dataclass_parameters  # noqa: E402
+from agg_ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 

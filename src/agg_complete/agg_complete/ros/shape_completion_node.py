@@ -26,18 +26,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
-from agg_core.ros.agg_convert import (
+from agg_ros.agg_convert import (
     completed_cloud_to_msg,
     completed_shapes_to_msg,
     gradation_to_msg,
     instances3d_from_msg,
 )
-from agg_core.ros.convert import ConversionError, pointcloud2_to_xyz, stamp_to_ns
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS
-from agg_core.ros.worker import BoundedWorker, WorkItem
+from agg_ros.convert import ConversionError, pointcloud2_to_xyz, stamp_to_ns
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_ros.qos import RESULT_QOS
+from agg_ros.worker import BoundedWorker, WorkItem
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 

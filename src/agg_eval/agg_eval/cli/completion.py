@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 from agg_complete.core.stockpile import StockpileConfig
-from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
+from agg_tools.cli.evaluate import add_dataset_arguments
 
 HELP = "3D shape completion against the truth of a shape-pair dataset (Chamfer, morphology MAPE)"
 

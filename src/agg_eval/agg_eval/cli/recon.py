@@ -122,9 +122,9 @@ def _format(row: dict) -> str:
 def _run_recorded(args: argparse.Namespace) -> int:
     import json
 
-    from agg_core.ros.convert import pointcloud2_to_xyz
-    from agg_core.testing import read_bag_messages
     from agg_core.truth import TruthError, read_stored_surfaces
+    from agg_ros.convert import pointcloud2_to_xyz
+    from agg_tools.testing import read_bag_messages
 
     from agg_eval.recon import evaluate_metric_cloud
 

@@ -17,11 +17,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 from agg_core.labelled_photos import add_coco_arguments, coco_datasets_from_arguments, sim_dataset
 from agg_segment2d.models.registry import RUNTIMES, SEGMENTERS
+from agg_tools.cli.evaluate import add_dataset_arguments
 
 HELP = "2D instance segmentation of stockpile photos against the truth of an images dataset"
 

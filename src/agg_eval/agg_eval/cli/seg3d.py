@@ -12,9 +12,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from agg_core.cli.evaluate import add_dataset_arguments
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
+from agg_tools.cli.evaluate import add_dataset_arguments
 
 HELP = "3D instance segmentation of stockpile clouds against the truth of a piles dataset"
 MODELS = ("pointgroup", "geometric")

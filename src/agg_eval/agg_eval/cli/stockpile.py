@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
 def _graph_node_parameters(args: argparse.Namespace, executable: str) -> dict:
     """The inline parameters of the --graph's one node running `executable`."""
     from agg_core.errors import AggError
-    from agg_core.launch.graph import inline_parameters, load_graph
+    from agg_tools.launch.graph import inline_parameters, load_graph
 
     try:
         return inline_parameters(load_graph(args.graph), executable)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
-from agg_core.ros.convert import (
+from agg_ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
     ConversionError,
     camera_info_to_intrinsics,
@@ -41,11 +41,11 @@ from agg_core.ros.convert import (
     stamp_to_ns,
     xyz_to_pointcloud2,
 )
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
-from agg_core.ros.worker import BoundedWorker, WorkItem
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.worker import BoundedWorker, WorkItem
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.node import Node

@@ -21,8 +21,9 @@ import cv2
 import numpy as np
 from agg_core.errors import UsageError
 from agg_core.rig import CONVEYOR_BALL_DIAMETER_M
-from agg_core.ros.agg_convert import morphology2d_to_msg, morphology3d_to_msg
-from agg_core.ros.convert import (
+from agg_core.sync import StampPairer
+from agg_ros.agg_convert import morphology2d_to_msg, morphology3d_to_msg
+from agg_ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
     ConversionError,
     camera_info_to_intrinsics,
@@ -30,12 +31,11 @@ from agg_core.ros.convert import (
     numpy_to_image,
     stamp_to_ns,
 )
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
-from agg_core.ros.worker import BoundedWorker, WorkItem
-from agg_core.sync import StampPairer
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.worker import BoundedWorker, WorkItem
 from agg_segment2d.core.colour import ColourSegmentationConfig
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image

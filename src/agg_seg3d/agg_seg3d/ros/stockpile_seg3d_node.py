@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
-from agg_core.ros.convert import (
+from agg_ros.convert import (
     ConversionError,
     pointcloud2_to_structured,
     pointcloud2_to_xyz,
@@ -25,11 +25,11 @@ from agg_core.ros.convert import (
     structured_to_pointcloud2,
     xyz_to_pointcloud2,
 )
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
-from agg_core.ros.worker import BoundedWorker, WorkItem
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.worker import BoundedWorker, WorkItem
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from rclpy.node import Node
 from scipy.spatial.transform import Rotation

@@ -21,7 +21,7 @@ DEFAULT_MODEL = "unet"          # the better of the two learned models on `agg e
 RUNTIMES = ("auto", "torch", "onnxruntime")
 _WEIGHT_FILES = {"unet": "seg2d_unet.pt", "maskrcnn": "seg2d_maskrcnn.pt"}
 #: committed alternatives by name (`weights: unet_synthetic` in a graph, `--weights unet_synthetic`)
-NAMED_WEIGHTS = {"unet_synthetic": "seg2d_unet_synthetic.pt"}
+NAMED_WEIGHTS = {"unet_synthetic": "seg2d_unet_synthetic.pt", "unet_synthetic_belt": "seg2d_unet_synthetic_belt.pt"}
 
 
 def default_weights(model: str) -> Path | None:

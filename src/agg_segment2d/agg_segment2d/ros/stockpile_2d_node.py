@@ -20,8 +20,8 @@ import sys
 from dataclasses import dataclass
 
 from agg_core.errors import UsageError
-from agg_core.ros.agg_convert import gradation_to_msg, instances2d_to_msg
-from agg_core.ros.convert import (
+from agg_ros.agg_convert import gradation_to_msg, instances2d_to_msg
+from agg_ros.convert import (
     DEFAULT_MAX_IMAGE_PIXELS,
     CameraIntrinsics,
     ConversionError,
@@ -30,11 +30,11 @@ from agg_core.ros.convert import (
     numpy_to_image,
     stamp_to_ns,
 )
-from agg_core.ros.diagnostics import NodeDiagnostics
-from agg_core.ros.node import run_node
-from agg_core.ros.params import declare_dataclass_parameters
-from agg_core.ros.qos import RESULT_QOS, sensor_input_qos
-from agg_core.ros.worker import BoundedWorker, WorkItem
+from agg_ros.diagnostics import NodeDiagnostics
+from agg_ros.node import run_node
+from agg_ros.params import declare_dataclass_parameters
+from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.worker import BoundedWorker, WorkItem
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -73,16 +73,17 @@ class Stockpile2DParameters:
 _DESCRIPTIONS = {
     "camera": "topics are <camera>/image_raw and <camera>/camera_info",
     "model": f"segmenter: {', '.join(SEGMENTERS)}",
-    "weights": "weights of the model: empty, the committed default; unet_synthetic, the synthetic-only U-Net; "
+    "weights": "weights of the model: empty, the committed default; unet_synthetic or unet_synthetic_belt, the "
+               "synthetic-only U-Nets (pile renders; then belt renders); "
                "or a file",
     "score_threshold": "maskrcnn: confidence kept (unset: the seed's 0.7)",
     "tile_px": "maskrcnn: images larger than this are segmented in overlapping tiles (unset: 768)",
     "min_side_px": "unet: images with a shorter side are enlarged to it for the network (unset: the weights' "
-                   "setting: 375 for the committed default, 720 for unet_synthetic; 0: never)",
+                   "setting: 450 for the committed default, 720 for unet_synthetic, 0 for unet_synthetic_belt; 0: never)",
     "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
                       "their own size (unset: the weights' setting, 1024 for the committed ones; 0: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (unset: the weights' "
-                 "setting: 0.7 for the committed default, 0.8 for unet_synthetic)",
+                 "setting: 0.7 for the committed default, 0.8 for unet_synthetic, 0.65 for unet_synthetic_belt)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
     "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "

@@ -1,6 +1,0 @@
-"""`agg launch`: graph files and a process supervisor (no rclpy here)."""
-
-from agg_core.launch.graph import Graph, NodeSpec, load_graph
-from agg_core.launch.supervisor import Supervisor
-
-__all__ = ["Graph", "NodeSpec", "Supervisor", "load_graph"]

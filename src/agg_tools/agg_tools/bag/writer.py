@@ -1,0 +1,143 @@
+"""Writing rosbag2-compatible MCAP bags (what `ros2 bag record -s mcap` writes).
+
+Layout: <out>/<out-name>_0.mcap plus <out>/metadata.yaml (rosbag2 version 9). The MCAP file
+uses the "ros2" profile, ros2msg schemas holding the full message definitions, CDR
+messages, and channel metadata with the offered QoS profiles, so rosbags, the mcap tools
+and Foxglove open it. Chunks are flushed to disk as they fill, so a recorder killed without
+warning leaves a file readable up to its last complete chunk.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from agg_core.errors import BagError
+from mcap.writer import CompressionType, Writer
+
+from agg_tools.bag.qos import QosDict, dump_qos_profiles
+
+__all__ = ["BagWriter"]
+
+_COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+
+
+@dataclass
+class _Topic:
+    name: str
+    type: str
+    channel_id: int
+    qos_yaml: str
+    type_description_hash: str
+    message_count: int = 0
+
+
+class BagWriter:
+    """Write one rosbag2 MCAP bag.
+
+    Args:
+        out_dir: bag folder to create; must not exist or be empty.
+        compression: MCAP chunk compression, "none", "zstd" or "lz4".
+        chunk_size: bytes per chunk; smaller chunks lose less on a hard kill.
+    """
+
+    def __init__(self, out_dir: str | Path, *, compression: str = "none", chunk_size: int = 4 * 1024 * 1024):
+        self.out_dir = Path(out_dir)
+        if self.out_dir.exists() and (not self.out_dir.is_dir() or any(self.out_dir.iterdir())):
+            raise BagError(f"{self.out_dir}: output exists; choose another name or remove it")
+        if compression not in _COMPRESSION:
+            raise BagError(f"unknown compression {compression!r} (choose none, zstd or lz4)")
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.file_name = f"{self.out_dir.name}_0.mcap"
+        self._stream = open(self.out_dir / self.file_name, "wb")
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+        self._writer.start(profile="ros2", library="agg rosbag2-compatible writer")
+        self._topics: dict[str, _Topic] = {}
+        self._schemas: dict[str, int] = {}
+        self._first_ns: int | None = None
+        self._last_ns: int | None = None
+        self._closed = False
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.message_count for t in self._topics.values())
+
+    def add_topic(self, name: str, type_name: str, message_definition: str,
+                  offered_qos_profiles: list[QosDict] | None = None, type_description_hash: str = "") -> str:
+        """Register a topic; returns its name, the handle for write()."""
+        if name in self._topics:
+            return name
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(
+                name=type_name, encoding="ros2msg", data=message_definition.encode())
+            self._schemas[type_name] = schema_id
+        qos_yaml = dump_qos_profiles(offered_qos_profiles or [])
+        metadata = {"offered_qos_profiles": qos_yaml}
+        if type_description_hash:
+            metadata["topic_type_hash"] = type_description_hash
+        channel_id = self._writer.register_channel(
+            topic=name, message_encoding="cdr", schema_id=schema_id, metadata=metadata)
+        self._topics[name] = _Topic(name, type_name, channel_id, qos_yaml, type_description_hash)
+        return name
+
+    def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
+        entry = self._topics[topic]
+        self._writer.add_message(channel_id=entry.channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 sequence=entry.message_count)
+        entry.message_count += 1
+        if self._first_ns is None or log_time_ns < self._first_ns:
+            self._first_ns = log_time_ns
+        if self._last_ns is None or log_time_ns > self._last_ns:
+            self._last_ns = log_time_ns
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def close(self) -> None:
+        """Finish the MCAP file and write metadata.yaml. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        start = self._first_ns or 0
+        duration = (self._last_ns - start) if self._last_ns is not None else 0
+        info = {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self.message_count,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                    "offered_qos_profiles": t.qos_yaml,
+                                    "type_description_hash": t.type_description_hash},
+                 "message_count": t.message_count}
+                for t in self._topics.values()],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.file_name],
+            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": self.message_count}],
+            "custom_data": {},
+            "ros_distro": "jazzy",
+        }
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        tmp = self.out_dir / "metadata.yaml.tmp"
+        tmp.write_text(text)
+        tmp.replace(self.out_dir / "metadata.yaml")
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
