@@ -69,6 +69,7 @@ bench: setup
 	@$(PY) tools/bench_seg3d.py
 	@$(PY) tools/bench_multiview.py
 	@$(DEMO_ENV) $(PY) tools/bench_stockpile.py
+	@$(PY) tools/bench_recorder_kill.py
 	@echo "== sustained load, 10 minutes each (three_view at 10 Hz of 1.2 MP triplets; recorder at 10 Hz of 200k-point clouds)"
 	@$(PY) tools/load_three_view.py --duration 600
 	@$(PY) tools/load_recorder.py --duration 600

@@ -59,7 +59,7 @@ def test_truncated_bag_plays_what_is_intact_then_fails(harness, tmp_path):
     assert 50 < len(recorded) < 300
     assert [m.data for m in recorded] == [f"m{i}" for i in range(len(recorded))]
     code, info = harness.run_agg("bag", "info", str(bag))
-    assert code == 0 and "Messages:" in info
+    assert code == ExitCode.BAD_BAG and "Messages:" in info and "agg bag reindex" in info   # damaged: says how to repair
 
 
 def test_type_with_no_definition(harness, tmp_path):

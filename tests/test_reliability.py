@@ -61,23 +61,27 @@ def test_node_killed_mid_replay_comes_back_with_its_calibration(harness, tmp_pat
     assert set(rocks[3:]) <= stamps                                    # and everything after
 
 
-def test_recorder_killed_leaves_a_bag_readable_to_its_last_chunk(harness, tmp_path):
-    bag = write_image_bag(tmp_path / "images", count=400, width=640, height=480, rate_hz=50.0, seed=5)
+def test_recorder_killed_loses_at_most_a_second_and_reindex_repairs_the_bag(harness, tmp_path):
+    bag = write_image_bag(tmp_path / "images", count=400, width=320, height=240, rate_hz=40.0, seed=5)
     output = tmp_path / "killed"
     recorder = harness.agg("record", "-o", str(output), "/camera/image_raw", name="recorder")
     player = harness.agg("play", str(bag), "--wait-for-subscribers", "60", name="player")
     recorder.wait_for_line("recording /camera/image_raw", 60)          # once the player's topic is up
-    time.sleep(4.0)                                                    # about half the bag
-    recorder.kill()                                                    # SIGKILL: no footer, no metadata update
+    time.sleep(4.0)                                                    # about 40% of the bag
+    killed_at_ns = time.time_ns()
+    recorder.kill()                                                    # SIGKILL: no footer, no summary
     player.wait(120)
     from agg_core.errors import BagError
+    from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Image
 
-    images = []
+    assert (output / "metadata.yaml").is_file()                        # written at start, kept current
+    images, log_times = [], []
     try:
         for message in BagReader(output).messages():
             images.append(deserialize_message(message.data, Image))
+            log_times.append(message.log_time_ns)
         damaged = ""
     except BagError as error:                                          # after every readable message
         damaged = str(error)
@@ -86,7 +90,31 @@ def test_recorder_killed_leaves_a_bag_readable_to_its_last_chunk(harness, tmp_pa
     assert 0 < len(images) < len(original)
     stamps = [stamp_to_ns(m.header.stamp) for m in images]
     assert stamps == [stamp_to_ns(m.header.stamp) for m in original[:len(images)]]  # a prefix, intact
-    assert BagReader(output).topics["/camera/image_raw"].type == "sensor_msgs/msg/Image"
+    # the recorder checkpoints every second: what it had received up to about a second
+    # before the kill is on disk (log times are the recorder's receive times)
+    assert killed_at_ns - log_times[-1] < 1.6e9, (killed_at_ns - log_times[-1]) / 1e9
+    code, text = harness.run_agg("bag", "info", str(output))
+    assert code == 3 and "agg bag reindex" in text, text               # damaged: says so and how to repair
+    with open(next(output.glob("*.mcap")), "rb") as stream:            # the ordinary reader cannot read it
+        try:
+            ordinary = sum(1 for _ in make_reader(stream).iter_messages())
+        except Exception:  # noqa: BLE001 - whichever error the mcap library raises
+            ordinary = -1
+    assert ordinary != len(images)
+
+    code, text = harness.run_agg("bag", "reindex", str(output))
+    assert code == 0 and f"reindexed {len(images)} messages" in text, text
+    code, text = harness.run_agg("bag", "info", str(output))
+    assert code == 0 and f"Count: {len(images)}" in text, text
+    with open(next(output.glob("*.mcap")), "rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_summary() is not None
+        assert [m.log_time for _, _, m in reader.iter_messages(log_time_order=True)] == log_times
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([output]) as reader:                                # rosbags reads the repaired bag
+        assert sum(1 for _ in reader.messages()) == len(images)
+    assert list(output.glob("*.mcap.orig"))                            # the original kept beside it
 
 
 def test_player_interrupted_and_resumed_delivers_every_message_once(harness, tmp_path):
@@ -165,10 +193,10 @@ def test_sustained_load_drops_by_policy_and_accounts_for_every_image():
     assert report["rss_growth_pct"] < 10.0
 
 
-def _corpus_bag(path: Path) -> tuple[Path, list[tuple[str, str, str]]]:
+def _corpus_bag(path: Path) -> tuple[Path, list[tuple[str, str, str]], int]:
     """Calibration, then each bad image (top view) and each bad CameraInfo (front) followed
-    by a good triplet, then an out-of-order and a duplicate triplet. Returns the bag and the
-    expected (input, reason) diagnostics."""
+    by a good triplet, then an out-of-order and a duplicate triplet. Returns the bag, the
+    expected (input, reason) diagnostics and the number of triplets."""
     from agg_ros.convert import ns_to_stamp
     from agg_tools.bag import BagWriter, message_definition
     from agg_tools.bag.qos import RELIABLE_VOLATILE
@@ -206,11 +234,11 @@ def _corpus_bag(path: Path) -> tuple[Path, list[tuple[str, str, str]]]:
                     message = faults.get(f"{v}/{kind}", message)
                     message.header.stamp = ns_to_stamp(stamp)
                     writer.write(f"/conveyor/{v}/{kind}", log_time, serialize_message(message))
-    return path, expected
+    return path, expected, len(plan)
 
 
 def test_bad_input_corpus_is_diagnosed_and_every_image_accounted(harness, tmp_path):
-    bag, expected = _corpus_bag(tmp_path / "corpus")
+    bag, expected, triplets = _corpus_bag(tmp_path / "corpus")
     graph = {"nodes": [_three_view({"timeout_s": 1.0})]}
     recorded = harness.replay(bag, ["/conveyor/particle_volume", "/diagnostics"], graph=graph,
                               ready_line="three-view rig on", settle_s=4.0)
@@ -219,11 +247,13 @@ def test_bad_input_corpus_is_diagnosed_and_every_image_accounted(harness, tmp_pa
     text = "\n".join(f"{n}: {m}" for n, m in problems)
     for input_name, reason, case in expected:
         assert any(n == input_name and reason in m for n, m in problems), f"{case}: no diagnostic\n{text}"
-    # the good triplet after each bad image, and the three with a bad CameraInfo (ignored)
-    assert recorded.count("/conveyor/particle_volume") == 6 + 3
+    # the good triplet after each bad image, and those with a bad CameraInfo (ignored)
+    bad_image_cases = sum(1 for input_name, _, _ in expected if input_name == "top/image_raw") - 2
+    bad_info_cases = sum(1 for input_name, _, _ in expected if input_name == "front/camera_info")
+    assert recorded.count("/conveyor/particle_volume") == bad_image_cases + bad_info_cases
     last = [s for s in statuses if s.name.endswith(": counters")][-1]
     counters = {kv.key: int(kv.value) for kv in last.values}
-    images = 3 * (1 + 2 * 6 + 3 + 2)
+    images = 3 * triplets
     assert counters["received"] == images
     assert counters["answered"] + counters["diagnosed"] + counters["dropped"] == images, counters
 
@@ -256,7 +286,7 @@ def test_bad_clouds_are_refused_with_their_reason():
 
 
 def test_agg_diagnostics_shows_the_counters_and_problems(harness, tmp_path):
-    bag, _ = _corpus_bag(tmp_path / "corpus")
+    bag, _, triplets = _corpus_bag(tmp_path / "corpus")
     launch = harness.launch({"nodes": [_three_view({})]})
     try:
         launch.wait_for_line("three-view rig on", 60)
@@ -267,10 +297,11 @@ def test_agg_diagnostics_shows_the_counters_and_problems(harness, tmp_path):
     finally:
         launch.interrupt()
     lines = watcher.output.splitlines()
-    assert lines[0].split() == ["node", "received", "answered", "diagnosed", "dropped"]
+    assert lines[0].split() == ["node", "received", "answered", "diagnosed", "dropped", "lives"]
     row = next(line for line in lines if line.startswith("/conveyor/three_view"))
-    received, answered, diagnosed, dropped = (int(v) for v in row.split()[1:])
-    assert received == 3 * 18 and answered + diagnosed + dropped == received and diagnosed > 0
+    received, answered, diagnosed, dropped, lives = (int(v) for v in row.split()[1:])
+    assert lives == 1
+    assert received == 3 * triplets and answered + diagnosed + dropped == received and diagnosed > 0
     assert any(line.strip().startswith("WARN") for line in lines)
 
 
@@ -298,4 +329,97 @@ def test_recorder_node_publishes_its_counters(harness, tmp_path):
     finally:
         launch.interrupt()
     row = next(line for line in watcher.output.splitlines() if line.startswith("/recorder"))
-    assert [int(v) for v in row.split()[1:]] == [40, 40, 0, 0], watcher.output
+    assert [int(v) for v in row.split()[1:]] == [40, 40, 0, 0, 1], watcher.output   # and one life
+
+
+def test_a_node_killed_mid_replay_accounts_for_every_input_over_its_lives(harness, tmp_path):
+    photo_bag = REPO / "bags" / "sim_stockpile_photos"
+    graph = {"nodes": [{"name": "stockpile_2d", "package": "agg_segment2d", "executable": "stockpile_2d",
+                        "namespace": "stockpile", "parameters": {"camera": "/camera", "queue_depth": 4},
+                        "restart": "on-failure", "max_restarts": 2, "restart_delay_s": 0.2}]}
+    launch = harness.launch(graph)
+    try:
+        pid = int(re.search(r"pid (\d+)", launch.wait_for_line("started stockpile_2d", 30)).group(1))
+        launch.wait_for_line("stockpile photos on", 120)
+        recorder, output = harness.start_recorder(["/stockpile/instances", "/diagnostics"])
+        # 6 photos 4 s apart: the kill lands while photos keep coming
+        player = harness.agg("play", str(photo_bag), "--rate", "0.25", "--wait-for-subscribers", "60", name="player")
+        launch.wait_for_line(re.compile(r"image at \d+ ns: \d+ rocks, scale "), 120)
+        os.kill(pid, signal.SIGKILL)
+        launch.wait_for_line("restarting stockpile_2d", 30)
+        launch.wait_for_line("stockpile photos on", 120, count=2)
+        assert player.wait(180) == 0, player.output
+        time.sleep(3.0)
+        recorded = harness.stop_recorder(recorder, output)
+    finally:
+        launch.interrupt()
+    counters = recorded.counters(node="/stockpile/stockpile_2d")
+    assert counters["lives"] == 2, counters
+    # counted on over the restart, not from 0: every answer of both lives is in the counters
+    assert counters["answered"] == recorded.count("/stockpile/instances") >= 2, counters
+    assert counters["received"] == counters["answered"] + counters["diagnosed"] + counters["dropped"], counters
+    assert counters["received"] <= 6
+    assert re.search(r"stockpile_2d: 2 lives, down \d+\.\d s in all .* over its lives received "
+                     rf"{counters['received']}, answered {counters['answered']}", launch.output), launch.output
+
+
+def test_an_exception_in_any_callback_is_diagnosed_and_the_node_serves_on():
+    import rclpy
+    from agg_ros.diagnostics import NodeDiagnostics
+    from agg_ros.node import GuardedNode
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    class Flaky(GuardedNode):
+        def __init__(self, **kwargs):
+            super().__init__("flaky", **kwargs)
+            self.diagnostics = NodeDiagnostics(self, period_s=0)
+            self.answered, self.ticks = [], 0
+            self.create_subscription(String, "words", self.on_words, 10)
+            self.create_timer(0.01, self.on_tick)
+            self.create_service(Trigger, "poke", self.on_poke)
+
+        def on_words(self, message: String) -> None:
+            self.diagnostics.count("received")
+            if message.data == "bad":
+                raise ValueError("a word the node cannot take")
+            self.answered.append(message.data)
+            self.diagnostics.count("answered")
+
+        def on_tick(self) -> None:
+            self.ticks += 1
+            if self.ticks == 1:
+                raise RuntimeError("first tick fails")
+
+        def on_poke(self, request, response):
+            raise KeyError("no poke")
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(isolated_ros_environment()["ROS_DOMAIN_ID"]))
+    try:
+        node = Flaky(context=context)
+        sender = rclpy.create_node("sender", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.add_node(sender)
+        publisher = sender.create_publisher(String, "words", 10)
+        client = sender.create_client(Trigger, "poke")
+        deadline = time.monotonic() + 20
+        while publisher.get_subscription_count() < 1 or not client.service_is_ready():
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline, "no discovery"
+        for word in ("one", "bad", "two"):
+            publisher.publish(String(data=word))
+        future = client.call_async(Trigger.Request())
+        while (len(node.answered) < 2 or not future.done() or node.ticks < 3) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)       # unguarded, the first exception would end this loop
+        assert node.answered == ["one", "two"]
+        assert node.ticks >= 3
+        assert future.result().success is False and "no poke" in future.result().message
+        assert dict(node.diagnostics.counters) == {"received": 3, "answered": 2, "diagnosed": 1, "dropped": 0}
+        executor.shutdown()
+        node.destroy_node()
+        sender.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -72,8 +72,9 @@ def test_photo_bag_replays_with_every_photo_answered_and_a_report(harness, tmp_p
 
 
 def _bad_images_bag(path: Path) -> Path:
+    from agg_tools.testing.corpus import bad_camera_infos, bad_images, odd_images
     from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import Image
+    from sensor_msgs.msg import CameraInfo, Image
 
     source = read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw")
     good = source[0]
@@ -104,24 +105,50 @@ def _bad_images_bag(path: Path) -> Path:
             return Image(header=header, height=h, width=w, encoding="rgb8", step=w * 3, data=plain.tobytes())
         raise ValueError(kind)
 
-    plan = ["good", "16UC1", "step", "empty", "huge", "bgr8", "no ball", "mono8"]
+    good_info = CameraInfo(header=good.header, width=good.width, height=good.height, distortion_model="plumb_bob",
+                           d=[0.0] * 5, k=[600.0, 0, good.width / 2, 0, 600.0, good.height / 2, 0, 0, 1],
+                           p=[600.0, 0, good.width / 2, 0, 0, 600.0, good.height / 2, 0, 0, 0, 1, 0])
+    bad_infos = {name: info for name, info, _ in bad_camera_infos(good_info)}
+    # each bad CameraInfo (of the images' size) is followed by a good image: refused, never applied
+    plan = ["good", "16UC1", "step", "empty", "huge", "bgr8", "no ball", "mono8",
+            "distortion_of_3", "distortion_of_100", "nan_distortion", "aspect", "too long", "duplicate", "earlier"]
     with BagWriter(path) as writer:
         writer.add_topic("/camera/image_raw", "sensor_msgs/msg/Image", message_definition("sensor_msgs/msg/Image"),
                          [RELIABLE_VOLATILE])
+        writer.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo",
+                         message_definition("sensor_msgs/msg/CameraInfo"), [RELIABLE_VOLATILE])
+        stamp = start
         for number, kind in enumerate(plan):
-            stamp = start + number * 500_000_000
-            writer.write("/camera/image_raw", stamp, serialize_message(variant(kind, stamp)))
+            log_time = start + number * 500_000_000
+            if kind == "duplicate":
+                pass                                   # the previous image's stamp again
+            elif kind == "earlier":
+                stamp -= 200_000_000                   # out of order
+            else:
+                stamp = log_time
+            if kind in bad_infos:
+                writer.write("/camera/camera_info", log_time - 250_000_000, serialize_message(bad_infos[kind]))
+                image = variant("good", stamp)
+            elif kind == "aspect":
+                image = next(m for name, m, _ in bad_images(variant("good", stamp)) if name == "extreme_aspect_ratio")
+            elif kind == "too long":
+                image = next(m for name, m, _ in odd_images(variant("good", stamp)) if name == "data_too_long")
+            else:
+                image = variant("good" if kind in ("duplicate", "earlier") else kind, stamp)
+            writer.write("/camera/image_raw", log_time, serialize_message(image))
     return path
 
 
 def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     bag = _bad_images_bag(tmp_path / "bad_images")
     recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_image_pixels=4_000_000), ready_line="stockpile photos on",
-                              settle_s=120.0, answered=(PHOTO_ANSWER, 4))   # the last photo of the bag is good
+                              settle_s=180.0, answered=(PHOTO_ANSWER, 10))  # the last photo of the bag is good
     start = stamp_to_ns(read_bag_messages(bag).of("/camera/image_raw")[0].header.stamp)
     arrays = recorded.of("/stockpile/instances")
     answered = [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays]
-    assert answered == [0, 5, 6, 7]                       # good, bgr8, no ball, mono8
+    # good, bgr8, no ball, mono8; the good ones after each bad CameraInfo; the one with data
+    # to spare, the duplicate of its stamp, the one stamped 0.2 s before it
+    assert answered == [0, 5, 6, 7, 8, 9, 10, 12, 12, 11], answered
     problems = [s.message for s in recorded.statuses() if not s.name.endswith(": counters")]
     text = "\n".join(problems)
     assert any("16UC1" in m and "not supported" in m and "mono8" in m for m in problems), text
@@ -132,5 +159,12 @@ def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     no_ball = arrays[2]
     assert no_ball.scale_source == "none" and no_ball.scale_m_per_px == 0
     assert all(np.isnan(i.morphology.equivalent_diameter_m) for i in no_ball.instances)
+    assert sum("camera_info" in s.name and "ignored" in s.message for s in recorded.statuses()) == 3, text
+    assert any("3 coefficients" in m for m in problems) and any("100 coefficients" in m for m in problems), text
+    assert any("non-finite" in m for m in problems), text
+    assert any("aspect ratio of 100000:1" in m for m in problems), text
+    assert any("more than step*height" in m for m in problems), text
+    assert any("repeats the previous one" in m for m in problems), text
+    assert any("out of order" in m for m in problems), text
     counters = recorded.counters()
-    assert counters["received"] == 8 and counters["answered"] == 4 and counters["diagnosed"] == 4
+    assert counters["received"] == 15 and counters["answered"] == 10 and counters["diagnosed"] == 5, counters

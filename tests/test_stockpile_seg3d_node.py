@@ -31,6 +31,7 @@ def _graph(**parameters):
 
 
 def _bad_clouds_bag(path: Path) -> Path:
+    from agg_tools.testing.corpus import odd_clouds
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import PointCloud2, PointField
 
@@ -69,24 +70,34 @@ def _bad_clouds_bag(path: Path) -> Path:
             return cloud
         raise ValueError(kind)
 
-    plan = ["good", "empty", "no z", "int x", "point step", "huge", "nan points"]
+    def odd(kind: str, stamp: int) -> PointCloud2:
+        return next(cloud for name, cloud, _ in odd_clouds(variant("good", stamp)) if name == kind)
+
+    plan = ["good", "empty", "no z", "int x", "point step", "huge", "nan points", "far_points", "data_too_long",
+            "duplicate", "earlier"]
     with BagWriter(path) as writer:
         writer.add_topic(MERGED, "sensor_msgs/msg/PointCloud2", message_definition("sensor_msgs/msg/PointCloud2"),
                          [RELIABLE_VOLATILE])
+        stamp = start
         for number, kind in enumerate(plan):
-            stamp = start + number * 500_000_000
-            writer.write(MERGED, stamp, serialize_message(variant(kind, stamp)))
+            log_time = start + number * 500_000_000
+            stamp = stamp if kind == "duplicate" else stamp - 200_000_000 if kind == "earlier" else log_time
+            cloud = (odd(kind, stamp) if kind in ("far_points", "data_too_long")
+                     else variant("good" if kind in ("duplicate", "earlier") else kind, stamp))
+            writer.write(MERGED, log_time, serialize_message(cloud))
     return path
 
 
 def test_bad_clouds_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     bag = _bad_clouds_bag(tmp_path / "bad_clouds")
-    recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_points=1_000_000), ready_line="stockpile clouds on",
-                              settle_s=120.0, answered=(CLOUD_ANSWER, 2))   # the last cloud of the bag is good
+    recorded = harness.replay(bag, OUTPUTS, graph=_graph(max_points=1_000_000, point_budget=40_000),
+                              ready_line="stockpile clouds on", settle_s=180.0,
+                              answered=(CLOUD_ANSWER, 6))   # the last cloud of the bag is good
     start = stamp_to_ns(read_bag_messages(bag).of(MERGED)[0].header.stamp)
     arrays = recorded.of("/seg3d/instances")
-    assert [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays] == [0, 6]
-    assert len(arrays[1].instances) > 0                  # the cloud with NaN and inf points still segmented
+    # good; NaN and inf points; points beyond the range; data to spare; a repeated stamp; an earlier one
+    assert [(stamp_to_ns(a.header.stamp) - start) // 500_000_000 for a in arrays] == [0, 6, 7, 8, 8, 7]
+    assert all(len(a.instances) > 0 for a in arrays)     # each still segmented
     problems = [s.message for s in recorded.statuses() if not s.name.endswith(": counters")]
     text = "\n".join(problems)
     assert any("empty cloud" in m for m in problems), text
@@ -95,7 +106,12 @@ def test_bad_clouds_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     assert any("beyond point_step" in m for m in problems), text
     assert any("exceeds the cap" in m for m in problems), text
     assert any("not finite" in m for m in problems), text
+    assert any("farther than max_range_m = 1000 m" in m for m in problems), text
+    assert any("more than row_step*height" in m for m in problems), text
+    assert any("repeats the previous one" in m for m in problems), text
+    assert any("out of order" in m for m in problems), text
+    assert any("over the budget of 40000: voxel-thinned" in m for m in problems), text
     labelled = pointcloud2_to_structured(recorded.of("/seg3d/labelled_cloud")[1])
     assert np.isfinite(np.stack([labelled[a] for a in "xyz"])).all()
     counters = recorded.counters()
-    assert counters["received"] == 7 and counters["answered"] == 2 and counters["diagnosed"] == 5
+    assert counters["received"] == 11 and counters["answered"] == 6 and counters["diagnosed"] == 5, counters

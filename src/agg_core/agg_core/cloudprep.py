@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-__all__ = ["density_voxel_m", "ground_plane", "remove_ground", "thin_to_density"]
+__all__ = ["density_voxel_m", "ground_plane", "remove_ground", "thin_to_count", "thin_to_density"]
 
 
 def ground_plane(xyz: np.ndarray, distance_m: float, *, seed: int = 0):
@@ -50,8 +50,31 @@ def density_voxel_m(density_per_m2: float) -> float:
     return 1.0 / np.sqrt(density_per_m2)
 
 
-def thin_to_density(xyz: np.ndarray, density_per_m2: float) -> np.ndarray:
-    """Sorted indices of one point per occupied voxel of edge density_voxel_m(density)."""
-    cells = np.floor(np.asarray(xyz) / density_voxel_m(density_per_m2)).astype(np.int64)
+def _one_per_voxel(xyz: np.ndarray, voxel_m: float) -> np.ndarray:
+    cells = np.floor(np.asarray(xyz) / voxel_m).astype(np.int64)
     _, first = np.unique(cells, axis=0, return_index=True)
     return np.sort(first)
+
+
+def thin_to_density(xyz: np.ndarray, density_per_m2: float) -> np.ndarray:
+    """Sorted indices of one point per occupied voxel of edge density_voxel_m(density)."""
+    return _one_per_voxel(xyz, density_voxel_m(density_per_m2))
+
+
+def thin_to_count(xyz: np.ndarray, max_points: int) -> tuple[np.ndarray, float]:
+    """(sorted indices of one point per voxel, the voxel edge in m) for the finest voxel
+    grid, in steps of 1.2x, that leaves at most `max_points` points: a cloud over a point
+    budget is thinned evenly over its surface, not cut. A cloud within the budget is kept
+    whole (voxel 0)."""
+    xyz = np.asarray(xyz, float)
+    if len(xyz) <= max_points:
+        return np.arange(len(xyz)), 0.0
+    extent = np.ptp(xyz, axis=0)
+    # start at half the spacing that spreads the budget over the top-down footprint
+    area = max(float(np.prod(np.sort(extent)[1:])), 1e-12)
+    voxel = 0.5 * np.sqrt(area / max_points)
+    while True:
+        kept = _one_per_voxel(xyz, voxel)
+        if len(kept) <= max_points:
+            return kept, voxel
+        voxel *= 1.2

@@ -9,17 +9,29 @@ from agg_core.errors import ConversionError
 from agg_core.gradation import Gradation, MetricSummary
 from agg_core.morphology2d import Morphology2D
 from agg_core.morphology3d import Morphology3D
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import RegionOfInterest
 
-from agg_msgs.msg import CompletedShape, CompletedShapeArray, GradationReport, Instance2D, Instance2DArray, VolumeCorrection
+from agg_msgs.msg import (
+    CompletedShape,
+    CompletedShapeArray,
+    GradationReport,
+    Instance2D,
+    Instance2DArray,
+    Instance3D,
+    Instance3DArray,
+    OrientedBox,
+    VolumeCorrection,
+)
 from agg_msgs.msg import Mask as MaskMsg
 from agg_msgs.msg import MetricSummary as MetricSummaryMsg
 from agg_msgs.msg import Morphology2D as Morphology2DMsg
 from agg_msgs.msg import Morphology3D as Morphology3DMsg
-from agg_ros.convert import pointcloud2_to_xyz, xyz_to_pointcloud2
+from agg_ros.convert import pointcloud2_to_xyz, structured_to_pointcloud2, xyz_to_pointcloud2
 
 __all__ = ["completed_cloud_to_msg", "completed_shapes_to_msg", "gradation_to_msg", "instances2d_to_msg",
-           "instances3d_from_msg",
+           "instances3d_from_msg", "instances3d_to_msg",
            "mask_to_msg", "morphology2d_to_msg", "morphology3d_to_msg", "msg_to_mask"]
 
 
@@ -94,6 +106,34 @@ def msg_to_mask(message: MaskMsg) -> np.ndarray:
         raise ValueError(f"RLE covers {counts.sum()} pixels, the mask has {message.height * message.width}")
     values = np.arange(len(counts)) % 2 == 1
     return np.repeat(values, counts).reshape((message.height, message.width), order="F")
+
+
+def instances3d_to_msg(segmentation, xyz: np.ndarray, header, *, colour: np.ndarray | None = None) -> Instance3DArray:
+    """An agg_seg3d CloudSegmentation (instances with point_indices into `xyz`, score, centre,
+    rotation and size of the oriented box) as an Instance3DArray; `colour`: a structured
+    array of the input's colour fields, per input point, copied into each instance's cloud."""
+    message = Instance3DArray(header=header, source_point_count=int(segmentation.points_in))
+    for rock in segmentation.instances:
+        points = xyz[rock.point_indices].astype(np.float32)
+        if colour is not None:
+            fields_ = [("x", np.float32), ("y", np.float32), ("z", np.float32)] + \
+                      [(name, colour.dtype[name]) for name in colour.dtype.names]
+            packed = np.zeros(len(points), fields_)
+            packed["x"], packed["y"], packed["z"] = points.T
+            for name in colour.dtype.names:
+                packed[name] = colour[name][rock.point_indices]
+            cloud = structured_to_pointcloud2(packed, header)
+        else:
+            cloud = xyz_to_pointcloud2(points, header)
+        x, y, z, w = Rotation.from_matrix(rock.rotation).as_quat()
+        centre, size = rock.centre_m, rock.size_m
+        box = OrientedBox(center=Pose(position=Point(x=float(centre[0]), y=float(centre[1]), z=float(centre[2])),
+                                      orientation=Quaternion(x=float(x), y=float(y), z=float(z), w=float(w))),
+                          size_m=Vector3(x=float(size[0]), y=float(size[1]), z=float(size[2])))
+        message.instances.append(Instance3D(header=header, id=int(rock.id), score=float(rock.score), label="rock",
+                                            point_indices=rock.point_indices.astype(np.uint32).tolist(),
+                                            points=cloud, bbox=box))
+    return message
 
 
 def instances3d_from_msg(message, source: np.ndarray | None

@@ -20,6 +20,8 @@ from std_msgs.msg import Header
 
 __all__ = [
     "IMAGE_ENCODINGS",
+    "DEFAULT_MAX_ASPECT_RATIO",
+    "input_oddities",
     "CameraIntrinsics",
     "camera_info_to_intrinsics",
     "compressed_image_to_rgb",
@@ -67,6 +69,9 @@ for _depth, _dtype in _CV_DEPTHS.items():
 DEFAULT_MAX_IMAGE_PIXELS = 64_000_000
 #: Largest cloud accepted by default (points).
 DEFAULT_MAX_CLOUD_POINTS = 20_000_000
+# No camera we know of frames wider than 20:1 (a line-scan camera's lines are stacked into
+# frames first); beyond it a network's enlargement of the short side blows the frame budget.
+DEFAULT_MAX_ASPECT_RATIO = 20.0
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -88,7 +93,17 @@ def _image_layout(encoding: str) -> tuple[np.dtype, int]:
         raise ConversionError(f"unknown image encoding {encoding!r}") from None
 
 
-def image_to_numpy(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> np.ndarray:
+def _check_frame_budget(width: int, height: int, max_pixels: int, max_aspect_ratio: float) -> None:
+    """The per-frame budget every image input shares: a pixel cap and an aspect-ratio cap."""
+    if height * width > max_pixels:
+        raise ConversionError(f"image of {width}x{height} exceeds the cap of {max_pixels} pixels")
+    if max(width, height) > max_aspect_ratio * min(width, height):
+        raise ConversionError(f"image of {width}x{height} has an aspect ratio of "
+                              f"{max(width, height) / min(width, height):.0f}:1, beyond the cap of {max_aspect_ratio:g}:1")
+
+
+def image_to_numpy(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
+                   max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO) -> np.ndarray:
     """Decode a sensor_msgs/Image.
 
     Returns:
@@ -100,8 +115,7 @@ def image_to_numpy(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) ->
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
     if height == 0 or width == 0:
         raise ConversionError(f"image has zero size ({width}x{height})")
-    if height * width > max_pixels:
-        raise ConversionError(f"image of {width}x{height} exceeds the cap of {max_pixels} pixels")
+    _check_frame_budget(width, height, max_pixels, max_aspect_ratio)
     row_bytes = width * channels * dtype.itemsize
     if step < row_bytes:
         raise ConversionError(f"step {step} is smaller than width*channels*bytes = {row_bytes} ({msg.encoding})")
@@ -118,6 +132,22 @@ def image_to_numpy(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) ->
             array = array.astype(dtype)
     shape = (height, width) if channels == 1 else (height, width, channels)
     return array.reshape(shape)
+
+
+def input_oddities(msg) -> list[str]:
+    """What is odd about an Image or PointCloud2 that still converts: more data than its
+    layout says (the rest is ignored). Each is one sentence for a diagnostic."""
+    data_size = len(msg.data)
+    if isinstance(msg, Image):
+        expected, layout = int(msg.step) * int(msg.height), "step*height"
+    elif isinstance(msg, PointCloud2):
+        expected = int(msg.row_step) * int(msg.height)
+        layout = "row_step*height"
+    else:
+        return []
+    if data_size > expected:
+        return [f"data has {data_size} bytes, {data_size - expected} more than {layout} = {expected}: the rest ignored"]
+    return []
 
 
 def numpy_to_image(array: np.ndarray, encoding: str, header: Header | None = None) -> Image:
@@ -146,7 +176,7 @@ RGB_CONVERSIONS = {"rgb8": None, "bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_R
 
 
 def image_to_rgb(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS, accept_mono: bool = True,
-                 why_colour: str = "") -> np.ndarray:
+                 why_colour: str = "", max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO) -> np.ndarray:
     """An 8-bit RGB (H, W, 3) array from rgb8, bgr8, rgba8, bgra8 (and mono8, repeated to
     three channels, unless `accept_mono` is false: colour methods say why in `why_colour`).
     Anything else is refused with the encodings accepted."""
@@ -154,12 +184,13 @@ def image_to_rgb(msg: Image, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS, acce
     if msg.encoding not in accepted:
         reason = f": {why_colour}" if why_colour else ""
         raise ConversionError(f"encoding {msg.encoding!r} not supported (need one of {', '.join(accepted)}){reason}")
-    array = image_to_numpy(msg, max_pixels=max_pixels)
+    array = image_to_numpy(msg, max_pixels=max_pixels, max_aspect_ratio=max_aspect_ratio)
     code = RGB_CONVERSIONS[msg.encoding]
     return cv2.cvtColor(array, code) if code is not None else np.ascontiguousarray(array)
 
 
-def compressed_image_to_rgb(msg, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> np.ndarray:
+def compressed_image_to_rgb(msg, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
+                            max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO) -> np.ndarray:
     """An 8-bit RGB (H, W, 3) array from sensor_msgs/CompressedImage (jpeg or png, as
     image_transport's compressed plugin publishes; the format string may carry the raw
     encoding first, e.g. "rgb8; jpeg compressed bgr8")."""
@@ -172,8 +203,7 @@ def compressed_image_to_rgb(msg, *, max_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) 
     bgr = cv2.imdecode(data, cv2.IMREAD_COLOR)
     if bgr is None:
         raise ConversionError(f"compressed image ({msg.format!r}, {data.size} bytes) could not be decoded")
-    if bgr.shape[0] * bgr.shape[1] > max_pixels:
-        raise ConversionError(f"image of {bgr.shape[1]}x{bgr.shape[0]} exceeds the cap of {max_pixels} pixels")
+    _check_frame_budget(bgr.shape[1], bgr.shape[0], max_pixels, max_aspect_ratio)
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 

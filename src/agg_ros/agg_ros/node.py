@@ -2,18 +2,69 @@
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
 from agg_core.errors import AggError
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from agg_ros.environment import apply_transport_defaults
 
-__all__ = ["init_ros", "run_node"]
+__all__ = ["GuardedNode", "init_ros", "run_node"]
+
+
+class GuardedNode(Node):
+    """A Node whose subscription, timer and service callbacks cannot end the process.
+
+    rclpy lets an exception raised in a callback out of spin(), which ends the node and with
+    it everything it had accepted. Here each callback is wrapped: an exception is diagnosed
+    on /diagnostics (as an ERROR naming the topic, timer or service and the exception), the
+    input the callback had counted as received is counted as diagnosed, a service answers
+    its default response (success false where it has one) and the node serves the next
+    message. Nodes create `self.diagnostics` (agg_ros.diagnostics.NodeDiagnostics) first.
+    """
+
+    def _guarded(self, callback, what: str, *, response_type=None):
+        @functools.wraps(callback)     # rclpy reads the signature (message, or message and info)
+        def guarded(*args):
+            diagnostics = getattr(self, "diagnostics", None)
+            received = diagnostics.counter("received") if diagnostics is not None else 0
+            try:
+                return callback(*args)
+            except Exception as error:  # noqa: BLE001 - the node must outlive one bad callback
+                reason = f"callback failed: {error!r}"
+                if diagnostics is not None:
+                    # the input this call had counted as received gets its one diagnostic
+                    unanswered = diagnostics.counter("received") - received
+                    diagnostics.diagnose(what, reason, level=DiagnosticStatus.ERROR, inputs=max(unanswered, 0))
+                else:
+                    self.get_logger().error(f"{what}: {reason}")
+                if response_type is None:
+                    return None
+                response = response_type()
+                if hasattr(response, "success"):
+                    response.success = False
+                if hasattr(response, "message"):
+                    response.message = reason
+                return response
+        return guarded
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        return super().create_subscription(msg_type, topic, self._guarded(callback, topic), qos_profile, **kwargs)
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        name = getattr(callback, "__name__", "timer")
+        return super().create_timer(timer_period_sec, self._guarded(callback, f"timer {name}"), *args, **kwargs)
+
+    def create_service(self, srv_type, srv_name, callback, **kwargs):
+        return super().create_service(srv_type, srv_name,
+                                      self._guarded(callback, f"service {srv_name}", response_type=srv_type.Response),
+                                      **kwargs)
 
 
 def init_ros(args: Sequence[str] | None = None, *, own_signals: bool = False) -> None:

@@ -7,11 +7,10 @@ import sys
 from dataclasses import dataclass
 
 from agg_core.errors import AggError
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_tools.bag import BagReader
 from agg_tools.ros.player import BagPlayer, PlayOptions
-from rclpy.node import Node
 
 
 @dataclass(frozen=True)
@@ -42,7 +41,7 @@ _DESCRIPTIONS = {
 }
 
 
-class BagPlayerNode(Node):
+class BagPlayerNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("bag_player")
         self.parameters = declare_dataclass_parameters(self, BagPlayerParameters, _DESCRIPTIONS)

@@ -8,12 +8,11 @@ from dataclasses import dataclass
 
 from agg_core.errors import AggError
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_tools.bag import BagWriter
 from agg_tools.ros.recorder import BagRecorder, RecordOptions
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
 
 @dataclass(frozen=True)
@@ -34,7 +33,7 @@ _DESCRIPTIONS = {
 }
 
 
-class BagRecorderNode(Node):
+class BagRecorderNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("bag_recorder")
         self.parameters = declare_dataclass_parameters(self, BagRecorderParameters, _DESCRIPTIONS)

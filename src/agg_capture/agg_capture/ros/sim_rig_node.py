@@ -16,10 +16,9 @@ pin_portable_simd()
 
 from agg_core.errors import UsageError  # noqa: E402
 from agg_core.jsonio import dumps_json  # noqa: E402
-from agg_ros.node import run_node  # noqa: E402
+from agg_ros.node import GuardedNode, run_node  # noqa: E402
 from agg_ros.params import declare_dataclass_parameters  # noqa: E402
 from agg_ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from agg_capture.ros.sim_messages import RIGS, rig_recording  # noqa: E402
@@ -39,7 +38,7 @@ _DESCRIPTIONS = {"rig": f"which rig: {', '.join(RIGS)}", "seed": "world seed (sa
                  "best_effort": "publish with sensor-data QoS (best effort) instead of reliable"}
 
 
-class SimRigNode(Node):
+class SimRigNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("sim_rig")
         self.parameters = declare_dataclass_parameters(self, SimRigParameters, _DESCRIPTIONS)

@@ -34,11 +34,10 @@ from agg_ros.agg_convert import (
 )
 from agg_ros.convert import ConversionError, pointcloud2_to_xyz, stamp_to_ns
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from agg_complete.core.completion import ShapeCompleter
@@ -85,7 +84,7 @@ _DESCRIPTIONS = {
 _CLOUD_CACHE = 4       # source clouds kept for instances without points
 
 
-class ShapeCompletionNode(Node):
+class ShapeCompletionNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("shape_completion")
         try:

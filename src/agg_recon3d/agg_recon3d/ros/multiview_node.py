@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from agg_core.errors import UsageError
 from agg_ros.convert import (
+    DEFAULT_MAX_ASPECT_RATIO,
     DEFAULT_MAX_IMAGE_PIXELS,
     ConversionError,
     camera_info_to_intrinsics,
@@ -42,13 +43,12 @@ from agg_ros.convert import (
     xyz_to_pointcloud2,
 )
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS, sensor_input_qos
 from agg_ros.worker import BoundedWorker, WorkItem
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray
-from rclpy.node import Node
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_srvs.srv import Trigger
@@ -73,6 +73,7 @@ class MultiviewParameters(ReconstructionParameters):
     min_motion: float = 0.02
     max_keyframes: int = 100
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
     sensor_qos: bool = False
 
 
@@ -111,6 +112,7 @@ _DESCRIPTIONS = {
     "min_motion": "keyframes: drop images that moved less than this fraction of the width since the last",
     "max_keyframes": "keyframes per batch at most (later images are diagnosed and dropped)",
     "max_image_pixels": "larger images are refused with a diagnostic",
+    "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
 }
 
@@ -126,7 +128,7 @@ class _Batch:
     last_stamp_ns: int
 
 
-class MultiviewReconstructionNode(Node):
+class MultiviewReconstructionNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("multiview_reconstruction")
         p = declare_dataclass_parameters(self, MultiviewParameters, _DESCRIPTIONS)
@@ -207,13 +209,18 @@ class MultiviewReconstructionNode(Node):
                 self.masks.pop(next(iter(self.masks)))
 
     def on_image(self, message: Image) -> None:
-        self._accept(message.header, lambda: image_to_rgb(message, max_pixels=self.parameters.max_image_pixels))
+        p = self.parameters
+        self._accept(message, lambda: image_to_rgb(message, max_pixels=p.max_image_pixels,
+                                                   max_aspect_ratio=p.max_aspect_ratio))
 
     def on_compressed(self, message: CompressedImage) -> None:
-        self._accept(message.header, lambda: compressed_image_to_rgb(message, max_pixels=self.parameters.max_image_pixels))
+        p = self.parameters
+        self._accept(message, lambda: compressed_image_to_rgb(message, max_pixels=p.max_image_pixels,
+                                                              max_aspect_ratio=p.max_aspect_ratio))
 
-    def _accept(self, header, decode) -> None:
+    def _accept(self, message, decode) -> None:
         self.diagnostics.count("received")
+        header = message.header
         stamp = stamp_to_ns(header.stamp)
         self.last_image_time = time.monotonic()
         try:
@@ -221,6 +228,7 @@ class MultiviewReconstructionNode(Node):
         except ConversionError as error:
             self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
+        self.diagnostics.inspect("image_raw", message)
         with self.lock:
             if self.camera_info is None:          # the stream's first images may precede camera_info
                 if len(self.waiting) < WAITING_FOR_CAMERA_INFO:

@@ -24,6 +24,7 @@ from agg_core.rig import CONVEYOR_BALL_DIAMETER_M
 from agg_core.sync import StampPairer
 from agg_ros.agg_convert import morphology2d_to_msg, morphology3d_to_msg
 from agg_ros.convert import (
+    DEFAULT_MAX_ASPECT_RATIO,
     DEFAULT_MAX_IMAGE_PIXELS,
     ConversionError,
     camera_info_to_intrinsics,
@@ -32,12 +33,11 @@ from agg_ros.convert import (
     stamp_to_ns,
 )
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS, sensor_input_qos
 from agg_ros.worker import BoundedWorker, WorkItem
 from agg_segment2d.core.colour import ColourSegmentationConfig
-from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
 from agg_msgs.msg import ParticleVolume, VolumeCorrection
@@ -58,6 +58,7 @@ class ThreeViewParameters:
     tolerance_s: float = 0.05
     timeout_s: float = 1.0
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
     overlay_height_px: int = 360
     sensor_qos: bool = False
     frame_id: str = "belt"
@@ -78,6 +79,7 @@ _DESCRIPTIONS = {
     "tolerance_s": "images of one triplet are stamped within this of each other",
     "timeout_s": "a triplet still incomplete this long (stamps or wall clock) is diagnosed",
     "max_image_pixels": "larger images are refused with a diagnostic",
+    "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "overlay_height_px": "height of each view in the overlay image",
     "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
     "frame_id": "frame of the reconstruction (the rig's frame)",
@@ -100,7 +102,7 @@ def _parse_view_axes(entries) -> dict[str, tuple[str, str]]:
     return axes
 
 
-class ThreeViewNode(Node):
+class ThreeViewNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("three_view")
         p = declare_dataclass_parameters(self, ThreeViewParameters, _DESCRIPTIONS)
@@ -166,7 +168,8 @@ class ThreeViewNode(Node):
 
     def _rgb(self, view: str, message: Image) -> np.ndarray:
         rgb = image_to_rgb(message, max_pixels=self.parameters.max_image_pixels, accept_mono=False,
-                           why_colour="colour segmentation needs colour")
+                           why_colour="colour segmentation needs colour",
+                           max_aspect_ratio=self.parameters.max_aspect_ratio)
         info = self.camera_info.get(view)
         if info is not None:
             intrinsics = camera_info_to_intrinsics(info)
@@ -183,6 +186,7 @@ class ThreeViewNode(Node):
         except ConversionError as error:
             self.diagnostics.diagnose(f"{view}/image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
+        self.diagnostics.inspect(f"{view}/image_raw", message, stamps=False)   # the pairer judges stamps
         self._handle(self.pairer.add(view, stamp, (rgb, message.header)))
 
     def expire_stale(self) -> None:

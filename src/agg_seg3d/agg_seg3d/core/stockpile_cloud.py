@@ -1,5 +1,7 @@
 """One stockpile cloud in, every visible rock as its own instance out (no ROS): the finite
-points kept (the rest counted), optionally the ground removed (RANSAC plane) and the density
+points within the rig's range kept (the rest counted), a cloud over the point budget
+voxel-thinned to it (the per-cloud time budget: segmenting time grows with points),
+optionally the ground removed (RANSAC plane) and the density
 normalised (voxel thinning to a target points per square metre, as the seed prepares its
 clouds), the segmenter run, labels carried back to every input point (nearest kept point)
 and each instance's oriented box (Open3D)."""
@@ -10,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
-from agg_core.cloudprep import density_voxel_m, remove_ground, thin_to_density
+from agg_core.cloudprep import density_voxel_m, remove_ground, thin_to_count, thin_to_density
 from scipy.spatial import cKDTree
 
 __all__ = ["CloudConfig", "CloudSegmentation", "RockInstance", "density_voxel_m", "segment_cloud"]
@@ -22,6 +24,22 @@ class CloudConfig:
     ground_distance_m: float = 0.01
     density_per_m2: float = 0.0          # 0: keep the density the cloud comes with
     min_points: int = 30                 # fewer finite points: nothing to segment (diagnosed)
+    # points farther than this from the cloud's frame origin are a driver's garbage, not a
+    # rig's (LiDAR and photogrammetry rigs here span at most a few hundred metres)
+    max_range_m: float = 1000.0
+    # more points are voxel-thinned to at most this many (labels carried back to all): the
+    # segmenter's time and memory grow with its points (docs/reliability.md: the budget's time)
+    point_budget: int = 500_000
+
+    def __post_init__(self):
+        if not self.ground_distance_m > 0:
+            raise ValueError(f"ground_distance_m={self.ground_distance_m}: must be positive")
+        if not self.density_per_m2 >= 0:
+            raise ValueError(f"density_per_m2={self.density_per_m2}: must be 0 (off) or positive")
+        if not self.max_range_m > 0:
+            raise ValueError(f"max_range_m={self.max_range_m}: must be positive")
+        if self.point_budget < self.min_points:
+            raise ValueError(f"point_budget={self.point_budget}: must be at least {self.min_points}")
 
 
 @dataclass
@@ -51,15 +69,24 @@ def segment_cloud(xyz: np.ndarray, segmenter, config: CloudConfig = CloudConfig(
     result = CloudSegmentation(labels, [], len(xyz), len(finite), 0)
     if len(finite) < len(xyz):
         result.problems.append(f"{len(xyz) - len(finite)} of {len(xyz)} points not finite (NaN or inf), left out")
-    if len(finite) < config.min_points:
-        result.problems.append(f"{len(finite)} finite points, fewer than the {config.min_points} needed to segment")
+    in_range = finite[np.all(np.abs(xyz[finite]) <= config.max_range_m, axis=1)]
+    if len(in_range) < len(finite):
+        result.problems.append(f"{len(finite) - len(in_range)} of {len(xyz)} points farther than max_range_m = "
+                               f"{config.max_range_m:g} m from the frame origin, left out")
+    if len(in_range) < config.min_points:
+        result.problems.append(f"{len(in_range)} usable points, fewer than the {config.min_points} needed to segment")
         return result
-    kept = finite
+    kept = in_range
     if config.remove_ground:
         kept = kept[remove_ground(xyz[kept], config.ground_distance_m)]
     work = kept
+    if len(work) > config.point_budget:
+        within, voxel_m = thin_to_count(xyz[work], config.point_budget)
+        result.problems.append(f"{len(work)} points over the budget of {config.point_budget}: voxel-thinned to "
+                               f"{len(within)} at {voxel_m * 1000:.1f} mm (labels carried back to every point)")
+        work = work[within]
     if config.density_per_m2 > 0:
-        work = kept[thin_to_density(xyz[kept], config.density_per_m2)]   # one point per occupied cell
+        work = work[thin_to_density(xyz[work], config.density_per_m2)]   # one point per occupied cell
     result.points_segmented = len(work)
     if len(work) < config.min_points:
         result.problems.append(f"{len(work)} points left after ground removal/thinning, fewer than {config.min_points}")

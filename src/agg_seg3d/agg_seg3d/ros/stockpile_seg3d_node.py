@@ -6,8 +6,9 @@ ignored, colour too unless `keep_colour`). Per cloud publishes
                    source cloud, its points and an oriented box, in the cloud's frame
   labelled_cloud   sensor_msgs/PointCloud2 x, y, z, instance_id (uint32, 0: ground or
                    unassigned) of every finite input point, for viewing
-Bad clouds (no x/y/z, wrong field types or point step, empty, over the cap, NaN or inf
-points) are diagnosed and the next one is served; non-finite points are left out and counted.
+Bad clouds (no x/y/z, wrong field types or point step, empty, over max_points) are refused
+with a diagnostic and the next one is served; non-finite points and points beyond
+max_range_m are left out and counted; a cloud over point_budget is voxel-thinned to it.
 """
 
 from __future__ import annotations
@@ -17,26 +18,24 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
+from agg_ros.agg_convert import instances3d_to_msg
 from agg_ros.convert import (
+    DEFAULT_MAX_CLOUD_POINTS,
     ConversionError,
     pointcloud2_to_structured,
     pointcloud2_to_xyz,
     stamp_to_ns,
-    structured_to_pointcloud2,
     xyz_to_pointcloud2,
 )
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS, sensor_input_qos
 from agg_ros.worker import BoundedWorker, WorkItem
-from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
-from rclpy.node import Node
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2
 
-from agg_msgs.msg import Instance3D, Instance3DArray, OrientedBox
-from agg_seg3d.core.stockpile_cloud import CloudConfig, CloudSegmentation, segment_cloud
+from agg_msgs.msg import Instance3DArray
+from agg_seg3d.core.stockpile_cloud import CloudConfig, segment_cloud
 from agg_seg3d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
 
@@ -45,13 +44,16 @@ class StockpileSeg3DParameters:
     cloud_topic: str = "cloud"
     model: str = DEFAULT_MODEL
     weights: str = ""
-    cluster_radius_m: float = 0.0
-    score_threshold: float = -1.0
+    # pointgroup decoding (unset: the value the weights were tuned with)
+    cluster_radius_m: float | None = None
+    score_threshold: float | None = None
     remove_ground: bool = False
     ground_distance_m: float = 0.01
     density_per_m2: float = 0.0
     keep_colour: bool = False
-    max_points: int = 2_000_000
+    point_budget: int = CloudConfig.point_budget
+    max_range_m: float = CloudConfig.max_range_m
+    max_points: int = DEFAULT_MAX_CLOUD_POINTS
     sensor_qos: bool = False
     queue_depth: int = 2
     drop_policy: str = "oldest"
@@ -61,13 +63,16 @@ _DESCRIPTIONS = {
     "cloud_topic": "PointCloud2 to segment (x, y, z float in m)",
     "model": f"segmenter: {', '.join(SEGMENTERS)}",
     "weights": "pointgroup weights file (empty: the committed weights)",
-    "cluster_radius_m": "pointgroup clustering radius (0: the value the weights were tuned with)",
-    "score_threshold": "pointgroup: proposals scored below this are dropped (negative: the weights' value)",
+    "cluster_radius_m": "pointgroup clustering radius in m (unset: the value the weights were tuned with)",
+    "score_threshold": "pointgroup: proposals scored below this are dropped (unset: the weights' value)",
     "remove_ground": "remove the dominant plane (RANSAC) before segmenting",
     "ground_distance_m": "points this close to the ground plane are ground",
     "density_per_m2": "thin the cloud to about this many points per square metre first (0: off; seed ~25,000)",
     "keep_colour": "copy r, g, b (or rgb) fields of the input into each instance's points",
-    "max_points": "larger clouds are refused with a diagnostic",
+    "point_budget": "clouds with more points are voxel-thinned to at most this many before segmenting (diagnosed; "
+                    "labels carried back to every point): the per-cloud time budget",
+    "max_range_m": "points farther than this from the cloud's frame origin are left out (diagnosed)",
+    "max_points": "larger clouds are refused with a diagnostic before they are decoded",
     "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
     "queue_depth": "clouds waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which cloud a full queue drops: oldest or newest",
@@ -76,17 +81,21 @@ _DESCRIPTIONS = {
 _COLOUR_FIELDS = ("r", "g", "b", "rgb", "rgba")
 
 
-class StockpileSeg3DNode(Node):
+class StockpileSeg3DNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("stockpile_seg3d")
         p = declare_dataclass_parameters(self, StockpileSeg3DParameters, _DESCRIPTIONS)
-        if p.max_points < 1 or p.ground_distance_m <= 0 or p.density_per_m2 < 0:
-            raise UsageError("parameters max_points and ground_distance_m must be positive, density_per_m2 >= 0")
+        if p.max_points < 1:
+            raise UsageError(f"parameter max_points={p.max_points}: must be positive")
         self.parameters = p
-        self.segmenter = make_segmenter(p.model, p.weights, cluster_radius_m=p.cluster_radius_m or None,
-                                        score_threshold=None if p.score_threshold < 0 else p.score_threshold)
-        self.config = CloudConfig(remove_ground=p.remove_ground, ground_distance_m=p.ground_distance_m,
-                                  density_per_m2=p.density_per_m2)
+        self.segmenter = make_segmenter(p.model, p.weights, cluster_radius_m=p.cluster_radius_m,
+                                        score_threshold=p.score_threshold)
+        try:
+            self.config = CloudConfig(remove_ground=p.remove_ground, ground_distance_m=p.ground_distance_m,
+                                      density_per_m2=p.density_per_m2, point_budget=p.point_budget,
+                                      max_range_m=p.max_range_m)
+        except ValueError as error:
+            raise UsageError(f"parameters: {error}") from None
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_seg3d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="cloud", why_slow="segmenting is slower than the scans")
@@ -115,6 +124,7 @@ class StockpileSeg3DNode(Node):
         except ConversionError as error:
             self.diagnostics.diagnose("cloud", f"cloud at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
+        self.diagnostics.inspect("cloud", message)
         self.worker.submit(WorkItem((xyz, colour, message.header), stamp))
 
     def destroy_node(self) -> None:
@@ -128,36 +138,12 @@ class StockpileSeg3DNode(Node):
         for problem in result.problems:
             self.diagnostics.diagnose("cloud", f"cloud at {item.stamp_ns} ns: {problem}", inputs=0,
                                       stamp_ns=item.stamp_ns)
-        self.instances_publisher.publish(self._instances_message(result, xyz, colour, header))
+        self.instances_publisher.publish(instances3d_to_msg(result, xyz, header, colour=colour))
         finite = np.isfinite(xyz).all(axis=1)
         self.labelled_publisher.publish(xyz_to_pointcloud2(xyz[finite].astype(np.float32), header,
                                                            instance_id=result.labels[finite].astype(np.uint32)))
         self.get_logger().info(f"cloud at {item.stamp_ns} ns: {result.points_finite} points, "
                                f"{len(result.instances)} rocks")
-
-    def _instances_message(self, result: CloudSegmentation, xyz: np.ndarray, colour, header) -> Instance3DArray:
-        message = Instance3DArray(header=header, source_point_count=int(result.points_in))
-        for rock in result.instances:
-            points = xyz[rock.point_indices].astype(np.float32)
-            if colour is not None:
-                fields = [("x", np.float32), ("y", np.float32), ("z", np.float32)] + \
-                         [(n, colour.dtype[n]) for n in colour.dtype.names]
-                packed = np.zeros(len(points), fields)
-                packed["x"], packed["y"], packed["z"] = points.T
-                for name in colour.dtype.names:
-                    packed[name] = colour[name][rock.point_indices]
-                cloud = structured_to_pointcloud2(packed, header)
-            else:
-                cloud = xyz_to_pointcloud2(points, header)
-            x, y, z, w = Rotation.from_matrix(rock.rotation).as_quat()
-            box = OrientedBox(center=Pose(position=Point(x=float(rock.centre_m[0]), y=float(rock.centre_m[1]),
-                                                         z=float(rock.centre_m[2])),
-                                          orientation=Quaternion(x=float(x), y=float(y), z=float(z), w=float(w))),
-                              size_m=Vector3(x=float(rock.size_m[0]), y=float(rock.size_m[1]), z=float(rock.size_m[2])))
-            message.instances.append(Instance3D(header=header, id=int(rock.id), score=float(rock.score), label="rock",
-                                                point_indices=rock.point_indices.astype(np.uint32).tolist(),
-                                                points=cloud, bbox=box))
-        return message
 
 
 def main(args=None) -> int:

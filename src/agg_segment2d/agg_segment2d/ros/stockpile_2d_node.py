@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from agg_core.errors import UsageError
 from agg_ros.agg_convert import gradation_to_msg, instances2d_to_msg
 from agg_ros.convert import (
+    DEFAULT_MAX_ASPECT_RATIO,
     DEFAULT_MAX_IMAGE_PIXELS,
     CameraIntrinsics,
     ConversionError,
@@ -31,11 +32,10 @@ from agg_ros.convert import (
     stamp_to_ns,
 )
 from agg_ros.diagnostics import NodeDiagnostics
-from agg_ros.node import run_node
+from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS, sensor_input_qos
 from agg_ros.worker import BoundedWorker, WorkItem
-from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
 from agg_msgs.msg import GradationReport, Instance2DArray
@@ -65,6 +65,7 @@ class Stockpile2DParameters:
     exclude_border: bool = True
     sample_id: str = "run"
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
     sensor_qos: bool = False
     queue_depth: int = 2
     drop_policy: str = "oldest"
@@ -96,12 +97,13 @@ _DESCRIPTIONS = {
     "exclude_border": "leave rocks cut by the image border out of the gradations",
     "sample_id": "sample name in the run's gradation reports",
     "max_image_pixels": "larger images are refused with a diagnostic",
+    "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
     "queue_depth": "images waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which image a full queue drops: oldest or newest",
 }
 
-class Stockpile2DNode(Node):
+class Stockpile2DNode(GuardedNode):
     def __init__(self) -> None:
         super().__init__("stockpile_2d")
         p = declare_dataclass_parameters(self, Stockpile2DParameters, _DESCRIPTIONS)
@@ -144,10 +146,12 @@ class Stockpile2DNode(Node):
         self.diagnostics.count("received")
         stamp = stamp_to_ns(message.header.stamp)
         try:
-            rgb = image_to_rgb(message, max_pixels=self.parameters.max_image_pixels)
+            rgb = image_to_rgb(message, max_pixels=self.parameters.max_image_pixels,
+                               max_aspect_ratio=self.parameters.max_aspect_ratio)
         except ConversionError as error:
             self.diagnostics.diagnose("image_raw", f"image at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
+        self.diagnostics.inspect("image_raw", message)
         self.worker.submit(WorkItem((rgb, self.camera, message.header), stamp))
 
     def destroy_node(self) -> None:

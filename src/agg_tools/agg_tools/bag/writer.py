@@ -3,8 +3,13 @@
 Layout: <out>/<out-name>_0.mcap plus <out>/metadata.yaml (rosbag2 version 9). The MCAP file
 uses the "ros2" profile, ros2msg schemas holding the full message definitions, CDR
 messages, and channel metadata with the offered QoS profiles, so rosbags, the mcap tools
-and Foxglove open it. Chunks are flushed to disk as they fill, so a recorder killed without
-warning leaves a file readable up to its last complete chunk.
+and Foxglove open it.
+
+A recorder killed without warning loses only the chunk in progress: chunks close when they
+reach `chunk_size` (1 MiB) or at each `checkpoint()` (the recorder calls it every second),
+and each checkpoint also syncs the file to disk and rewrites metadata.yaml with what is
+recorded so far, as rosbag2 keeps its metadata current. metadata.yaml exists from the start.
+A killed file has no summary; `agg bag reindex` writes one.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from mcap.writer import CompressionType, Writer
 
 from agg_tools.bag.qos import QosDict, dump_qos_profiles
 
-__all__ = ["BagWriter"]
+__all__ = ["DEFAULT_CHUNK_SIZE", "BagWriter"]
+
+DEFAULT_CHUNK_SIZE = 1024 * 1024
 
 _COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
 
@@ -41,16 +48,18 @@ class BagWriter:
         out_dir: bag folder to create; must not exist or be empty.
         compression: MCAP chunk compression, "none", "zstd" or "lz4".
         chunk_size: bytes per chunk; smaller chunks lose less on a hard kill.
+        file_name: the MCAP file's name (default <out-name>_0.mcap, as rosbag2 names it).
     """
 
-    def __init__(self, out_dir: str | Path, *, compression: str = "none", chunk_size: int = 4 * 1024 * 1024):
+    def __init__(self, out_dir: str | Path, *, compression: str = "none", chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 file_name: str | None = None):
         self.out_dir = Path(out_dir)
         if self.out_dir.exists() and (not self.out_dir.is_dir() or any(self.out_dir.iterdir())):
             raise BagError(f"{self.out_dir}: output exists; choose another name or remove it")
         if compression not in _COMPRESSION:
             raise BagError(f"unknown compression {compression!r} (choose none, zstd or lz4)")
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.file_name = f"{self.out_dir.name}_0.mcap"
+        self.file_name = file_name or f"{self.out_dir.name}_0.mcap"
         self._stream = open(self.out_dir / self.file_name, "wb")
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._writer.start(profile="ros2", library="agg rosbag2-compatible writer")
@@ -59,6 +68,7 @@ class BagWriter:
         self._first_ns: int | None = None
         self._last_ns: int | None = None
         self._closed = False
+        self._write_metadata()
 
     @property
     def message_count(self) -> int:
@@ -96,6 +106,15 @@ class BagWriter:
 
     def flush(self) -> None:
         self._stream.flush()
+
+    def checkpoint(self) -> None:
+        """Close the chunk in progress, sync the file to disk and bring metadata.yaml up to
+        date: what is recorded so far survives a kill or a power cut."""
+        if self._closed:
+            return
+        self._writer.flush()          # writes the open chunk (none when it is empty)
+        os.fsync(self._stream.fileno())
+        self._write_metadata()
 
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml. Safe to call twice."""

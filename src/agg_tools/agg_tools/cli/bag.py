@@ -1,4 +1,6 @@
-"""Bags on disk: `agg bag info BAG` prints what `ros2 bag info` prints; `agg bag from-images
+"""Bags on disk: `agg bag info BAG` prints what `ros2 bag info` prints (and exits 3 on a
+damaged bag, saying how to repair it); `agg bag reindex BAG` repairs a bag whose recorder was
+killed (agg_tools.bag.repair); `agg bag from-images
 DIR_OR_GLOB --out BAG` turns a folder of photos into a camera bag (Image + CameraInfo per
 photo) that the stockpile-photo graph answers frame by frame:
 
@@ -20,9 +22,12 @@ HELP = "describe a bag, or make one from photos"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="bag_verb", metavar="info|from-images", required=True)
-    info = sub.add_parser("info", help="files, duration, topics, counts")
+    sub = parser.add_subparsers(dest="bag_verb", metavar="info|reindex|from-images", required=True)
+    info = sub.add_parser("info", help="files, duration, topics, counts (exit 3 when damaged)")
     info.add_argument("bag")
+    reindex = sub.add_parser("reindex", help="repair a bag whose recorder was killed: every readable message "
+                             "into a complete file with a summary (the original kept as *.orig)")
+    reindex.add_argument("bag")
     photos = sub.add_parser("from-images", help="a camera bag from photos (JPEG, PNG, TIFF): one frame per file")
     photos.add_argument("photos", metavar="DIR_OR_GLOB", help="a folder of photos, or a glob (quote it)")
     photos.add_argument("--out", required=True, type=Path, help="bag folder to write (must not exist)")
@@ -55,6 +60,8 @@ def _time(ns: int) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.bag_verb == "from-images":
         return _from_images(args)
+    if args.bag_verb == "reindex":
+        return _reindex(args)
     reader = BagReader(args.bag)
     start, end = reader.time_bounds_ns()
     width = 19
@@ -74,8 +81,23 @@ def run(args: argparse.Namespace) -> int:
               f"Serialization Format: {topic.serialization_format}")
     if not topics:
         print(f"{'Topic information:':<{width}}(none)")
-    for path, reason in reader.damaged_files.items():
+    damaged = reader.damaged_files
+    for path, reason in damaged.items():
         print(f"{'Damaged:':<{width}}{path.name}: {reason}")
+    if damaged:
+        print(f"{'Repair:':<{width}}agg bag reindex {args.bag}   (a killed recording: every readable message into a "
+              "complete file; the original kept as *.orig)")
+        return ExitCode.BAD_BAG
+    return ExitCode.OK
+
+
+def _reindex(args: argparse.Namespace) -> int:
+    from agg_tools.bag.repair import reindex_bag
+
+    result = reindex_bag(args.bag)
+    stopped = f"; reading stopped at: {result.damage}" if result.damage else ""
+    print(f"reindexed {result.messages} messages on {result.topics} topics into {result.path}{stopped}")
+    print(f"the original file(s) kept as {', '.join(p.name for p in result.originals)}: delete them once checked")
     return ExitCode.OK
 
 

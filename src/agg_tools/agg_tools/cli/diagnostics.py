@@ -1,5 +1,6 @@
-"""`agg diagnostics`: each node's message accounting (received, answered, diagnosed, dropped)
-and its latest problems, from /diagnostics.
+"""`agg diagnostics`: each node's message accounting (received, answered, diagnosed, dropped,
+summed over its lives, and how many lives: restarts under `agg launch` count on) and its
+latest problems, from /diagnostics.
 
     agg diagnostics                   # listen 3 s, print a table
     agg diagnostics --duration 10 --problems 5 --node /conveyor/three_view
@@ -13,7 +14,6 @@ import time
 from agg_core.errors import ExitCode
 
 HELP = "show each node's counters and latest problems from /diagnostics"
-COUNTERS = ("received", "answered", "diagnosed", "dropped")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,10 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from agg_ros.diagnostics import _DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
+    from agg_ros.diagnostics import _DIAGNOSTICS_QOS, COUNTERS, DIAGNOSTICS_TOPIC
     from diagnostic_msgs.msg import DiagnosticArray
 
     from agg_tools.cli.api import CliNode
+
+    columns = (*COUNTERS, "lives")
 
     counters: dict[str, dict[str, str]] = {}
     problems: dict[str, list[str]] = {}
@@ -55,10 +57,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"no diagnostics on {DIAGNOSTICS_TOPIC} within {args.duration:g} s")
         return ExitCode.OK
     width = max(len(n) for n in nodes)
-    print(f"{'node':{width}}  " + "  ".join(f"{c:>9}" for c in COUNTERS))
+    print(f"{'node':{width}}  " + "  ".join(f"{c:>9}" for c in columns))
     for node in nodes:
         values = counters.get(node, {})
-        print(f"{node:{width}}  " + "  ".join(f"{values.get(c, '-'):>9}" for c in COUNTERS))
+        print(f"{node:{width}}  " + "  ".join(f"{values.get(c, '-'):>9}" for c in columns))
         for line in problems.get(node, [])[-args.problems:] if args.problems > 0 else []:
             print(f"{'':{width}}    {line}")
     return ExitCode.OK

@@ -5,11 +5,18 @@ Each node runs in its own process group and gets SIGTERM should the launcher die
 SIGINT, then SIGTERM after `grace_s`, then SIGKILL. A node that dies (non-zero exit or
 killed by a signal the launcher did not send) is restarted if its policy allows;
 otherwise the graph stops and the launcher exits with ExitCode.NODE_DIED.
+
+Restarts lose no accounting: every ROS node gets a state folder (AGG_NODE_STATE_DIR) where
+agg_ros.diagnostics keeps its counters, so a restarted node counts on from its previous
+life and diagnoses what that life had received but not answered; at the end the launcher
+prints, for each node that restarted, its lives, the time it was down (inputs published
+then never reached it) and its counters summed over its lives.
 """
 
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import signal
 import subprocess
@@ -23,6 +30,7 @@ from pathlib import Path
 
 import yaml
 from agg_core.errors import ExitCode
+from agg_ros.diagnostics import STATE_DIR_ENV, state_file_for
 from agg_ros.environment import apply_transport_defaults
 
 from agg_tools.launch.graph import Graph, NodeSpec
@@ -47,6 +55,7 @@ class _Running:
     reader: threading.Thread
     restarts: int = 0
     stopping: bool = False
+    down_s: float = 0.0              # summed over its earlier lives: from death to the restart
 
 
 def ros_arguments(spec: NodeSpec, params_dir: Path) -> list[str]:
@@ -78,6 +87,9 @@ class Supervisor:
         # Event's lock inside Event.wait() (seen as a launcher that never exits on SIGINT).
         self._stop_requested = False
         self._params_dir = Path(tempfile.mkdtemp(prefix="agg-launch-"))
+        self._state_dir = self._params_dir / "state"
+        self._state_dir.mkdir()
+        self._restarted: dict[str, _Running] = {}
         self.exit_code = ExitCode.OK
         self.failures: list[str] = []
 
@@ -98,13 +110,15 @@ class Supervisor:
             time.sleep(min(remaining, 0.05))
 
     # -- processes ----------------------------------------------------------------------------
-    def _start(self, spec: NodeSpec, restarts: int = 0) -> _Running:
+    def _start(self, spec: NodeSpec, restarts: int = 0, down_s: float = 0.0) -> _Running:
         command = list(spec.command)
         if spec.ros:
             command += ros_arguments(spec, self._params_dir)
         env = dict(os.environ)
         env.update(self.graph.environment)
         env.update(spec.environment)
+        if spec.ros:
+            env[STATE_DIR_ENV] = str(self._state_dir)
         apply_transport_defaults(env)
         env["PYTHONUNBUFFERED"] = "1"
         env["RCUTILS_COLORIZED_OUTPUT"] = env.get("RCUTILS_COLORIZED_OUTPUT", "0")
@@ -114,7 +128,7 @@ class Supervisor:
         reader = threading.Thread(target=self._pump, args=(spec.name, process), daemon=True)
         reader.start()
         self.say(f"[launch] started {spec.name} (pid {process.pid})")
-        return _Running(spec, process, reader, restarts)
+        return _Running(spec, process, reader, restarts, down_s=down_s)
 
     def _pump(self, name: str, process: subprocess.Popen) -> None:
         assert process.stdout is not None
@@ -153,12 +167,15 @@ class Supervisor:
             self.say(f"[launch] {name} {'died' if died else 'finished'} ({description})")
             wants_restart = spec.restart == "always" or (spec.restart == "on-failure" and died)
             if wants_restart and running.restarts < spec.max_restarts:
+                died_at = time.monotonic()
                 self._sleep_unless_stopped(spec.restart_delay_s)
                 if self._stop_requested:
                     del self._running[name]
                     return False
                 self.say(f"[launch] restarting {name} ({running.restarts + 1}/{spec.max_restarts})")
-                self._running[name] = self._start(spec, running.restarts + 1)
+                self._running[name] = self._start(spec, running.restarts + 1,
+                                                  running.down_s + time.monotonic() - died_at)
+                self._restarted[name] = self._running[name]
                 continue
             del self._running[name]
             if died:
@@ -196,3 +213,18 @@ class Supervisor:
             if running.process.returncode not in (None, 0, -signal.SIGINT, -signal.SIGTERM):
                 self.say(f"[launch] {running.spec.name} stopped (exit code {running.process.returncode})")
         self._running.clear()
+        for running in self._restarted.values():
+            self.say(self._lives_summary(running))
+
+    def _lives_summary(self, running: _Running) -> str:
+        """One line per restarted node: its lives, its time down and its counters over all lives."""
+        spec = running.spec
+        name = "/".join(part.strip("/") for part in (spec.namespace, spec.name) if part.strip("/"))
+        head = (f"[launch] {spec.name}: {running.restarts + 1} lives, down {running.down_s:.1f} s in all (what was "
+                f"published to it then never reached it)")
+        try:
+            state = json.loads(state_file_for(self._state_dir, "/" + name).read_text())
+        except (OSError, ValueError):
+            return head + "; no counters saved"
+        counters = state.get("counters", {})
+        return head + "; over its lives " + ", ".join(f"{key} {value}" for key, value in counters.items())

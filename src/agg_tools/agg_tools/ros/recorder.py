@@ -34,6 +34,8 @@ class RecordOptions:
     exclude: str | None = None                 # regex of topics not to record
     include_system_topics: bool = False        # /rosout and /parameter_events with --all
     discovery_period_s: float = 0.1
+    # a kill loses at most the messages since the last checkpoint (agg_tools.bag.writer)
+    checkpoint_period_s: float = 1.0
 
 
 @dataclass
@@ -63,6 +65,7 @@ class BagRecorder:
         self._exclude = re.compile(options.exclude) if options.exclude else None
         self._wanted = {node.resolve_topic_name(t) for t in options.topics}
         self._timer = node.create_timer(options.discovery_period_s, self.discover)
+        self._checkpoints = node.create_timer(options.checkpoint_period_s, self.checkpoint)
         self.discover()
 
     @property
@@ -103,6 +106,12 @@ class BagRecorder:
             self._subscriptions[topic] = self.node.create_subscription(
                 msg_type, topic, self._callback_for(topic), qos, raw=True)
             self.log(f"recording {topic} [{type_name}]")
+
+    def checkpoint(self) -> None:
+        try:
+            self.writer.checkpoint()
+        except OSError as error:      # a full disk: keep trying; what is written stays readable
+            self.node.get_logger().error(f"checkpoint of the bag failed: {error}")
 
     def _skip(self, topic: str, reason: str) -> None:
         self.stats.skipped[topic] = reason
