@@ -54,6 +54,16 @@ class GuardedNode(Node):
                 return response
         return guarded
 
+    def create_sensor_subscription(self, msg_type, topic: str, callback, *, mode: str, depth: int = 10):
+        """A subscription to a sensor stream that matches the drivers it meets
+        (agg_ros.qos.SensorSubscription; `mode` is the node's sensor_qos parameter)."""
+        from agg_ros.qos import SensorSubscription
+
+        subscription = SensorSubscription(self, msg_type, topic, callback, mode=mode, diagnostics=self.diagnostics,
+                                          depth=depth)
+        self.sensor_subscriptions = [*getattr(self, "sensor_subscriptions", []), subscription]
+        return subscription
+
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         return super().create_subscription(msg_type, topic, self._guarded(callback, topic), qos_profile, **kwargs)
 

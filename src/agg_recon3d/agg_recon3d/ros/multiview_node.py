@@ -45,7 +45,7 @@ from agg_ros.convert import (
 from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
-from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray
@@ -74,7 +74,7 @@ class MultiviewParameters(ReconstructionParameters):
     max_keyframes: int = 100
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
-    sensor_qos: bool = False
+    sensor_qos: str = "auto"
 
 
 _DESCRIPTIONS = {
@@ -113,7 +113,8 @@ _DESCRIPTIONS = {
     "max_keyframes": "keyframes per batch at most (later images are diagnosed and dropped)",
     "max_image_pixels": "larger images are refused with a diagnostic",
     "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
-    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+    "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
+                  "most drivers do), reliable or best_effort",
 }
 
 
@@ -154,7 +155,6 @@ class MultiviewReconstructionNode(GuardedNode):
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("multiview_worker", self._reconstruct, self.diagnostics, depth=1, policy="oldest",
                                     what="reconstruction", why_slow="a reconstruction is still running")
-        qos = sensor_input_qos(p.sensor_qos, depth=50)
         base = p.camera.rstrip("/")
         self.cloud_publisher = self.create_publisher(PointCloud2, "cloud", RESULT_QOS)
         self.poses_publisher = self.create_publisher(PoseArray, "camera_poses", RESULT_QOS)
@@ -163,13 +163,14 @@ class MultiviewReconstructionNode(GuardedNode):
         if p.reconstruct_after_idle_s > 0:
             self.create_timer(min(0.5, p.reconstruct_after_idle_s / 2), self.on_timer)
         # inputs last: whoever sees our subscriptions (a player) finds the outputs announced
-        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
+        sensor = {"mode": p.sensor_qos, "depth": 50}      # an orbit's photos come in bursts
+        self.create_sensor_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, **sensor)
         if p.use_masks:
-            self.create_subscription(Image, f"{base}/mask", self.on_mask, qos)
+            self.create_sensor_subscription(Image, f"{base}/mask", self.on_mask, **sensor)
         if p.compressed:
-            self.create_subscription(CompressedImage, f"{base}/image_raw/compressed", self.on_compressed, qos)
+            self.create_sensor_subscription(CompressedImage, f"{base}/image_raw/compressed", self.on_compressed, **sensor)
         else:
-            self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
+            self.create_sensor_subscription(Image, f"{base}/image_raw", self.on_image, **sensor)
         self.get_logger().info(f"multi-view reconstruction of {base}/image_raw{'/compressed' if p.compressed else ''}: "
                                f"scale from {p.scale_reference}, frame {p.frame_id}, reconstruct after "
                                f"{p.reconstruct_after_images or '-'} keyframes / {p.reconstruct_after_idle_s or '-'} s idle "

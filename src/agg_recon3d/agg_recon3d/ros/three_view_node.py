@@ -35,7 +35,7 @@ from agg_ros.convert import (
 from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
-from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
 from agg_segment2d.core.colour import ColourSegmentationConfig
 from sensor_msgs.msg import CameraInfo, Image
@@ -60,7 +60,7 @@ class ThreeViewParameters:
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
     overlay_height_px: int = 360
-    sensor_qos: bool = False
+    sensor_qos: str = "auto"
     frame_id: str = "belt"
     queue_depth: int = 2
     drop_policy: str = "oldest"
@@ -81,7 +81,8 @@ _DESCRIPTIONS = {
     "max_image_pixels": "larger images are refused with a diagnostic",
     "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "overlay_height_px": "height of each view in the overlay image",
-    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+    "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
+                  "most drivers do), reliable or best_effort",
     "frame_id": "frame of the reconstruction (the rig's frame)",
     "queue_depth": "complete triplets waiting to be measured; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which triplet a full queue drops: oldest (keep up with the belt) or newest",
@@ -146,12 +147,13 @@ class ThreeViewNode(GuardedNode):
         # outputs first: whoever sees our subscriptions (a player) finds the outputs announced
         self.volume_publisher = self.create_publisher(ParticleVolume, "particle_volume", RESULT_QOS)
         self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
-        qos = sensor_input_qos(p.sensor_qos)
         prefix = p.camera_prefix.rstrip("/")
         for view in view_axes:
             base = f"{prefix}/{view}" if prefix else view
-            self.create_subscription(Image, f"{base}/image_raw", lambda m, v=view: self.on_image(v, m), qos)
-            self.create_subscription(CameraInfo, f"{base}/camera_info", lambda m, v=view: self.on_camera_info(v, m), qos)
+            self.create_sensor_subscription(Image, f"{base}/image_raw", lambda m, v=view: self.on_image(v, m),
+                                            mode=p.sensor_qos)
+            self.create_sensor_subscription(CameraInfo, f"{base}/camera_info",
+                                            lambda m, v=view: self.on_camera_info(v, m), mode=p.sensor_qos)
         self.create_timer(min(0.5, p.timeout_s / 2), self.expire_stale)
         topics = f"{self.get_namespace().rstrip('/')}{'/' + prefix if prefix else ''}/{{{','.join(view_axes)}}}/image_raw"
         self.get_logger().info(f"three-view rig on {topics}, "

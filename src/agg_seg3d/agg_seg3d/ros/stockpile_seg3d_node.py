@@ -30,7 +30,7 @@ from agg_ros.convert import (
 from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
-from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
 from sensor_msgs.msg import PointCloud2
 
@@ -54,7 +54,7 @@ class StockpileSeg3DParameters:
     point_budget: int = CloudConfig.point_budget
     max_range_m: float = CloudConfig.max_range_m
     max_points: int = DEFAULT_MAX_CLOUD_POINTS
-    sensor_qos: bool = False
+    sensor_qos: str = "auto"
     queue_depth: int = 2
     drop_policy: str = "oldest"
 
@@ -73,7 +73,8 @@ _DESCRIPTIONS = {
                     "labels carried back to every point): the per-cloud time budget",
     "max_range_m": "points farther than this from the cloud's frame origin are left out (diagnosed)",
     "max_points": "larger clouds are refused with a diagnostic before they are decoded",
-    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+    "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
+                  "most drivers do), reliable or best_effort",
     "queue_depth": "clouds waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which cloud a full queue drops: oldest or newest",
 }
@@ -99,11 +100,10 @@ class StockpileSeg3DNode(GuardedNode):
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_seg3d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="cloud", why_slow="segmenting is slower than the scans")
-        qos = sensor_input_qos(p.sensor_qos)
         self.instances_publisher = self.create_publisher(Instance3DArray, "instances", RESULT_QOS)
         self.labelled_publisher = self.create_publisher(PointCloud2, "labelled_cloud", RESULT_QOS)
         # input last: whoever sees our subscription (a player) finds the outputs announced
-        self.create_subscription(PointCloud2, p.cloud_topic, self.on_cloud, qos)
+        self.create_sensor_subscription(PointCloud2, p.cloud_topic, self.on_cloud, mode=p.sensor_qos)
         self.get_logger().info(f"stockpile clouds on {p.cloud_topic}: model {p.model}, ground removal "
                                f"{'on' if p.remove_ground else 'off'}, density "
                                f"{p.density_per_m2 or 'as given'}")

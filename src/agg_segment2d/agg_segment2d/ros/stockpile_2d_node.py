@@ -34,7 +34,7 @@ from agg_ros.convert import (
 from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
-from agg_ros.qos import RESULT_QOS, sensor_input_qos
+from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -66,7 +66,7 @@ class Stockpile2DParameters:
     sample_id: str = "run"
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
-    sensor_qos: bool = False
+    sensor_qos: str = "auto"
     queue_depth: int = 2
     drop_policy: str = "oldest"
 
@@ -98,7 +98,8 @@ _DESCRIPTIONS = {
     "sample_id": "sample name in the run's gradation reports",
     "max_image_pixels": "larger images are refused with a diagnostic",
     "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
-    "sensor_qos": "subscribe best effort (sensor data) instead of reliable",
+    "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
+                  "most drivers do), reliable or best_effort",
     "queue_depth": "images waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which image a full queue drops: oldest or newest",
 }
@@ -122,7 +123,6 @@ class Stockpile2DNode(GuardedNode):
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_2d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
                                     policy=p.drop_policy, what="image", why_slow="segmenting is slower than the camera")
-        qos = sensor_input_qos(p.sensor_qos)
         base = p.camera.rstrip("/")
         self.instances_publisher = self.create_publisher(Instance2DArray, "instances", RESULT_QOS)
         self.labels_publisher = self.create_publisher(Image, "labels", RESULT_QOS)
@@ -130,8 +130,8 @@ class Stockpile2DNode(GuardedNode):
         self.image_gradation_publisher = self.create_publisher(GradationReport, "image_gradation", RESULT_QOS)
         self.gradation_publisher = self.create_publisher(GradationReport, "gradation", RESULT_QOS)
         # inputs last: whoever sees our subscriptions (a player) finds the outputs announced
-        self.create_subscription(Image, f"{base}/image_raw", self.on_image, qos)
-        self.create_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, qos)
+        self.create_sensor_subscription(Image, f"{base}/image_raw", self.on_image, mode=p.sensor_qos)
+        self.create_sensor_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, mode=p.sensor_qos)
         self.get_logger().info(f"stockpile photos on {base}/image_raw: model {p.model}, ball "
                                f"{p.ball_diameter_m * 1000:.1f} mm, 3D FER {p.fer_3d}, Gs {p.specific_gravity}")
 

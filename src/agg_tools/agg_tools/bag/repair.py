@@ -34,6 +34,21 @@ class ReindexResult:
     damage: str                  # what the reading stopped at ('' when the bag read to its end)
 
 
+def _compression_of(path: Path) -> str:
+    """The chunk compression of an MCAP file, read from its first chunk ('none' if unknown)."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    try:
+        with open(path, "rb") as stream:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    return record.compression if record.compression in ("zstd", "lz4") else "none"
+    except Exception:  # noqa: BLE001 - a damaged file: its messages are read the robust way below
+        pass
+    return "none"
+
+
 def reindex_bag(bag: str | Path) -> ReindexResult:
     """Rewrite every readable message of `bag` (a folder or one .mcap file) into one complete
     MCAP file; the original files are kept as <name>.orig. Raises BagError when nothing in the
@@ -44,7 +59,7 @@ def reindex_bag(bag: str | Path) -> ReindexResult:
     staging = folder.parent / f".{folder.name}.reindex"
     if staging.exists():
         shutil.rmtree(staging)
-    writer = BagWriter(staging, file_name=target_name)
+    writer = BagWriter(staging, file_name=target_name, compression=_compression_of(reader.files[0]))
     damage = ""
     count = 0
     try:

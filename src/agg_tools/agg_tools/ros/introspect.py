@@ -106,9 +106,12 @@ def _read_interface(node: Node, entry, module_name: str, required: set[str]) -> 
         if publisher.topic_name not in _STANDARD_TOPICS:
             interface.publishers.append(Endpoint(publisher.topic_name, _type_name(publisher.msg_type),
                                                  _qos_text(publisher.qos_profile)))
+    adaptive = {id(s.subscription): s.mode for s in getattr(node, "sensor_subscriptions", [])}
     for subscription in node.subscriptions:
-        interface.subscriptions.append(Endpoint(subscription.topic_name, _type_name(subscription.msg_type),
-                                                _qos_text(subscription.qos_profile)))
+        qos = _qos_text(subscription.qos_profile)
+        if adaptive.get(id(subscription)) == "auto":
+            qos += " (sensor_qos auto: best effort as soon as a publisher offers only that)"
+        interface.subscriptions.append(Endpoint(subscription.topic_name, _type_name(subscription.msg_type), qos))
     for service in node.services:
         if not service.srv_name.endswith(_STANDARD_SERVICE_SUFFIXES):
             interface.services.append(Endpoint(service.srv_name, _type_name(service.srv_type)))
