@@ -112,3 +112,4 @@ def test_recorder_stopped_mid_stream_keeps_everything_it_received(harness, tmp_p
     assert 20 < written < 400
     stamps = [stamp_to_ns(m.header.stamp) for m in read_bag_messages(output).of("/camera/image_raw")]
     assert len(stamps) == written and stamps == sorted(stamps)
+

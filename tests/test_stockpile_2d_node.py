@@ -168,3 +168,55 @@ def test_bad_images_are_diagnosed_and_good_ones_answered(harness, tmp_path):
     assert any("out of order" in m for m in problems), text
     counters = recorded.counters()
     assert counters["received"] == 15 and counters["answered"] == 10 and counters["diagnosed"] == 5, counters
+
+
+def test_the_run_gradation_is_served_with_any_bins_and_a_new_sample_started_on_request(harness):
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    from agg_msgs.srv import GetGradation
+
+    images = len(read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw"))
+    launch = harness.launch(_graph())
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(harness.env["ROS_DOMAIN_ID"]))
+    try:
+        launch.wait_for_line("stockpile photos on", 120)
+        code, text = harness.play(PHOTO_BAG)
+        assert code == 0, text
+        launch.wait_for_line(PHOTO_ANSWER, 180, count=images)
+        node = rclpy.create_node("asker", context=context)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def call(service_type, name, **fields):
+            client = node.create_client(service_type, f"/stockpile/stockpile_2d/{name}")
+            assert client.wait_for_service(timeout_sec=30.0), launch.output
+            future = client.call_async(service_type.Request(**fields))
+            executor.spin_until_future_complete(future, timeout_sec=30.0)
+            assert future.done(), launch.output
+            return future.result()
+
+        every = call(GetGradation, "get_gradation")
+        assert every.success, every.message
+        by_metric = {r.size_metric: r for r in every.reports}
+        assert set(by_metric) == {"equivalent_diameter_m", "flat_elongated_ratio", "mass_kg"}
+        esd = by_metric["equivalent_diameter_m"]
+        assert esd.sample_id == "run" and esd.sample_size > 0 and esd.percent_passing[-1] == pytest.approx(100.0)
+        edges = [0.0, 0.05, 0.1, 0.2, 1.0]                        # the user's own sieves, in m
+        sieves = call(GetGradation, "get_gradation", metric="equivalent_diameter_m", bin_edges=edges)
+        assert sieves.success and len(sieves.reports) == 1
+        assert list(sieves.reports[0].bin_edges) == edges and sum(sieves.reports[0].counts) == esd.sample_size
+        wrong = call(GetGradation, "get_gradation", metric="colour")
+        assert not wrong.success and "choose" in wrong.message
+        reset = call(Trigger, "reset")
+        assert reset.success and "new sample run-2" in reset.message
+        after = call(GetGradation, "get_gradation", metric="mass_kg")
+        assert after.success and after.reports[0].sample_id == "run-2" and after.reports[0].sample_size == 0
+        gone = call(GetGradation, "get_gradation", sample_id="run")
+        assert not gone.success and "not kept" in gone.message
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        launch.interrupt()

@@ -1,4 +1,10 @@
-"""Node parameters from a frozen dataclass: declared once with descriptions, read back typed."""
+"""Node parameters from a frozen dataclass: declared once with descriptions, read back typed.
+
+Every parameter is declared read-only: a node reads its parameters once, at start, into
+the configs of its core, so a change at run time would not apply; `ros2 param set` is then
+refused by rclpy ("parameter ... cannot be set because it is read-only") instead of
+answering success while the node keeps the old value. Set them at start (a params file,
+`ros2 run ... --ros-args -p`, `agg launch --set`)."""
 
 from __future__ import annotations
 
@@ -34,7 +40,7 @@ def declare_dataclass_parameters(node: Node, cls: type[T], descriptions: dict[st
     values = {}
     for field in dataclasses.fields(cls):
         default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
-        descriptor = ParameterDescriptor(description=descriptions.get(field.name, ""))
+        descriptor = ParameterDescriptor(description=descriptions.get(field.name, ""), read_only=True)
         if isinstance(default, tuple):
             element = _tuple_element_type(field.type)
             descriptor.type = _ARRAY_TYPES[element]

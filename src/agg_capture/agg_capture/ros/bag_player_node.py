@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 from dataclasses import dataclass
 
 from agg_core.errors import AggError
@@ -11,6 +12,7 @@ from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_tools.bag import BagReader
 from agg_tools.ros.player import BagPlayer, PlayOptions
+from rclpy.executors import SingleThreadedExecutor
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,17 @@ def _play(node: BagPlayerNode) -> None:
     player = node.build_player()
     signal.signal(signal.SIGINT, lambda *_: player.request_stop())
     signal.signal(signal.SIGTERM, lambda *_: player.request_stop())
-    stats = player.play()
+    # the playing loop paces itself; an executor beside it serves the node's parameter
+    # services (ros2 param get/list/describe answer while the bag plays)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name="bag_player_services", daemon=True)
+    spinner.start()
+    try:
+        stats = player.play()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
     node.get_logger().info(f"published {stats.messages} messages on {len(stats.per_topic)} topics "
                            f"in {stats.wall_s:.2f} s")
 

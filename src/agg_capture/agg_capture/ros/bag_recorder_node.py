@@ -22,6 +22,8 @@ class BagRecorderParameters:
     all: bool = False
     exclude: str = ""
     compression: str = "none"
+    max_bag_size: int = 0
+    max_bag_duration_s: float = 0.0
 
 
 _DESCRIPTIONS = {
@@ -30,6 +32,8 @@ _DESCRIPTIONS = {
     "all": "record every topic but /rosout and /parameter_events",
     "exclude": "with all: regex of topics not to record",
     "compression": "MCAP chunk compression: none, zstd or lz4",
+    "max_bag_size": "split into a new file when one reaches this many bytes (0: never), as rosbag2 does",
+    "max_bag_duration_s": "split into a new file when one spans this many seconds (0: never)",
 }
 
 
@@ -42,7 +46,8 @@ class BagRecorderNode(GuardedNode):
             raise AggError("parameter 'output' is empty: give the bag folder to create")
         if bool(p.topics) == bool(p.all):
             raise AggError("set either 'topics' or 'all'")
-        self.writer = BagWriter(p.output, compression=p.compression)
+        self.writer = BagWriter(p.output, compression=p.compression, max_file_bytes=p.max_bag_size,
+                                max_file_s=p.max_bag_duration_s)
         self.recorder = BagRecorder(self, self.writer, RecordOptions(
             topics=p.topics, all_topics=p.all, exclude=p.exclude or None))
         # every message received is written (answered) or, if the writer failed, diagnosed

@@ -7,6 +7,7 @@ truncated."""
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -237,6 +238,25 @@ class RunGradation:
     def summaries(self) -> dict[str, MetricSummary]:
         return _summaries(self.values)
 
+    def reports(self, metric: str = "", bin_edges=None) -> dict[str, tuple[Gradation, MetricSummary]]:
+        """(gradation, summary) per metric (all when `metric` is empty), over the run's own bins
+        or re-binned from the rocks' values over `bin_edges` (SI; ValueError when not ascending)."""
+        if metric and metric not in GRADATION_BINS:
+            raise ValueError(f"metric {metric!r}: choose {', '.join(GRADATION_BINS)} (or none for all)")
+        summaries = self.summaries()
+        result = {}
+        for name in [metric] if metric else list(GRADATION_BINS):
+            accumulated = self.gradations[name]
+            if bin_edges is not None and len(bin_edges):
+                values = np.asarray(self.values[name], float)
+                masses = np.nan_to_num(values) if name == "mass_kg" else None
+                # gradation() counts the non-finite values as rejected itself
+                rejected = accumulated.rejected - int(np.sum(~np.isfinite(values)))
+                accumulated = gradation(values, bin_edges, size_metric=name, size_unit=accumulated.size_unit,
+                                        masses=masses, rejected=rejected, filters=accumulated.filters)
+            result[name] = (accumulated, summaries[name])
+        return result
+
 
 def _summaries(values: dict[str, list[float]]) -> dict[str, MetricSummary]:
     return {name: summarise_metric(name, RunGradation.UNITS[name], v) for name, v in values.items()}
@@ -292,6 +312,20 @@ class PhotoRun:
         self.segmenter = segmenter
         self.config = config
         self.gradation = RunGradation()
+        self.sample = 1                   # the run's samples, counted from 1; reset() starts the next
+        self._lock = threading.Lock()     # a service asks while the worker adds
+
+    def reports(self, metric: str = "", bin_edges=None) -> dict[str, tuple[Gradation, MetricSummary]]:
+        """The current sample's gradations so far (RunGradation.reports)."""
+        with self._lock:
+            return self.gradation.reports(metric, bin_edges)
+
+    def reset(self) -> int:
+        """Start a new sample: the gradations so far are dropped; its number is returned."""
+        with self._lock:
+            self.gradation = RunGradation()
+            self.sample += 1
+            return self.sample
 
     def analyse(self, rgb: np.ndarray, camera=None) -> PhotoResult:
         rgb, focal_px = undistorted(rgb, camera)
@@ -301,8 +335,9 @@ class PhotoRun:
         options = {"exclude_border": config.exclude_border, "specific_gravity": config.specific_gravity}
         run_gradations, run_summaries = {}, {}
         if analysis.gradations:
-            self.gradation.add(analysis, **options)
-            run_gradations, run_summaries = dict(self.gradation.gradations), self.gradation.summaries()
+            with self._lock:
+                self.gradation.add(analysis, **options)
+                run_gradations, run_summaries = dict(self.gradation.gradations), self.gradation.summaries()
         return PhotoResult(analysis, rgb, photo_overlay(rgb, analysis), photo_summaries(analysis, **options),
                            run_gradations, run_summaries, notes)
 

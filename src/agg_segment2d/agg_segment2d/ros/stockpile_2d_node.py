@@ -10,6 +10,8 @@ Subscribes <camera>/image_raw (rgb8, bgr8, rgba8, bgra8 or mono8) and <camera>/c
   image_gradation   agg_msgs/GradationReport per metric for this image
   gradation         agg_msgs/GradationReport per metric accumulated over the run
 (metrics: equivalent_diameter_m and flat_elongated_ratio by count, mass_kg by mass).
+Services: ~/get_gradation (agg_msgs/GetGradation: the run's reports so far, any metric, any
+bins, optionally starting a new sample) and ~/reset (std_srvs/Trigger: start a new sample).
 An image without a ball and without a scale parameter is still segmented, with NaN sizes,
 scale_source "none" and a diagnostic; it never gets an invented scale.
 """
@@ -37,8 +39,10 @@ from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS
 from agg_ros.worker import BoundedWorker, WorkItem
 from sensor_msgs.msg import CameraInfo, Image
+from std_srvs.srv import Trigger
 
 from agg_msgs.msg import GradationReport, Instance2DArray
+from agg_msgs.srv import GetGradation
 from agg_segment2d.core.stockpile_photo import BALL_DIAMETER_M, PhotoConfig, PhotoRun
 from agg_segment2d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
@@ -95,7 +99,7 @@ _DESCRIPTIONS = {
     "scale_m_per_px": "scale used when an image holds no ball (0: none; results flagged scale_source=parameter)",
     "distance_m": "camera-to-pile distance: with CameraInfo, a scale when there is no ball (flagged camera_distance)",
     "exclude_border": "leave rocks cut by the image border out of the gradations",
-    "sample_id": "sample name in the run's gradation reports",
+    "sample_id": "sample name in the run's gradation reports (after a reset: <sample_id>-2, -3, ...)",
     "max_image_pixels": "larger images are refused with a diagnostic",
     "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
@@ -129,6 +133,8 @@ class Stockpile2DNode(GuardedNode):
         self.overlay_publisher = self.create_publisher(Image, "overlay", RESULT_QOS)
         self.image_gradation_publisher = self.create_publisher(GradationReport, "image_gradation", RESULT_QOS)
         self.gradation_publisher = self.create_publisher(GradationReport, "gradation", RESULT_QOS)
+        self.create_service(GetGradation, "~/get_gradation", self.on_get_gradation)
+        self.create_service(Trigger, "~/reset", self.on_reset)
         # inputs last: whoever sees our subscriptions (a player) finds the outputs announced
         self.create_sensor_subscription(Image, f"{base}/image_raw", self.on_image, mode=p.sensor_qos)
         self.create_sensor_subscription(CameraInfo, f"{base}/camera_info", self.on_camera_info, mode=p.sensor_qos)
@@ -154,6 +160,35 @@ class Stockpile2DNode(GuardedNode):
         self.diagnostics.inspect("image_raw", message)
         self.worker.submit(WorkItem((rgb, self.camera, message.header), stamp))
 
+    @property
+    def sample_id(self) -> str:
+        return self.parameters.sample_id if self.run.sample == 1 else f"{self.parameters.sample_id}-{self.run.sample}"
+
+    def on_get_gradation(self, request: GetGradation.Request, response: GetGradation.Response):
+        if request.sample_id and request.sample_id != self.sample_id:
+            response.success = False
+            response.message = f"sample {request.sample_id!r} is not kept: only the current one, {self.sample_id!r}"
+            return response
+        try:
+            reports = self.run.reports(request.metric, list(request.bin_edges) or None)
+        except ValueError as error:
+            response.success, response.message = False, str(error)
+            return response
+        response.reports = [gradation_to_msg(report, [summary], sample_id=self.sample_id)
+                            for report, summary in reports.values()]
+        response.success = True
+        if request.reset:
+            self.run.reset()
+            response.message = f"new sample {self.sample_id}"
+        return response
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        ended = self.sample_id
+        self.run.reset()
+        response.success, response.message = True, f"sample {ended} ended; new sample {self.sample_id}"
+        self.get_logger().info(response.message)
+        return response
+
     def destroy_node(self) -> None:
         self.worker.stop()
         super().destroy_node()
@@ -170,7 +205,7 @@ class Stockpile2DNode(GuardedNode):
         self.labels_publisher.publish(numpy_to_image(result.labels, "mono16", header))
         self.overlay_publisher.publish(numpy_to_image(result.overlay, "rgb8", header))
         if result.run_gradations:
-            sample = self.parameters.sample_id
+            sample = self.sample_id
             for name, photo in result.analysis.gradations.items():
                 self.image_gradation_publisher.publish(gradation_to_msg(
                     photo, [result.photo_summaries[name]], sample_id=f"{sample}/{item.stamp_ns}", header=header))

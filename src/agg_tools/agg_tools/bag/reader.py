@@ -87,8 +87,8 @@ class BagReader:
             if self.path.name == "metadata.yaml":
                 self.path = self.path.parent
             elif self.path.suffix == ".db3":
-                raise BagError(f"{self.path}: sqlite3 bags are not supported; convert with "
-                               "'rosbags-convert --dst-storage mcap'")
+                raise BagError(f"{self.path}: a sqlite3 bag: convert it once with "
+                               f"'agg bag convert {self.path.parent} --out NEW_BAG' and play that")
             else:
                 return [self.path]
         metadata_file = self.path / "metadata.yaml"
@@ -100,7 +100,8 @@ class BagReader:
                 raise BagError(f"{metadata_file}: not a rosbag2 metadata file ({error})") from None
             storage = self.metadata.get("storage_identifier", "mcap")
             if storage != "mcap":
-                raise BagError(f"{self.path}: storage '{storage}' is not supported, only mcap")
+                raise BagError(f"{self.path}: storage '{storage}' is not played here, only mcap: convert it once "
+                               f"with 'agg bag convert {self.path} --out NEW_BAG'")
             files = [self.path / name for name in self.metadata.get("relative_file_paths", [])]
             missing = [str(p) for p in files if not p.is_file()]
             if missing:

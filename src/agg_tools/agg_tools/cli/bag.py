@@ -1,6 +1,7 @@
 """Bags on disk: `agg bag info BAG` prints what `ros2 bag info` prints (and exits 3 on a
 damaged bag, saying how to repair it); `agg bag reindex BAG` repairs a bag whose recorder was
-killed (agg_tools.bag.repair); `agg bag from-images
+killed (agg_tools.bag.repair); `agg bag convert` brings ROS 1 and sqlite3 bags to MCAP;
+`agg bag from-images
 DIR_OR_GLOB --out BAG` turns a folder of photos into a camera bag (Image + CameraInfo per
 photo) that the stockpile-photo graph answers frame by frame:
 
@@ -22,12 +23,17 @@ HELP = "describe a bag, or make one from photos"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="bag_verb", metavar="info|reindex|from-images", required=True)
+    sub = parser.add_subparsers(dest="bag_verb", metavar="info|reindex|convert|from-images", required=True)
     info = sub.add_parser("info", help="files, duration, topics, counts (exit 3 when damaged)")
     info.add_argument("bag")
     reindex = sub.add_parser("reindex", help="repair a bag whose recorder was killed: every readable message "
                              "into a complete file with a summary (the original kept as *.orig)")
     reindex.add_argument("bag")
+    convert = sub.add_parser("convert", help="a ROS 1 bag (.bag) or a rosbag2 sqlite3 bag (.db3) to a rosbag2 MCAP "
+                             "bag that agg play and the graphs read (rosbags' converter)")
+    convert.add_argument("sources", nargs="+", type=Path, metavar="BAG",
+                         help="ROS 1 .bag file(s), or a sqlite3 bag folder or .db3 file")
+    convert.add_argument("--out", required=True, type=Path, help="MCAP bag folder to write (must not exist)")
     photos = sub.add_parser("from-images", help="a camera bag from photos (JPEG, PNG, TIFF): one frame per file")
     photos.add_argument("photos", metavar="DIR_OR_GLOB", help="a folder of photos, or a glob (quote it)")
     photos.add_argument("--out", required=True, type=Path, help="bag folder to write (must not exist)")
@@ -62,6 +68,13 @@ def run(args: argparse.Namespace) -> int:
         return _from_images(args)
     if args.bag_verb == "reindex":
         return _reindex(args)
+    if args.bag_verb == "convert":
+        from agg_tools.bag.convert import convert_bag
+
+        out = convert_bag(args.sources, args.out)
+        reader = BagReader(out)
+        print(f"converted into {out}: {reader.message_count} messages on {len(reader.topics)} topics")
+        return ExitCode.OK
     reader = BagReader(args.bag)
     start, end = reader.time_bounds_ns()
     width = 19

@@ -27,6 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--include-system-topics", action="store_true", help="with --all: also /rosout, /parameter_events")
     parser.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
                         help="MCAP chunk compression (default none)")
+    parser.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
+                        help="split into a new file when one reaches BYTES (0: never; as ros2 bag record -b)")
+    parser.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="S",
+                        help="split into a new file when one spans S seconds (0: never; as ros2 bag record -d)")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     parser.add_argument("--max-messages", type=int, metavar="N", help="stop after N messages")
     parser.add_argument("--topic-timeout", type=float, metavar="S",
@@ -42,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     options = RecordOptions(topics=tuple(args.topics), all_topics=args.all, exclude=args.exclude,
                             include_system_topics=args.include_system_topics)
     with CliNode("agg_recorder", own_signals=True) as cli:
-        writer = BagWriter(args.output, compression=args.compression)
+        writer = BagWriter(args.output, compression=args.compression, max_file_bytes=args.max_bag_size,
+                           max_file_s=args.max_bag_duration)
         recorder = BagRecorder(cli.node, writer, options, log=lambda text: print(f"[agg record] {text}", file=sys.stderr))
         started = time.monotonic()
         code = ExitCode.OK

@@ -4,8 +4,10 @@ pages of docs/nodes from it, so a page cannot say anything the node does not dec
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from importlib import metadata
 
@@ -13,7 +15,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 
-__all__ = ["NodeInterface", "Endpoint", "ParameterInfo", "describe_node", "node_entry_points"]
+__all__ = ["NodeInterface", "Endpoint", "ParameterInfo", "describe_node", "node_entry_points", "started_node"]
 
 #: Topics and services every rclpy node has; they are not the node's own interface.
 _STANDARD_TOPICS = {"/parameter_events", "/rosout"}
@@ -41,6 +43,7 @@ class ParameterInfo:
     type: str
     default: object
     description: str
+    read_only: bool = False
 
 
 @dataclass
@@ -81,9 +84,10 @@ def _node_class(module_name: str) -> type[Node]:
     return classes[0]
 
 
-def describe_node(entry: metadata.EntryPoint, required: dict[str, object] | None = None) -> NodeInterface:
-    """Start the node of `entry` in this process with its defaults (and `required`: values for
-    parameters it cannot start without, shown as required), read what it declared, destroy it."""
+@contextlib.contextmanager
+def started_node(entry: metadata.EntryPoint, required: dict[str, object] | None = None) -> Iterator[Node]:
+    """The node of `entry` started in this process with its defaults (and `required`: values
+    for parameters it cannot start without), destroyed on leaving."""
     module_name = entry.value.split(":")[0]
     arguments = ["--ros-args"]
     for name, value in (required or {}).items():
@@ -92,11 +96,18 @@ def describe_node(entry: metadata.EntryPoint, required: dict[str, object] | None
     try:
         node = _node_class(module_name)()
         try:
-            return _read_interface(node, entry, module_name, set(required or {}))
+            yield node
         finally:
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def describe_node(entry: metadata.EntryPoint, required: dict[str, object] | None = None) -> NodeInterface:
+    """Start the node of `entry` in this process with its defaults (and `required`, shown as
+    required), read what it declared, destroy it."""
+    with started_node(entry, required) as node:
+        return _read_interface(node, entry, entry.value.split(":")[0], set(required or {}))
 
 
 def _read_interface(node: Node, entry, module_name: str, required: set[str]) -> NodeInterface:
@@ -123,7 +134,8 @@ def _read_interface(node: Node, entry, module_name: str, required: set[str]) -> 
         if value is None:
             value = [] if kind.endswith("[]") else None             # None: declared without a value (unset)
         default = "(required)" if descriptor.name in required else value
-        interface.parameters.append(ParameterInfo(descriptor.name, kind, default, descriptor.description))
+        interface.parameters.append(ParameterInfo(descriptor.name, kind, default, descriptor.description,
+                                                  descriptor.read_only))
     for endpoints in (interface.publishers, interface.subscriptions, interface.services):
         endpoints.sort(key=lambda e: e.name)
     return interface

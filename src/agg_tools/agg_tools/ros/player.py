@@ -122,8 +122,14 @@ class BagPlayer:
                 window = max(qos.depth // 2, 1)
             publisher = node.create_publisher(msg_type, options.remap.get(name, name), qos)
             self.outputs[name] = _Output(publisher, reliable, window=window)
-        if failures:
+        # a bag from a real robot holds topics we cannot publish (service events, types with
+        # no definition, other serialisations): like ros2 bag play, play the rest and say what
+        # was left out. Topics the user named, or a bag with nothing playable, are errors.
+        if failures and (options.topics or not self.outputs):
             raise TypeDefinitionError("cannot play " + "; ".join(failures))
+        for failure in failures:
+            self.log(f"not playing {failure}")
+        self.topics = [t for t in self.topics if t in self.outputs]
 
     def _first_size(self, topic: str) -> int:
         for message in self.reader.messages(topics=[topic]):
