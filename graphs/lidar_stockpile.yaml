@@ -1,5 +1,6 @@
 # The main stockpile job (seed ch. 8-10), LiDAR rig: the bundled 15-LiDAR stockpile scan
-# replayed into 3D instance segmentation, every rock completed by SnowflakeNet, measured,
+# replayed as the rig publishes it (each scanner's cloud in its own frame, their poses on
+# /tf_static), merged into the map frame, split into rocks by 3D instance segmentation, every rock completed by SnowflakeNet, measured,
 # filtered by shape percentage and reported; everything recorded.
 #   .venv/bin/agg launch graphs/lidar_stockpile.yaml
 #   .venv/bin/agg report out/lidar_stockpile/results --out out/lidar_stockpile/report
@@ -7,12 +8,22 @@
 # Live: `agg echo /complete/gradation --field sample_size` beside it.
 name: lidar_stockpile
 nodes:
+  - name: cloud_merge
+    package: agg_seg3d
+    executable: cloud_merge
+    namespace: lidar
+    parameters:
+      input_topics: [/lidar/l00/points, /lidar/l01/points, /lidar/l02/points, /lidar/l03/points, /lidar/l04/points,
+                     /lidar/l05/points, /lidar/l06/points, /lidar/l07/points, /lidar/l08/points, /lidar/l09/points,
+                     /lidar/l10/points, /lidar/l11/points, /lidar/l12/points, /lidar/l13/points, /lidar/l14/points]
+      output_topic: /lidar/map/points
+      target_frame: map              # each scanner's cloud moved by its transform on /tf_static
   - name: stockpile_seg3d
     package: agg_seg3d
     executable: stockpile_seg3d
     namespace: seg3d
     parameters:
-      cloud_topic: /lidar/merged/points
+      cloud_topic: /lidar/map/points
       model: pointgroup
       remove_ground: false           # the network separates rock from ground itself
       queue_depth: 4
@@ -36,7 +47,7 @@ nodes:
     executable: bag_recorder
     parameters:
       output: out/lidar_stockpile/results
-      topics: [/seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
+      topics: [/lidar/map/points, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
                /complete/gradation, /diagnostics]
       compression: zstd
   - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
@@ -48,7 +59,10 @@ nodes:
     executable: bag_player
     parameters:
       bag: bags/sim_lidar_stockpile
-      topics: [/lidar/merged/points]
+      topics: [/tf_static, /lidar/l00/points, /lidar/l01/points, /lidar/l02/points, /lidar/l03/points,
+               /lidar/l04/points, /lidar/l05/points, /lidar/l06/points, /lidar/l07/points, /lidar/l08/points,
+               /lidar/l09/points, /lidar/l10/points, /lidar/l11/points, /lidar/l12/points, /lidar/l13/points,
+               /lidar/l14/points]
       wait_for_subscribers_s: 60.0
       delay_s: 3.0                   # the recorder discovers the nodes' outputs first
     on_exit: continue                # the report's echo ends the graph once the pile is reported

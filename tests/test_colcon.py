@@ -38,6 +38,10 @@ def test_colcon_build_of_the_workspace(tmp_path):
     assert (install / "agg_tools" / "bin" / "agg").is_file()
     assert (install / "agg_ros" / site / "agg_ros" / "data" / "fastdds_large_data.xml").is_file()
     assert (install / "agg_msgs" / "share" / "agg_msgs" / "msg" / "GradationReport.msg").is_file()
+    # every graph as a ROS 2 launch file where `ros2 launch agg_tools <graph>.launch.yaml` finds it
+    installed = {p.name for p in (install / "agg_tools" / "share" / "agg_tools" / "launch").glob("*.launch.yaml")}
+    assert installed == {f"{g.stem}.launch.yaml" for g in (REPO / "graphs").glob("*.yaml")}
+    assert (install / "agg_seg3d" / "lib" / "agg_seg3d" / "cloud_merge").is_file()
     # the interfaces built by colcon import and serialise from the install prefix
     check = subprocess.run(
         [sys.executable, "-c",

@@ -182,3 +182,37 @@ def test_stop_from_a_signal_handler_ends_the_loop_and_any_wait():
         assert time.monotonic() - before < 0.5
     finally:
         signal.signal(signal.SIGUSR1, previous)
+
+
+@pytest.mark.parametrize("graph", sorted((Path(__file__).resolve().parents[1] / "graphs").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_graph_has_its_ros2_launch_file_in_step(graph):
+    """src/agg_tools/ros2_launch/<graph>.launch.yaml is generated from the graph (`agg docs`) and
+    says the same: each ROS node's package, executable, namespace, parameters and remappings,
+    each command's words, on_exit shutdown, in the graph's order; every package/executable
+    pair is a console script that is installed."""
+    import shlex
+
+    import yaml
+    from agg_tools.launch.graph import resolve_executable
+    from agg_tools.launch.ros2 import ros2_launch_text
+
+    launch_file = graph.parents[1] / "src" / "agg_tools" / "ros2_launch" / f"{graph.stem}.launch.yaml"
+    assert launch_file.is_file(), f"{launch_file} missing: run `agg docs`"
+    assert launch_file.read_text() == ros2_launch_text(graph, f"graphs/{graph.name}"), "stale: run `agg docs`"
+    actions = yaml.safe_load(launch_file.read_text())["launch"]
+    document = yaml.safe_load(graph.read_text())
+    entries = [a for a in actions if "node" in a or "executable" in a]
+    assert len(entries) == len(document["nodes"])
+    for action, entry in zip(entries, document["nodes"]):
+        if "command" in entry:
+            assert shlex.split(action["executable"]["cmd"]) == [str(w) for w in entry["command"]]
+            continue
+        node = action["node"]
+        assert (node["pkg"], node["exec"], node["name"]) == (entry["package"], entry["executable"], entry["name"])
+        resolve_executable(node["pkg"], node["exec"])
+        assert node.get("namespace", "") == entry.get("namespace", "")
+        params = {p["name"]: p["value"] for p in node.get("param", [])}
+        assert params == {k: ("" if v == [] else v) for k, v in (entry.get("parameters") or {}).items()}
+        assert {r["from"]: r["to"] for r in node.get("remap", [])} == (entry.get("remappings") or {})
+        assert (node.get("on_exit") == "shutdown") == (entry.get("on_exit") == "shutdown")

@@ -296,3 +296,29 @@ def test_foreground_masks_keep_the_background_out(orbit, views, reconstruction):
     above_ground = np.mean(result.xyz[:, 2] > 0.004)
     unmasked_above = np.mean(reconstruction.xyz[:, 2] > 0.004)       # the same views without masks
     assert above_ground > 0.8 > unmasked_above
+
+
+def test_alignment_to_known_camera_centres_recovers_the_similarity():
+    """scale_reference poses: SfM centres in arbitrary units, rotated and shifted, are brought
+    onto the cameras' known centres (a UAV's GNSS/INS on /tf) exactly, with the scale; fewer
+    than three centres, or centres in a line, give no frame."""
+    from types import SimpleNamespace
+
+    from agg_recon3d.core.reconstruction import align_to_known_centres
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    world = {f"{i}": np.array([5 * np.cos(a), 5 * np.sin(a), 3 + 0.3 * np.sin(3 * a)])
+             for i, a in enumerate(np.linspace(0, 2 * np.pi, 12, endpoint=False))}
+    rotation, scale, shift = Rotation.random(random_state=3).as_matrix(), 0.37, np.array([1.0, -2.0, 0.5])
+    sfm_centres = {n: (rotation.T @ (c - shift)) / scale for n, c in world.items()}     # world = s R x + t
+    sfm = SimpleNamespace(centre=lambda n: sfm_centres[n])
+    noisy = {n: c + rng.normal(0, 0.01, 3) for n, c in world.items()}
+    transform, residual = align_to_known_centres(sfm, noisy)
+    assert np.cbrt(np.linalg.det(transform[:3, :3])) == pytest.approx(scale, rel=0.01)
+    moved = {n: transform[:3, :3] @ c + transform[:3, 3] for n, c in sfm_centres.items()}
+    assert max(np.linalg.norm(moved[n] - world[n]) for n in world) < 0.03
+    assert 0 < residual < 0.01
+    assert align_to_known_centres(sfm, dict(list(noisy.items())[:2])) is None
+    line = {f"{i}": np.array([i, 2.0 * i, 0.0]) for i in range(5)}
+    assert align_to_known_centres(SimpleNamespace(centre=lambda n: line[n]), line) is None

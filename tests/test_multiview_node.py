@@ -72,6 +72,24 @@ def test_the_uav_bag_replays_to_a_metric_cloud_meeting_the_targets(harness):
     assert counters["received"] == counters["answered"] == 24 and counters["diagnosed"] == 0
 
 
+@pytest.mark.slow
+def test_the_orbit_aligned_to_the_camera_poses_on_tf_lands_in_map(harness):
+    """scale_reference poses: the UAV's camera pose on /tf at each image's stamp (as a drone's
+    GNSS/INS publishes it; the bundled orbit carries them) gives the reconstruction its scale
+    and places it in map, where the truth is, without markers."""
+    recorded = _replay_until(harness, UAV_BAG, _graph(scale_reference="poses"), "points in frame poses")
+    report = recorded.of("/recon/report")[-1]
+    assert report.ok and report.frame == "poses" and report.header.frame_id == "map", report.message
+    assert report.registered >= 0.9 * 24 and report.scale_residual < 0.01
+    cloud = recorded.of("/recon/cloud")[-1]
+    assert cloud.header.frame_id == "map"
+    truth = json.loads((UAV_BAG / "ground_truth.json").read_text())
+    points = pointcloud2_to_structured(cloud)
+    xyz = np.stack([points[a] for a in "xyz"], axis=1).astype(float)
+    result = evaluate_metric_cloud(xyz, {}, truth, read_stored_surfaces(UAV_BAG, truth).surface(), in_world=True)
+    assert result["pile_error_median_mm"] <= 5.0, result
+
+
 def _bad_images_bag(path: Path) -> Path:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import CompressedImage
@@ -120,7 +138,7 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
 
 
 @pytest.mark.parametrize(("parameters", "reason"), [
-    ({"scale_reference": "tape measure"}, "parameter scale_reference='tape measure': choose markers, ball, none"),
+    ({"scale_reference": "tape measure"}, "parameter scale_reference='tape measure': choose markers, ball, poses, none"),
     ({"dense_min_consistent_views": 0}, "parameters: min_consistent_views=0: at least 1"),
     ({"sfm_threads": 0}, "parameters: threads=0: -1 (every core) or a positive count"),
 ], ids=["scale_reference", "dense_min_consistent_views", "sfm_threads"])

@@ -53,3 +53,39 @@ def test_delay_waits_after_the_subscribers_matched(harness):
     assert harness.stop_recorder(recorder, output).count("/rig/camera/image_raw") == 3
     code, text = harness.play(SMOKE, "--delay", "-1")
     assert code == 2 and "--delay must not be negative" in text
+
+
+def test_clock_publishes_the_bags_time_and_nodes_with_use_sim_time_run_on_it(harness):
+    """`agg play --clock`: /clock carries the bag's time (2023 here, not today's), and a node
+    started with use_sim_time stamps its diagnostics with it; its housekeeping timers run on
+    (the scan is merged and reported) though the bag's clock stands still."""
+    import time
+
+    lidar_bag = REPO / "bags" / "sim_lidar_stockpile"
+    scanners = [f"/lidar/l{i:02d}/points" for i in range(15)]
+    graph = {"nodes": [{"name": "cloud_merge", "package": "agg_seg3d", "executable": "cloud_merge", "namespace": "lidar",
+                        "parameters": {"input_topics": scanners, "output_topic": "/lidar/map/points",
+                                       "use_sim_time": True}}]}
+    launch = harness.launch(graph)
+    try:
+        launch.wait_for_line("merging 15", 60)
+        # /clock has no publisher before the player starts: the recorder subscribes when it appears
+        recorder, output = harness.start_recorder(["/clock", "/diagnostics"], wait_for_topics=False)
+        code, text = harness.play(lidar_bag, "--clock", "--topics", "/tf_static", *scanners)
+        assert code == 0, text
+        launch.wait_for_line(re.compile(r"scan at \d+ ns: 15 clouds"), 60)
+        time.sleep(2.0)                    # the diagnostics after the scan
+        recorded = harness.stop_recorder(recorder, output)
+    finally:
+        launch.interrupt()
+    start = 1_700_000_000 * 10**9
+
+    def ns(stamp):
+        return stamp.sec * 10**9 + stamp.nanosec
+
+    clock = [ns(m.clock) for m in recorded.of("/clock")]
+    assert clock and all(start <= t < start + 120 * 10**9 for t in clock), clock[:5]
+    assert clock == sorted(clock)
+    stamps = [ns(array.header.stamp) for array in recorded.of("/diagnostics")]
+    assert stamps and all(t == 0 or start <= t < start + 600 * 10**9 for t in stamps), stamps
+    assert any(t >= start for t in stamps)

@@ -105,12 +105,16 @@ def test_sim_rig_node_publishes_like_a_lidar(harness):
     launch = harness.launch(graph)
     try:
         launch.wait_for_line("publishing", 120)
-        recorder, output = harness.start_recorder(["/lidar/merged/points", "/ground_truth"])
+        recorder, output = harness.start_recorder(["/lidar/merged/points", "/lidar/l00/points", "/tf_static",
+                                                   "/ground_truth"])
         time.sleep(1.0)  # a few frames at 5 Hz
         recorded = harness.stop_recorder(recorder, output)
     finally:
         launch.interrupt()
     assert recorded.count("/lidar/merged/points") >= 1
+    # as a real rig: each scanner in its own frame, the scanners' poses latched on /tf_static
+    assert recorded.of("/lidar/l00/points")[0].header.frame_id == "lidar_00"
+    assert sorted(t.child_frame_id for t in recorded.of("/tf_static")[0].transforms) == [f"lidar_{i:02d}" for i in range(15)]
     truth = json.loads(recorded.of("/ground_truth")[0].data)
     assert truth["rig"] == "lidar" and len(truth["lidar_positions_m"]) == 15
 
@@ -130,8 +134,11 @@ def test_rig_recordings_are_identical_from_the_same_seed():
     a, b = rig_recording("lidar", 5), rig_recording("lidar", 5)
     assert dumps_json(a.truth) == dumps_json(b.truth)
     assert [(t, s) for t, s, _ in a.messages] == [(t, s) for t, s, _ in b.messages]
-    for (_, _, x), (_, _, y) in zip(a.messages, b.messages):
-        np.testing.assert_array_equal(pointcloud2_to_structured(x), pointcloud2_to_structured(y))
+    for (topic, _, x), (_, _, y) in zip(a.messages, b.messages):
+        if topic == "/tf_static":             # the scanners' poses
+            assert x == y and len(x.transforms) == 15
+        else:
+            np.testing.assert_array_equal(pointcloud2_to_structured(x), pointcloud2_to_structured(y))
 
 
 def test_sim_rig_with_a_bad_parameter_says_so(harness):

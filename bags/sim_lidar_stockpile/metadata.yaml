@@ -5,8 +5,18 @@ rosbag2_bagfile_information:
     nanoseconds: 0
   starting_time:
     nanoseconds_since_epoch: 1700000000000000000
-  message_count: 16
+  message_count: 17
   topics_with_message_count:
+  - topic_metadata:
+      name: /tf_static
+      type: tf2_msgs/msg/TFMessage
+      serialization_format: cdr
+      offered_qos_profiles: "- history: 1\n  depth: 1\n  reliability: 1\n  durability:\
+        \ 1\n  deadline:\n    sec: 0\n    nsec: 0\n  lifespan:\n    sec: 0\n    nsec:\
+        \ 0\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec:\
+        \ 0\n  avoid_ros_namespace_conventions: false"
+      type_description_hash: ''
+    message_count: 1
   - topic_metadata:
       name: /lidar/l00/points
       type: sensor_msgs/msg/PointCloud2
@@ -177,6 +187,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 1700000000000000000
     duration:
       nanoseconds: 0
-    message_count: 16
+    message_count: 17
   custom_data: {}
   ros_distro: jazzy

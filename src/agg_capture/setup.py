@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "mujoco", "numpy", "open3d", "opencv-python-headless", "pycocotools", "scipy", "tqdm"],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",

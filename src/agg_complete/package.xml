@@ -13,6 +13,10 @@
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
   <exec_depend>agg_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-open3d-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-torch-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

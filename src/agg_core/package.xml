@@ -7,8 +7,17 @@
   <maintainer email="agg@example.invalid">agg maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>python3-fpsample-pip</exec_depend>
+  <exec_depend>python3-laspy-pip</exec_depend>
+  <exec_depend>python3-lazrs-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-open3d-pip</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-pycocotools-pip</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-torch-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -10,7 +10,10 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    install_requires=[
+        "setuptools", "fpsample", "laspy", "lazrs", "matplotlib", "numpy", "open3d",
+        "opencv-python-headless", "pycocotools", "scipy", "torch", "tqdm"
+    ],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",

@@ -16,6 +16,11 @@
   <exec_depend>agg_recon3d</exec_depend>
   <exec_depend>agg_seg3d</exec_depend>
   <exec_depend>agg_complete</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-open3d-pip</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

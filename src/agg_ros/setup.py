@@ -11,7 +11,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     package_data={"agg_ros": ["data/*.xml"]},
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "numpy", "opencv-python-headless", "scipy"],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",

@@ -11,7 +11,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "numpy", "open3d", "scipy", "torch"],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",
@@ -20,6 +20,7 @@ setup(
     entry_points={
         "console_scripts": [
             "stockpile_seg3d = agg_seg3d.ros.stockpile_seg3d_node:main",
+            "cloud_merge = agg_seg3d.ros.cloud_merge_node:main",
         ],
         "agg.train": [
             "seg3d = agg_seg3d.cli.train_seg3d",

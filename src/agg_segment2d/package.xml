@@ -14,6 +14,15 @@
   <exec_depend>agg_msgs</exec_depend>
   <exec_depend>agg_core</exec_depend>
   <exec_depend>agg_ros</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-onnx-pip</exec_depend>
+  <exec_depend>python3-onnxruntime-pip</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-ruptures-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-skimage</exec_depend>
+  <exec_depend>python3-torch-pip</exec_depend>
+  <exec_depend>python3-torchvision-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

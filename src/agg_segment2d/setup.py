@@ -11,7 +11,10 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools"],
+    install_requires=[
+        "setuptools", "numpy", "onnx", "onnxruntime", "opencv-python-headless", "ruptures", "scikit-image",
+        "scipy", "torch", "torchvision"
+    ],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",

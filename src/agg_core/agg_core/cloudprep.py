@@ -8,7 +8,9 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-__all__ = ["density_voxel_m", "ground_plane", "remove_ground", "thin_to_count", "thin_to_density"]
+from agg_core.frames import transform_points
+
+__all__ = ["density_voxel_m", "ground_plane", "merge_point_sets", "remove_ground", "thin_to_count", "thin_to_density"]
 
 
 def ground_plane(xyz: np.ndarray, distance_m: float, *, seed: int = 0):
@@ -78,3 +80,35 @@ def thin_to_count(xyz: np.ndarray, max_points: int) -> tuple[np.ndarray, float]:
         if len(kept) <= max_points:
             return kept, voxel
         voxel *= 1.2
+
+
+def merge_point_sets(point_sets: list[np.ndarray], matrices: list[np.ndarray | None], *,
+                     source_field: str = "sensor") -> np.ndarray:
+    """One cloud of several sensors' structured point arrays (fields x, y, z and any
+    others), each mapped into the common frame by its 4 x 4 matrix (None: already there).
+    Fields every set has with the same type are kept; `source_field` (uint16) numbers the
+    set each point came from, in the order given. Points keep their order within a set."""
+    if not point_sets:
+        raise ValueError("nothing to merge")
+    if len(point_sets) != len(matrices):
+        raise ValueError(f"{len(point_sets)} point sets but {len(matrices)} transforms")
+    common = [n for n in point_sets[0].dtype.names
+              if n != source_field and all(n in (p.dtype.names or ()) and p.dtype[n] == point_sets[0].dtype[n]
+                                           for p in point_sets[1:])]
+    missing = [axis for axis in "xyz" if axis not in common]
+    if missing:
+        raise ValueError(f"every set needs float fields x, y, z of one type (not common: {', '.join(missing)})")
+    dtype = np.dtype([(n, point_sets[0].dtype[n]) for n in common] + [(source_field, np.uint16)])
+    merged = np.zeros(sum(len(p) for p in point_sets), dtype=dtype)
+    start = 0
+    for index, (points, matrix) in enumerate(zip(point_sets, matrices)):
+        block = merged[start:start + len(points)]
+        for name in common:
+            block[name] = points[name]
+        if matrix is not None:
+            moved = transform_points(matrix, np.stack([points[a] for a in "xyz"], axis=1))
+            for column, axis in enumerate("xyz"):
+                block[axis] = moved[:, column]
+        block[source_field] = index
+        start += len(points)
+    return merged

@@ -110,15 +110,17 @@ def centre_fit_scale(centres: dict[str, np.ndarray], truth: dict) -> float:
 
 def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth: dict,
                           surface: tuple[np.ndarray, np.ndarray], visible: np.ndarray | None = None, *,
-                          completeness_m: tuple[float, ...] = (0.005, 0.01)) -> dict:
+                          completeness_m: tuple[float, ...] = (0.005, 0.01), in_world: bool = False) -> dict:
     """A cloud and its registered camera centres (by camera name), both in the marker ground
-    frame, against the truth: scale error (camera centres), surface error, completeness."""
+    frame (or, `in_world`, in the simulator's world: a reconstruction aligned to the camera
+    poses on /tf, frame "poses"), against the truth: scale error (camera centres), surface
+    error, completeness."""
     result = {"points": int(len(xyz))}
     if len(centres) >= 3:
         result["scale_error_pct"] = 100.0 * (1.0 / centre_fit_scale(centres, truth) - 1)
     if len(xyz) == 0:
         return result
-    xyz = marker_to_world(np.asarray(xyz, float), truth)
+    xyz = np.asarray(xyz, float) if in_world else marker_to_world(np.asarray(xyz, float), truth)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(np.asarray(surface[0], np.float32), np.asarray(surface[1], np.uint32))
     distance = scene.compute_distance(o3d.core.Tensor(xyz.astype(np.float32))).numpy()

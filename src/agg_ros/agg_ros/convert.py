@@ -22,6 +22,7 @@ __all__ = [
     "IMAGE_ENCODINGS",
     "DEFAULT_MAX_ASPECT_RATIO",
     "input_oddities",
+    "navsat_fix",
     "CameraIntrinsics",
     "camera_info_to_intrinsics",
     "compressed_image_to_rgb",
@@ -216,6 +217,16 @@ def rgb_to_compressed_image(rgb: np.ndarray, header: Header | None = None, *, qu
     if not ok:
         raise ConversionError("jpeg encoding failed")
     return CompressedImage(header=header or Header(), format="rgb8; jpeg compressed bgr8", data=data.tobytes())
+
+
+def navsat_fix(latitude_deg: float, longitude_deg: float, altitude_m: float, header: Header | None = None):
+    """sensor_msgs/NavSatFix of a GPS position (altitude NaN where unknown), covariance unknown."""
+    from sensor_msgs.msg import NavSatFix, NavSatStatus
+
+    message = NavSatFix(header=header or Header(), latitude=float(latitude_deg), longitude=float(longitude_deg),
+                        altitude=float(altitude_m), position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+    message.status.status, message.status.service = NavSatStatus.STATUS_FIX, NavSatStatus.SERVICE_GPS
+    return message
 
 
 def pack_rgb(rgb: np.ndarray) -> np.ndarray:

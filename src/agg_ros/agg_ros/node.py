@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 import rclpy
 from agg_core.errors import AggError
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -68,7 +69,12 @@ class GuardedNode(Node):
         return super().create_subscription(msg_type, topic, self._guarded(callback, topic), qos_profile, **kwargs)
 
     def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        """Timers run on the steady clock unless given another: every timer of these nodes is
+        housekeeping (idle and expiry checks, QoS checks, retries, diagnostics) that must go on
+        when a node runs with use_sim_time and the /clock stops (a bag's end), or before it starts."""
         name = getattr(callback, "__name__", "timer")
+        if not args:
+            kwargs.setdefault("clock", Clock(clock_type=ClockType.STEADY_TIME))
         return super().create_timer(timer_period_sec, self._guarded(callback, f"timer {name}"), *args, **kwargs)
 
     def create_service(self, srv_type, srv_name, callback, **kwargs):

@@ -12,16 +12,26 @@ the bag itself is written by `agg_tools.cli.bag` with the message conversions of
 from __future__ import annotations
 
 import datetime
-import glob
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from agg_core.errors import UsageError
 
-__all__ = ["PHOTO_SUFFIXES", "PhotoFrame", "find_photos", "intrinsics_from_exif", "order_photos", "plan_frames",
-           "read_calibration_yaml", "read_photo"]
+from agg_tools.inputs import files_named, natural_key
+
+__all__ = [
+    "PHOTO_SUFFIXES",
+    "PhotoFrame",
+    "compressed_photo",
+    "exif_gps",
+    "find_photos",
+    "intrinsics_from_exif",
+    "order_photos",
+    "plan_frames",
+    "read_calibration_yaml",
+    "read_photo",
+]
 
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
 #: the diagonal of a 36 x 24 mm frame: the 35 mm equivalent focal length is defined by it
@@ -46,21 +56,10 @@ class PhotoFrame:
 
 def find_photos(pattern: str) -> list[Path]:
     """The photo files of a folder (not its subfolders) or a glob; none is a UsageError."""
-    path = Path(pattern)
-    if path.is_dir():
-        files = [p for p in path.iterdir() if p.is_file()]
-    elif path.is_file():
-        files = [path]
-    else:
-        files = [Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).is_file()]
-    photos = [p for p in files if p.suffix.lower() in PHOTO_SUFFIXES]
+    photos = [p for p in files_named(pattern, PHOTO_SUFFIXES) if p.suffix.lower() in PHOTO_SUFFIXES]
     if not photos:
         raise UsageError(f"{pattern}: no photos ({', '.join(PHOTO_SUFFIXES)}) there")
     return photos
-
-
-def _natural_key(path: Path):
-    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", path.name)]
 
 
 def _exif(path: Path):
@@ -94,7 +93,7 @@ def exif_time_ns(path: Path) -> int | None:
 def order_photos(photos: list[Path], order: str) -> list[tuple[Path, int | None]]:
     """(photo, EXIF time or None) in `order`: "name" (natural order) or "exif-time" (every photo
     must carry its time; ties by name)."""
-    named = sorted(photos, key=_natural_key)
+    named = sorted(photos, key=natural_key)
     if order == "name":
         return [(p, None) for p in named]
     if order != "exif-time":
@@ -167,6 +166,50 @@ def read_calibration_yaml(path: Path) -> dict:
         raise UsageError(f"{path}: camera_matrix has no positive finite focal length")
     return {"k": k, "width": width, "height": height, "distortion": distortion,
             "distortion_model": str(document.get("distortion_model") or "plumb_bob")}
+
+
+_GPS_IFD = 0x8825
+
+
+def _degrees(value) -> float:
+    degrees, minutes, seconds = (float(v) for v in value)
+    return degrees + minutes / 60.0 + seconds / 3600.0
+
+
+def exif_gps(path: Path) -> tuple[float, float, float] | None:
+    """(latitude deg, longitude deg, altitude m or NaN) from the photo's EXIF GPS, or None
+    where it has none. South and west are negative; altitude below sea level is negative."""
+    exif, _, _ = _exif(path)
+    gps = exif.get_ifd(_GPS_IFD)
+    try:
+        if 2 not in gps or 4 not in gps:
+            return None
+        latitude = _degrees(gps[2]) * (-1.0 if str(gps.get(1, "N")).strip("\x00 ").upper() == "S" else 1.0)
+        longitude = _degrees(gps[4]) * (-1.0 if str(gps.get(3, "E")).strip("\x00 ").upper() == "W" else 1.0)
+        altitude = float(gps[6]) * (-1.0 if int.from_bytes(bytes(gps.get(5, b"\x00"))[:1] or b"\x00", "little") == 1
+                                    else 1.0) if 6 in gps else float("nan")
+    except (TypeError, ValueError, ZeroDivisionError) as error:
+        raise UsageError(f"{path}: EXIF GPS unreadable ({error})") from None
+    if not (-90 <= latitude <= 90 and -180 <= longitude <= 180):
+        raise UsageError(f"{path}: EXIF GPS out of range (latitude {latitude}, longitude {longitude})")
+    return latitude, longitude, altitude
+
+
+def compressed_photo(path: Path, rgb: np.ndarray) -> tuple[bytes, str]:
+    """(bytes, CompressedImage format) of a photo as a UAV streams it: a JPEG's or PNG's own
+    bytes where they decode upright to `rgb`'s size, else `rgb` re-encoded as JPEG (quality 95)."""
+    import cv2
+
+    data = path.read_bytes()
+    kind = {".jpg": "jpeg", ".jpeg": "jpeg", ".png": "png"}.get(path.suffix.lower())
+    if kind is not None:
+        decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if decoded is not None and decoded.shape[:2] == rgb.shape[:2]:
+            return data, kind
+    ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
+    if not ok:
+        raise UsageError(f"{path}: could not be encoded as JPEG")
+    return encoded.tobytes(), "jpeg"
 
 
 def read_photo(path: Path) -> np.ndarray:

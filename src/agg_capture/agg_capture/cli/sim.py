@@ -158,12 +158,16 @@ def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None
 
     from agg_core.jsonio import dump_json
     from agg_tools.bag import BagWriter, message_definition
-    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from agg_tools.bag.qos import RELIABLE_VOLATILE, STATIC_TRANSFORMS
     from rclpy.serialization import serialize_message
 
     from agg_capture.ros.sim_messages import rig_recording
 
     qos = [RELIABLE_VOLATILE]
+
+    def absolute(topic: str) -> str:
+        return topic if topic.startswith("/") else "/" + topic
+
     unknown = sorted(set(only or ()) - set(BUNDLED))
     if unknown:
         raise UsageError(f"unknown bag {', '.join(unknown)} (bundled: {', '.join(BUNDLED)})")
@@ -175,9 +179,11 @@ def write_bags(out: Path, seed: int, quiet: bool = False, only: list[str] | None
         shutil.rmtree(path, ignore_errors=True)
         with BagWriter(path, compression="zstd") as writer:
             for topic, type_name in recording.topics.items():
-                writer.add_topic("/" + topic, type_name, message_definition(type_name), qos)
+                # /tf_static latched, as tf2's static broadcaster offers it
+                offered = [STATIC_TRANSFORMS] if topic == "/tf_static" else qos
+                writer.add_topic(absolute(topic), type_name, message_definition(type_name), offered)
             for topic, stamp, message in recording.messages:
-                writer.write("/" + topic, stamp, serialize_message(message))
+                writer.write(absolute(topic), stamp, serialize_message(message))
         if recording.surfaces is not None:
             from agg_core.truth import write_stored_surfaces
 

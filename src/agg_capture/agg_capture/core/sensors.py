@@ -212,6 +212,22 @@ class LidarRig:
             points.append([0.0, 0.0, self.h1_m])
         return np.asarray(points)
 
+    def sensor_poses(self) -> np.ndarray:
+        """(L, 4, 4) map-from-scanner transforms, one frame per LiDAR as a real rig has them
+        (REP 103: x forward, towards the ROI's centre on the ground; y left; z up, or for a
+        scanner looking straight down, z along the map's x axis)."""
+        poses = []
+        for position in self.positions():
+            forward = -position / np.linalg.norm(position)
+            up_hint = np.array([0.0, 0.0, 1.0]) if abs(forward[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
+            left = np.cross(up_hint, forward)
+            left /= np.linalg.norm(left)
+            pose = np.eye(4)
+            pose[:3, :3] = np.stack([forward, left, np.cross(forward, left)], axis=1)
+            pose[:3, 3] = position
+            poses.append(pose)
+        return np.asarray(poses)
+
     def targets(self) -> np.ndarray:
         half = self.roi_m * self.coverage / 2
         axis = np.arange(-half, half + 1e-9, self.grid_spacing_m)

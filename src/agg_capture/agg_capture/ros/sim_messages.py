@@ -15,7 +15,7 @@ from agg_capture.core.datasets import make_pile, orbit_capture, pile_cameras, pi
 from agg_capture.core.particles import generate_library
 from agg_capture.core.sensors import LIDAR_FACES, Camera, LidarRig, geometry_from_pile, scan_lidars
 
-__all__ = ["RIGS", "RigRecording", "rig_recording"]
+__all__ = ["RIGS", "RigRecording", "camera_pose_message", "lidar_frame", "lidar_scan_messages", "rig_recording"]
 
 START_NS = 1_700_000_000_000_000_000
 
@@ -42,6 +42,15 @@ def _camera_messages(recording: RigRecording, base: str, camera: Camera, rgb: np
     intrinsics = CameraIntrinsics(camera.width, camera.height, camera.k, np.zeros(5), "plumb_bob")
     recording.add(f"{base}/camera_info", "sensor_msgs/msg/CameraInfo", stamp,
                   intrinsics_to_camera_info(intrinsics, header))
+
+
+def camera_pose_message(camera: Camera, header):
+    """tf2_msgs/TFMessage: map -> the camera's optical frame (header.frame_id) at header.stamp."""
+    from agg_ros.tf import static_transforms_message, transform_stamped
+
+    camera_to_world = np.linalg.inv(np.asarray(camera.world_to_camera, dtype=np.float64))
+    stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+    return static_transforms_message([transform_stamped("map", header.frame_id, camera_to_world, stamp)])
 
 
 def _camera_truth(camera: Camera) -> dict:
@@ -109,6 +118,8 @@ def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, heigh
     for index, (camera, output) in enumerate(zip(capture.cameras, capture.renders)):
         stamp = START_NS + index * 1_000_000_000
         header = make_header(f"{base}_optical", stamp)
+        # the UAV's GNSS/INS: the camera's pose in map at the image's stamp, as a drone publishes it
+        recording.add("/tf", "tf2_msgs/msg/TFMessage", stamp, camera_pose_message(camera, header))
         recording.add(f"{base}/image_raw/compressed", "sensor_msgs/msg/CompressedImage", stamp,
                       rgb_to_compressed_image(output["rgb"], header, quality=95))
         intrinsics = CameraIntrinsics(camera.width, camera.height, camera.k, np.zeros(5), "plumb_bob")
@@ -120,8 +131,6 @@ def uav_orbit_recording(seed: int, *, images: int = 24, width: int = 1024, heigh
 
 
 def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
-    from agg_ros.convert import xyz_to_pointcloud2
-
     pool = generate_library({"RR3": 12}, seed=seed)
     from agg_capture.core.stockpile import PileConfig, assemble_pile
     scene = assemble_pile(pool, PileConfig(roi_m=roi_m, layers=(6, 6), grid_n=2, grid_fraction=0.5),
@@ -130,17 +139,35 @@ def lidar_stockpile(seed: int, *, roi_m: float = 1.0) -> RigRecording:
     scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES), rig, np.random.default_rng(seed), range_noise_m=0.002)
     recording = RigRecording(truth={"rig": "lidar", "seed": seed, "frame": "map", "pile": scene.reproducible_stats(),
                                     "lidar_positions_m": rig.positions().tolist(), "instances": pile_truth(scene)})
-    stamp = START_NS
-    packed = pack_rgb(scan["rgb"])
-    for lidar in range(len(rig.positions())):
-        keep = scan["lidar_id"] == lidar
-        cloud = xyz_to_pointcloud2(scan["xyz"][keep], make_header("map", stamp), rgb=packed[keep],
-                                   instance=scan["instance_id"][keep])
-        recording.add(f"lidar/l{lidar:02d}/points", "sensor_msgs/msg/PointCloud2", stamp, cloud)
-    merged = xyz_to_pointcloud2(scan["xyz"], make_header("map", stamp), rgb=packed,
-                                lidar=scan["lidar_id"].astype(np.uint16), instance=scan["instance_id"])
-    recording.add("lidar/merged/points", "sensor_msgs/msg/PointCloud2", stamp, merged)
+    lidar_scan_messages(recording, scan["xyz"], pack_rgb(scan["rgb"]), scan["lidar_id"], scan["instance_id"],
+                        rig.sensor_poses(), START_NS)
     return recording
+
+
+def lidar_frame(lidar: int) -> str:
+    return f"lidar_{lidar:02d}"
+
+
+def lidar_scan_messages(recording: RigRecording, xyz: np.ndarray, packed_rgb: np.ndarray, lidar_id: np.ndarray,
+                        instance: np.ndarray, poses: np.ndarray, stamp: int) -> None:
+    """A multi-LiDAR scan as the rig publishes it: /tf_static with every scanner's pose in
+    map, each scanner's cloud in its own frame (lidar/lNN/points, frame lidar_NN), and the
+    rig's merged cloud in map with the per-point truth (lidar, instance)."""
+    from agg_core.frames import transform_points
+    from agg_ros.convert import xyz_to_pointcloud2
+    from agg_ros.tf import static_transforms_message, transform_stamped
+
+    recording.add("/tf_static", "tf2_msgs/msg/TFMessage", stamp, static_transforms_message(
+        transform_stamped("map", lidar_frame(i), pose, stamp) for i, pose in enumerate(poses)))
+    for lidar, pose in enumerate(poses):
+        keep = lidar_id == lidar
+        in_sensor = transform_points(np.linalg.inv(pose), xyz[keep]).astype(np.float32)
+        cloud = xyz_to_pointcloud2(in_sensor, make_header(lidar_frame(lidar), stamp), rgb=packed_rgb[keep],
+                                   instance=instance[keep])
+        recording.add(f"lidar/l{lidar:02d}/points", "sensor_msgs/msg/PointCloud2", stamp, cloud)
+    merged = xyz_to_pointcloud2(xyz, make_header("map", stamp), rgb=packed_rgb,
+                                lidar=lidar_id.astype(np.uint16), instance=instance)
+    recording.add("lidar/merged/points", "sensor_msgs/msg/PointCloud2", stamp, merged)
 
 
 RIGS = {

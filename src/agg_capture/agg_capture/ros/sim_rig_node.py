@@ -19,6 +19,7 @@ from agg_core.jsonio import dumps_json  # noqa: E402
 from agg_ros.node import GuardedNode, run_node  # noqa: E402
 from agg_ros.params import declare_dataclass_parameters  # noqa: E402
 from agg_ros.qos import ONE_SHOT_QOS, RESULT_QOS, SENSOR_QOS  # noqa: E402
+from agg_ros.tf import STATIC_BROADCAST_QOS  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from agg_capture.ros.sim_messages import RIGS, rig_recording  # noqa: E402
@@ -53,7 +54,9 @@ class SimRigNode(GuardedNode):
         self.rig_publishers = {}
         for topic in self.recording.topics:
             message_type = type(next(m for t, _, m in self.recording.messages if t == topic))
-            self.rig_publishers[topic] = self.create_publisher(message_type, topic, qos)
+            # /tf_static latched as tf2's static broadcaster does; the sensors as the rig's drivers
+            self.rig_publishers[topic] = self.create_publisher(
+                message_type, topic, STATIC_BROADCAST_QOS if topic == "/tf_static" else qos)
         truth = self.create_publisher(String, "ground_truth", ONE_SHOT_QOS)
         truth.publish(String(data=dumps_json(self.recording.truth)))
         self.frames = sorted({stamp for _, stamp, _ in self.recording.messages})

@@ -146,7 +146,8 @@ def _run_recorded(args: argparse.Namespace) -> int:
     report = reports[-1]
     print(f"report: ok {report.ok}, {report.registered}/{report.images} keyframes registered "
           f"({report.images_received} images received, {report.images_skipped} skipped), reprojection "
-          f"{report.reprojection_error_px:.2f} px, scale {report.scale_m_per_unit:.5f} m/unit, marker legs agree within "
+          f"{report.reprojection_error_px:.2f} px, scale {report.scale_m_per_unit:.5f} m/unit, "
+          f"{'camera centres' if report.frame == 'poses' else 'marker legs'} agree within "
           f"{report.scale_residual:.3%}, {report.points} points, {report.seconds:.0f} s; {report.message}")
     row = {"orbit": args.truth.name, "images": int(report.images),
            "registered_pct": 100.0 * report.registered / max(report.images_received, 1),
@@ -157,7 +158,8 @@ def _run_recorded(args: argparse.Namespace) -> int:
         names = {image["stamp_ns"]: image["camera"] for image in truth["images"]}
         centres = {names[int(stamp)]: np.array([pose.position.x, pose.position.y, pose.position.z])
                    for stamp, pose in zip(report.registered_stamps_ns, poses[-1].poses) if int(stamp) in names}
-        row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, surfaces.surface()))
+        row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, surfaces.surface(),
+                                         in_world=report.frame == "poses"))
     print(_header())
     print(_format(row))
     print("registered % of the images received; scale error from the camera centres; surface error = distance of "

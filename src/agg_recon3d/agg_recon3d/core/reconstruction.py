@@ -33,14 +33,14 @@ from agg_recon3d.core.sfm import SfmConfig, SfmResult, SfmView, run_sfm
 __all__ = ["SCALE_REFERENCES", "Reconstruction", "ReconstructionConfig", "ReconstructionParameters", "reconstruct",
            "transform_sfm"]
 
-SCALE_REFERENCES = ("markers", "ball", "none")
+SCALE_REFERENCES = ("markers", "ball", "poses", "none")
 
 
 @dataclass(frozen=True)
 class ReconstructionConfig:
     sfm: SfmConfig = SfmConfig()
     dense: DenseConfig = DenseConfig()
-    scale_reference: str = "markers"     # markers | ball | none
+    scale_reference: str = "markers"     # markers | ball | poses (the views' known centres) | none
     dense_method: str = "auto"           # auto (COLMAP patch-match with CUDA, else CPU) | cpu | colmap
     markers: MarkerConfig = MarkerConfig()
     ball_diameter_m: float = STOCKPILE_BALL_DIAMETER_M
@@ -103,7 +103,8 @@ class ReconstructionParameters:
 class Reconstruction:
     ok: bool
     message: str
-    frame: str                           # "markers" (ground frame), "sfm_scaled" (ball), "sfm_unscaled"
+    frame: str                           # "markers" (ground frame), "poses" (the known centres' frame),
+                                         # "sfm_scaled" (ball), "sfm_unscaled"
     sfm: SfmResult
     xyz: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     rgb: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.uint8))
@@ -127,6 +128,32 @@ def transform_sfm(sfm: SfmResult, transform: np.ndarray) -> SfmResult:
         out.translations[name] = scale * t - r @ rotation.T @ shift
     out.sparse_xyz = sfm.sparse_xyz @ transform[:3, :3].T + shift
     return out
+
+
+def align_to_known_centres(sfm: SfmResult, known: dict[str, np.ndarray]) -> tuple[np.ndarray, float] | None:
+    """The similarity x' = s R x + t taking the SfM camera centres onto `known` (the same
+    cameras' centres in a world frame, from a UAV's GNSS/INS on /tf), least squares over all
+    (Umeyama's method, Open3D's point-to-point estimation with scaling), and its residual: the
+    RMS distance after alignment over the RMS spread of the known centres. None with fewer
+    than three centres or ones (nearly) in a line."""
+    import open3d as o3d
+
+    names = sorted(known)
+    if len(names) < 3:
+        return None
+    target = np.asarray([known[n] for n in names], dtype=np.float64)
+    source = np.asarray([sfm.centre(n) for n in names], dtype=np.float64)
+    spread = np.linalg.svd(target - target.mean(axis=0), compute_uv=False)
+    if spread[1] < 1e-3 * max(spread[0], 1e-12):
+        return None
+    estimator = o3d.pipelines.registration.TransformationEstimationPointToPoint(with_scaling=True)
+    pairs = o3d.utility.Vector2iVector(np.stack([np.arange(len(names))] * 2, axis=1))
+    transform = estimator.compute_transformation(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(source)),
+                                                 o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target)), pairs)
+    moved = source @ transform[:3, :3].T + transform[:3, 3]
+    rms = float(np.sqrt(np.mean(np.sum((moved - target) ** 2, axis=1))))
+    scale_of_target = float(np.sqrt(np.mean(np.sum((target - target.mean(axis=0)) ** 2, axis=1))))
+    return np.asarray(transform), rms / scale_of_target
 
 
 def _camera_poses(sfm: SfmResult) -> dict[str, np.ndarray]:
@@ -185,6 +212,18 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
         report.update(scale_m_per_unit=result.scale, scale_residual=result.scale_residual, ball_views=used)
         transform = np.diag([result.scale] * 3 + [1.0])
         result.frame = "sfm_scaled"
+    elif config.scale_reference == "poses":
+        known = {n: by_name[n].known_centre for n in sfm.registered if by_name[n].known_centre is not None}
+        solved = align_to_known_centres(sfm, known)
+        report.update(pose_views=len(known))
+        if solved is None:
+            result.message = (f"{len(known)} registered images have a known camera centre, spread too little: no "
+                              "metric frame from the poses (3 or more, not in a line, are needed)")
+            return result
+        transform, result.scale_residual = solved
+        result.scale = float(np.cbrt(np.linalg.det(transform[:3, :3])))
+        report.update(scale_m_per_unit=result.scale, scale_residual=result.scale_residual)
+        result.frame = "poses"
     metric = transform_sfm(sfm, transform)
     result.cameras = _camera_poses(metric)
     started = time.perf_counter()
@@ -201,7 +240,7 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
         # other frames have no known up: crop around their origin)
         centre = np.zeros(2)
         standing = xyz[:, 2] > config.pile_min_height_m
-        if result.frame == "markers" and standing.sum() >= 100:
+        if result.frame in ("markers", "poses") and standing.sum() >= 100:
             centre = np.median(xyz[standing, :2], axis=0)
         keep = np.linalg.norm(xyz[:, :2] - centre, axis=1) <= config.crop_radius_m
         report["crop_centre_m"] = centre.tolist()

@@ -31,6 +31,7 @@ class SfmView:
     distortion: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mask: np.ndarray | None = None
     stamp_ns: int = 0
+    known_centre: np.ndarray | None = None    # the camera's centre in a world frame (m), e.g. from /tf
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,10 @@ service ~/reconstruct (std_srvs/Trigger), `reconstruct_after_images` keyframes, 
 the stream (`reconstruct_after_idle_s` without images). It keeps accepting images while it
 reconstructs (they form the next batch). Publishes
   cloud          sensor_msgs/PointCloud2 (x, y, z m, rgb) in `frame_id`: the marker ground
-                 frame (origin under the blue marker, x to red, z up) or, with the ball,
-                 the SfM frame in metres
+                 frame (origin under the blue marker, x to red, z up), with the ball
+                 the SfM frame in metres, or with scale_reference poses `pose_frame`
+                 (the reconstruction aligned to the camera poses on /tf: a UAV's GNSS/INS
+                 publishes each image's camera pose, as the simulated orbit does)
   camera_poses   geometry_msgs/PoseArray: camera-to-frame poses (optical axes) of the
                  registered keyframes
   report         agg_msgs/ReconstructionReport: registered images, reprojection error,
@@ -25,10 +27,11 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from agg_core.errors import UsageError
+from agg_core.frames import TransformError
 from agg_ros.convert import (
     DEFAULT_MAX_ASPECT_RATIO,
     DEFAULT_MAX_IMAGE_PIXELS,
@@ -46,6 +49,7 @@ from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS
+from agg_ros.tf import TransformListener
 from agg_ros.worker import BoundedWorker, WorkItem
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Pose, PoseArray
@@ -67,6 +71,7 @@ class MultiviewParameters(ReconstructionParameters):
     compressed: bool = False
     use_masks: bool = False
     frame_id: str = "marker_ground"
+    pose_frame: str = "map"
     reconstruct_after_images: int = 0
     reconstruct_after_idle_s: float = 3.0
     min_sharpness_ratio: float = 0.5
@@ -82,6 +87,8 @@ _DESCRIPTIONS = {
     "compressed": "subscribe <camera>/image_raw/compressed (sensor_msgs/CompressedImage) instead of image_raw",
     "use_masks": "use <camera>/mask (mono8, same stamp; zero = background gives no features and no points)",
     "frame_id": "frame of the published cloud and poses",
+    "pose_frame": "scale_reference poses: each image's camera pose is looked up on /tf (image frame_id at its stamp) "
+                  "in this frame, the reconstruction is aligned to those centres and published in this frame",
     "scale_reference": f"metric scale from: {', '.join(SCALE_REFERENCES)} (none: cloud in SfM units, frame <frame_id>_unscaled)",
     "marker_layout": "markers: field (three crossed blocks, red/blue/yellow) or turntable (red, green, blue, yellow "
                      "labels at the corners of a square, in that order around it)",
@@ -152,7 +159,14 @@ class MultiviewReconstructionNode(GuardedNode):
         self.camera_info: CameraInfo | None = None
         self.waiting: list[tuple[int, np.ndarray]] = []
         self.masks: dict[int, np.ndarray] = {}
+        self.image_frames: dict[int, str] = {}        # stamp -> the image's frame_id (for its pose on /tf)
         self.diagnostics = NodeDiagnostics(self)
+        self.tf = None
+        if p.scale_reference == "poses":
+            if not p.pose_frame:
+                raise UsageError("parameter pose_frame: scale_reference poses needs the frame of the camera poses")
+            # the poses of a whole flight are looked up after it (tf2 keeps 10 s): an hour of them
+            self.tf = TransformListener(self, diagnostics=self.diagnostics, cache_s=3600.0)
         self.worker = BoundedWorker("multiview_worker", self._reconstruct, self.diagnostics, depth=1, policy="oldest",
                                     what="reconstruction", why_slow="a reconstruction is still running")
         base = p.camera.rstrip("/")
@@ -231,6 +245,9 @@ class MultiviewReconstructionNode(GuardedNode):
             return
         self.diagnostics.inspect("image_raw", message)
         with self.lock:
+            self.image_frames[stamp] = header.frame_id
+            while len(self.image_frames) > 4 * self.parameters.max_keyframes:
+                self.image_frames.pop(next(iter(self.image_frames)))
             if self.camera_info is None:          # the stream's first images may precede camera_info
                 if len(self.waiting) < WAITING_FOR_CAMERA_INFO:
                     self.waiting.append((stamp, rgb))
@@ -296,12 +313,36 @@ class MultiviewReconstructionNode(GuardedNode):
         super().destroy_node()
 
     # work ---------------------------------------------------------------------------------
+    def _with_known_centres(self, views: list[SfmView]) -> list[SfmView]:
+        """Each keyframe's camera centre in pose_frame from /tf at its stamp (looked up now: the
+        transforms of the whole flight have arrived); keyframes without one are noted."""
+        located, missing = [], []
+        for view in views:
+            with self.lock:
+                frame = self.image_frames.get(view.stamp_ns, "")
+            try:
+                matrix = self.tf.tree.lookup(self.parameters.pose_frame, frame, view.stamp_ns) if frame else None
+            except TransformError as error:
+                missing.append(str(error))
+                matrix = None
+            if matrix is None and not frame:
+                missing.append(f"image at {view.stamp_ns} ns has no frame_id")
+            located.append(replace(view, known_centre=matrix[:3, 3].copy()) if matrix is not None else view)
+        if missing:
+            self.diagnostics.note("camera poses", f"{len(missing)} of {len(views)} keyframes have no pose in "
+                                                  f"{self.parameters.pose_frame!r} on /tf (first: {missing[0]}); aligned "
+                                                  "on the others")
+        return located
+
     def _reconstruct(self, item: WorkItem) -> None:
         batch: _Batch = item.payload
         started = time.perf_counter()
-        result = reconstruct(batch.views, self.config)
+        views = self._with_known_centres(batch.views) if self.tf is not None else batch.views
+        result = reconstruct(views, self.config)
         seconds = time.perf_counter() - started
         frame_id = self.parameters.frame_id if result.frame != "sfm_unscaled" else f"{self.parameters.frame_id}_unscaled"
+        if result.frame == "poses":
+            frame_id = self.parameters.pose_frame
         header = make_header(frame_id, batch.last_stamp_ns)
         self.report_publisher.publish(self._report(result, batch, header, seconds))
         if result.ok:

@@ -6,6 +6,8 @@ ignored, colour too unless `keep_colour`). Per cloud publishes
                    source cloud, its points and an oriented box, in the cloud's frame
   labelled_cloud   sensor_msgs/PointCloud2 x, y, z, instance_id (uint32, 0: ground or
                    unassigned) of every finite input point, for viewing
+With `target_frame` set, each cloud is first transformed into that frame with /tf and
+/tf_static (a scanner's cloud in its own frame lands in the map) and the results are in it.
 Bad clouds (no x/y/z, wrong field types or point step, empty, over max_points) are refused
 with a diagnostic and the next one is served; non-finite points and points beyond
 max_range_m are left out and counted; a cloud over point_budget is voxel-thinned to it.
@@ -18,10 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
+from agg_core.frames import transform_points
 from agg_ros.agg_convert import instances3d_to_msg
 from agg_ros.convert import (
     DEFAULT_MAX_CLOUD_POINTS,
     ConversionError,
+    make_header,
     pointcloud2_to_structured,
     pointcloud2_to_xyz,
     stamp_to_ns,
@@ -31,6 +35,7 @@ from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_ros.qos import RESULT_QOS
+from agg_ros.tf import FrameTransformer
 from agg_ros.worker import BoundedWorker, WorkItem
 from sensor_msgs.msg import PointCloud2
 
@@ -54,6 +59,8 @@ class StockpileSeg3DParameters:
     point_budget: int = CloudConfig.point_budget
     max_range_m: float = CloudConfig.max_range_m
     max_points: int = DEFAULT_MAX_CLOUD_POINTS
+    target_frame: str = ""
+    transform_timeout_s: float = 2.0
     sensor_qos: str = "auto"
     queue_depth: int = 2
     drop_policy: str = "oldest"
@@ -73,6 +80,10 @@ _DESCRIPTIONS = {
                     "labels carried back to every point): the per-cloud time budget",
     "max_range_m": "points farther than this from the cloud's frame origin are left out (diagnosed)",
     "max_points": "larger clouds are refused with a diagnostic before they are decoded",
+    "target_frame": "segment in this frame: each cloud is transformed into it with /tf and /tf_static, held until "
+                    "its transform arrives (empty: the cloud's own frame)",
+    "transform_timeout_s": "with target_frame: a cloud whose transform has not arrived after this long is given up "
+                           "(diagnosed)",
     "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
                   "most drivers do), reliable or best_effort",
     "queue_depth": "clouds waiting to be segmented; beyond it one is dropped (counted, diagnosed)",
@@ -102,6 +113,8 @@ class StockpileSeg3DNode(GuardedNode):
                                     policy=p.drop_policy, what="cloud", why_slow="segmenting is slower than the scans")
         self.instances_publisher = self.create_publisher(Instance3DArray, "instances", RESULT_QOS)
         self.labelled_publisher = self.create_publisher(PointCloud2, "labelled_cloud", RESULT_QOS)
+        self.transformer = FrameTransformer(self, p.target_frame, timeout_s=p.transform_timeout_s,
+                                            on_give_up=self._give_up, diagnostics=self.diagnostics)
         # input last: whoever sees our subscription (a player) finds the outputs announced
         self.create_sensor_subscription(PointCloud2, p.cloud_topic, self.on_cloud, mode=p.sensor_qos)
         self.get_logger().info(f"stockpile clouds on {p.cloud_topic}: model {p.model}, ground removal "
@@ -125,7 +138,18 @@ class StockpileSeg3DNode(GuardedNode):
             self.diagnostics.diagnose("cloud", f"cloud at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
         self.diagnostics.inspect("cloud", message)
-        self.worker.submit(WorkItem((xyz, colour, message.header), stamp))
+        self.transformer.submit(message.header.frame_id, stamp, (xyz, colour, message.header), self._transformed)
+
+    def _transformed(self, matrix, payload) -> None:
+        xyz, colour, header = payload
+        if matrix is not None:
+            xyz = transform_points(matrix, xyz)
+            header = make_header(self.parameters.target_frame, stamp_to_ns(header.stamp))
+        self.worker.submit(WorkItem((xyz, colour, header), stamp_to_ns(header.stamp)))
+
+    def _give_up(self, payload, reason: str) -> None:
+        stamp = stamp_to_ns(payload[2].stamp)
+        self.diagnostics.diagnose("cloud", f"cloud at {stamp} ns given up: {reason}", stamp_ns=stamp)
 
     def destroy_node(self) -> None:
         self.worker.stop()

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["RELIABLE_VOLATILE", "QosDict", "dump_qos_profiles", "parse_qos_profiles"]
+__all__ = ["RELIABLE_VOLATILE", "STATIC_TRANSFORMS", "QosDict", "dump_qos_profiles", "parse_qos_profiles"]
 
 QosDict = dict[str, Any]
 
@@ -21,6 +21,9 @@ RELIABLE_VOLATILE: QosDict = {
     "liveliness": "automatic", "deadline_ns": 0, "lifespan_ns": 0, "liveliness_lease_duration_ns": 0,
     "avoid_ros_namespace_conventions": False,
 }
+
+#: /tf_static as tf2's StaticTransformBroadcaster offers it: reliable, transient local, keep last 1.
+STATIC_TRANSFORMS: QosDict = {**RELIABLE_VOLATILE, "depth": 1, "durability": "transient_local"}
 
 _HISTORY = {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}
 _RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 3: "unknown", 4: "best_available"}

@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grace", type=float, default=10.0, metavar="S",
                         help="seconds between SIGINT and SIGTERM at shutdown (default 10)")
     parser.add_argument("--check", action="store_true", help="validate the graph file and exit")
+    parser.add_argument("--ros2-launch", action="store_true",
+                        help="print the graph as a ROS 2 launch file (launch_yaml) for `ros2 launch`, and exit")
     parser.add_argument("--set", action="append", default=None, metavar="NODE.PARAMETER=VALUE", dest="overrides",
                         help="set a node's parameter over the graph file (repeat for several; the value as YAML), "
                         "e.g. --set photo_player.bag=bags/my_photos")
@@ -31,6 +33,11 @@ def run(args: argparse.Namespace) -> int:
     from agg_tools.launch import Supervisor, load_graph
     from agg_tools.launch.graph import override_parameters
 
+    if args.ros2_launch:
+        from agg_tools.launch.ros2 import ros2_launch_text
+
+        print(ros2_launch_text(args.graph), end="")
+        return ExitCode.OK
     graph = override_parameters(load_graph(args.graph), args.overrides or [])
     if args.check:
         for spec in graph.nodes:

@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "discovers them)")
     parser.add_argument("--linger", type=float, default=30.0, metavar="S",
                         help="wait at most S seconds for reliable subscribers to acknowledge (default 30)")
+    parser.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
+                        help="publish the bag's time on /clock (default 40 Hz, as ros2 bag play --clock) for nodes "
+                             "run with use_sim_time")
     parser.add_argument("--quiet", action="store_true", help="no summary line")
 
 
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                           start_offset_s=args.start, duration_s=args.duration,
                           wait_for_subscribers_s=args.wait_for_subscribers, min_subscribers=args.subscribers,
                           linger_s=args.linger, delay_s=args.delay,
-                          remap=_remaps(args.remap))
+                          remap=_remaps(args.remap), clock_hz=args.clock)
     reader = BagReader(args.bag)
     with CliNode("agg_player", own_signals=True) as cli:
         player = BagPlayer(cli.node, reader, options, log=lambda text: print(f"[agg play] {text}", file=sys.stderr))

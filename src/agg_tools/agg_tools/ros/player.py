@@ -9,6 +9,7 @@ and, at the end, lingers until reliable subscribers have acknowledged everything
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +27,8 @@ __all__ = ["BagPlayer", "PlayOptions", "PlayStats"]
 
 
 _HISTORY_BUDGET_BYTES = 64 * 1024 * 1024
+#: after the last best-effort message, time for the transport to send it before the player exits
+BEST_EFFORT_GRACE_S = 1.0
 _MAX_DEPTH = 1000
 
 
@@ -42,6 +45,7 @@ class PlayOptions:
     delay_s: float = 0.0                   # after the subscribers matched, wait this long: recorders
                                            # of downstream nodes' outputs discover those publishers
     remap: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
+    clock_hz: float = 0.0                  # publish the bag's time on /clock this often (0: no /clock)
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -52,6 +56,8 @@ class PlayOptions:
             raise UsageError(f"--subscribers must not be negative, got {self.min_subscribers}")
         if self.delay_s < 0:
             raise UsageError(f"--delay must not be negative, got {self.delay_s}")
+        if self.clock_hz < 0 or self.clock_hz > 10_000:
+            raise UsageError(f"--clock must be a rate in Hz between 0 and 10000, got {self.clock_hz}")
         if self.duration_s is not None and self.duration_s < 0:
             raise UsageError(f"--duration must not be negative, got {self.duration_s}")
 
@@ -82,6 +88,60 @@ class _Output:
     reliable: bool
     window: int               # unacknowledged messages allowed before waiting for acks
     pending: int = 0
+    pending_best_effort: bool = False   # a best-effort message was published
+
+
+class _BagClock:
+    """/clock as `ros2 bag play --clock` publishes it: the bag's time, advancing with the
+    playback rate from the first message on (paused at it before), at `hz`, best effort with
+    depth 1 (rclcpp's ClockQoS; rclpy's TimeSource subscribes best effort). Nodes started
+    with use_sim_time then run on the bag's time."""
+
+    def __init__(self, node: Node, hz: float, rate: float) -> None:
+        from rclpy.qos import QoSProfile
+        from rosgraph_msgs.msg import Clock
+
+        self._clock_type = Clock
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+        self._publisher = node.create_publisher(Clock, "/clock", qos)
+        self._period, self._rate = 1.0 / hz, rate
+        self._origin: tuple[float, int] | None = None        # (wall, bag ns)
+        self._held_ns: int | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="bag_clock", daemon=True)
+        self._thread.start()
+
+    def hold(self, bag_ns: int) -> None:
+        """Stand still at `bag_ns` (before the first message, between loops)."""
+        self._origin, self._held_ns = None, bag_ns
+
+    def start(self, bag_ns: int) -> None:
+        self._origin = (time.monotonic(), bag_ns)
+        self.publish_now()
+
+    def now_ns(self) -> int | None:
+        if self._origin is None:
+            return self._held_ns
+        wall, bag = self._origin
+        return bag + int((time.monotonic() - wall) * self._rate * 1e9)
+
+    def publish_now(self) -> None:
+        ns = self.now_ns()
+        if ns is None:
+            return
+        message = self._clock_type()
+        message.clock.sec, message.clock.nanosec = divmod(ns, 1_000_000_000)
+        self._publisher.publish(message)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._period):
+            self.publish_now()
+
+    def stop(self) -> None:
+        if self._origin is not None:
+            self._held_ns, self._origin = self.now_ns(), None
+        self._stop.set()
+        self._thread.join(timeout=1.0)
 
 
 class BagPlayer:
@@ -130,6 +190,7 @@ class BagPlayer:
         for failure in failures:
             self.log(f"not playing {failure}")
         self.topics = [t for t in self.topics if t in self.outputs]
+        self.clock = _BagClock(node, options.clock_hz, options.rate) if options.clock_hz > 0 else None
 
     def _first_size(self, topic: str) -> int:
         for message in self.reader.messages(topics=[topic]):
@@ -162,6 +223,8 @@ class BagPlayer:
         first_ns = last_ns = None
         begin_ns, _ = self.reader.time_bounds_ns()
         stats.bag_start_ns = begin_ns
+        if self.clock is not None:
+            self.clock.hold(begin_ns + round(self.options.start_offset_s * 1e9))
         if self.options.start_offset_s > 0 or self.options.duration_s is not None:
             first_ns = begin_ns + round(self.options.start_offset_s * 1e9)
             if self.options.duration_s is not None:
@@ -175,6 +238,8 @@ class BagPlayer:
         finally:
             stats.unacknowledged_topics = self.linger()
             stats.wall_s = time.monotonic() - start_wall
+            if self.clock is not None:
+                self.clock.stop()
         return stats
 
     def _play_once(self, first_ns: int | None, last_ns: int | None, stats: PlayStats) -> None:
@@ -186,6 +251,8 @@ class BagPlayer:
                 return
             if origin_wall is None:
                 origin_wall, origin_bag = time.monotonic(), message.log_time_ns
+                if self.clock is not None:
+                    self.clock.start(origin_bag)
             due = origin_wall + (message.log_time_ns - origin_bag) / 1e9 / rate
             delay = due - time.monotonic()
             if delay > 0:
@@ -196,6 +263,7 @@ class BagPlayer:
             stats.last_log_time_ns = message.log_time_ns
             stats.bytes += len(message.data)
             stats.per_topic[message.topic] = stats.per_topic.get(message.topic, 0) + 1
+            output.pending_best_effort = not output.reliable
             if output.reliable:
                 output.pending += 1
                 if output.pending >= output.window:
@@ -205,9 +273,15 @@ class BagPlayer:
                     output.pending = 0
 
     def linger(self) -> list[str]:
-        """Wait for reliable subscribers to acknowledge all; returns topics that did not."""
+        """Wait for reliable subscribers to acknowledge all; returns topics that did not. Best
+        effort has no acknowledgements: the transport sends the last messages from its own
+        thread after publish() returns, so a player that exits at once loses them on a loaded
+        machine; it waits BEST_EFFORT_GRACE_S for them instead."""
         waiting = []
         deadline = time.monotonic() + self.options.linger_s
+        if any(not o.reliable and o.pending_best_effort and o.publisher.get_subscription_count()
+               for o in self.outputs.values()):
+            time.sleep(min(BEST_EFFORT_GRACE_S, self.options.linger_s))
         for name, output in self.outputs.items():
             if not output.reliable or output.publisher.get_subscription_count() == 0:
                 continue

@@ -1,0 +1,108 @@
+"""Point cloud files of the field: PLY and PCD (Open3D's tensor I/O, which keeps intensity and
+other per-point attributes) and LAS / LAZ (laspy, LAZ through its lazrs backend), read into
+numpy arrays with their per-point fields.
+
+Survey clouds (LAS from a TLS or a UAV photogrammetry export) are often in projected
+coordinates of hundreds of kilometres, where float32, the type of PointCloud2's x, y, z,
+keeps only decimetres: `local_origin` gives the shift that brings them near zero (the
+caller publishes it as a transform, so nothing is lost).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agg_core.errors import UsageError
+
+__all__ = ["CLOUD_SUFFIXES", "CloudFile", "local_origin", "read_cloud_file"]
+
+CLOUD_SUFFIXES = (".ply", ".pcd", ".las", ".laz")
+#: beyond this many metres from 0, float32 x, y, z lose centimetres: shift the cloud
+LARGE_COORDINATE_M = 10_000.0
+
+
+@dataclass
+class CloudFile:
+    path: Path
+    xyz: np.ndarray                                   # (N, 3) float64, m, finite points only
+    fields: dict[str, np.ndarray] = field(default_factory=dict)   # per point: rgb (N, 3) uint8, intensity, ...
+    dropped_non_finite: int = 0
+
+
+def _read_open3d(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    import open3d as o3d
+
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    if "positions" not in cloud.point or len(cloud.point.positions) == 0:
+        raise UsageError(f"{path}: no points read (not a {path.suffix[1:].upper()} file Open3D can read, or empty)")
+    xyz = cloud.point.positions.numpy().astype(np.float64)
+    fields = {}
+    for name in cloud.point:
+        if name == "positions":
+            continue
+        values = cloud.point[name].numpy()
+        if name == "colors":
+            # Open3D gives colours as floats in [0, 1] or as the file's integers
+            rgb = values * 255.0 if values.dtype.kind == "f" and values.max(initial=0) <= 1.0 else values
+            fields["rgb"] = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+        elif values.ndim == 2 and values.shape[1] == 1:
+            fields[name] = values[:, 0]
+        elif name == "normals":
+            fields.update({"normal_x": values[:, 0], "normal_y": values[:, 1], "normal_z": values[:, 2]})
+    return xyz, fields
+
+
+def _read_las(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    import laspy
+
+    try:
+        las = laspy.read(str(path))
+    except (laspy.errors.LaspyException, OSError, ValueError) as error:
+        raise UsageError(f"{path}: not a LAS/LAZ file laspy can read ({error})") from None
+    if len(las.points) == 0:
+        raise UsageError(f"{path}: no points")
+    xyz = np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1).astype(np.float64)
+    names = set(las.point_format.dimension_names)
+    fields = {"intensity": np.asarray(las.intensity, np.float32)}
+    if "classification" in names:
+        fields["classification"] = np.asarray(las.classification, np.uint8)
+    if {"red", "green", "blue"} <= names:
+        rgb = np.stack([np.asarray(las.red), np.asarray(las.green), np.asarray(las.blue)], axis=1)
+        # LAS colours are 16-bit; some writers store 8-bit values in them
+        fields["rgb"] = (rgb >> 8 if rgb.max(initial=0) > 255 else rgb).astype(np.uint8)
+    if "gps_time" in names:
+        fields["gps_time"] = np.asarray(las.gps_time, np.float64)
+    return xyz, fields
+
+
+def read_cloud_file(path: str | Path) -> CloudFile:
+    """The finite points of a PLY, PCD, LAS or LAZ file with their fields; a file that is
+    missing, of another kind, unreadable, empty or without a finite point is a UsageError
+    naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix not in CLOUD_SUFFIXES:
+        raise UsageError(f"{path}: not a point cloud file ({', '.join(CLOUD_SUFFIXES)})")
+    xyz, fields = _read_las(path) if suffix in (".las", ".laz") else _read_open3d(path)
+    finite = np.isfinite(xyz).all(axis=1)
+    if not finite.any():
+        raise UsageError(f"{path}: no finite point among {len(xyz)}")
+    if not finite.all():
+        xyz = xyz[finite]
+        fields = {name: values[finite] for name, values in fields.items()}
+    return CloudFile(path, xyz, fields, int((~finite).sum()))
+
+
+def local_origin(clouds: list[np.ndarray]) -> np.ndarray:
+    """A shift (3,) that brings far-off clouds near zero: the floor of their lowest corner to
+    whole hundreds of metres where any coordinate is beyond LARGE_COORDINATE_M, else zeros."""
+    lowest = np.min([c.min(axis=0) for c in clouds], axis=0)
+    highest = np.max([c.max(axis=0) for c in clouds], axis=0)
+    if max(np.abs(lowest).max(), np.abs(highest).max()) <= LARGE_COORDINATE_M:
+        return np.zeros(3)
+    return np.floor(lowest / 100.0) * 100.0
