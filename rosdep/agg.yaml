@@ -70,6 +70,23 @@ python3-mcap-pip:
     pip:
       packages:
       - mcap
+python3-mcap-ros2-support-pip:
+  debian:
+    pip:
+      packages:
+      - mcap-ros2-support
+  fedora:
+    pip:
+      packages:
+      - mcap-ros2-support
+  rhel:
+    pip:
+      packages:
+      - mcap-ros2-support
+  ubuntu:
+    pip:
+      packages:
+      - mcap-ros2-support
 python3-onnx-pip:
   debian:
     pip:

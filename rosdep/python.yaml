@@ -24,6 +24,7 @@ fpsample: {key: python3-fpsample-pip, pip: fpsample, source: ours}
 ruptures: {key: python3-ruptures-pip, pip: ruptures, source: ours}
 rosbags: {key: python3-rosbags-pip, pip: rosbags, source: ours}
 mcap: {key: python3-mcap-pip, pip: mcap, source: ours}
+mcap_ros2: {key: python3-mcap-ros2-support-pip, pip: mcap-ros2-support, source: ours}
 zstandard: {key: python3-zstandard-pip, pip: zstandard, source: ours}
 PIL: {key: python3-pil, pip: pillow, source: rosdistro}
 laspy: {key: python3-laspy-pip, pip: laspy, source: ours}

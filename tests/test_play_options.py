@@ -71,7 +71,8 @@ def test_clock_publishes_the_bags_time_and_nodes_with_use_sim_time_run_on_it(har
         launch.wait_for_line("merging 15", 60)
         # /clock has no publisher before the player starts: the recorder subscribes when it appears
         recorder, output = harness.start_recorder(["/clock", "/diagnostics"], wait_for_topics=False)
-        code, text = harness.play(lidar_bag, "--clock", "--topics", "/tf_static", *scanners)
+        # --delay: /clock (the bag's start, paused) is published while the recorder finds it
+        code, text = harness.play(lidar_bag, "--clock", "--delay", "3", "--topics", "/tf_static", *scanners)
         assert code == 0, text
         launch.wait_for_line(re.compile(r"scan at \d+ ns: 15 clouds"), 60)
         time.sleep(2.0)                    # the diagnostics after the scan

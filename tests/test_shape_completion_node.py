@@ -126,7 +126,7 @@ def test_the_lidar_graph_segments_completes_and_reports_the_bundled_scan(harness
     graph = {"name": "lidar_stockpile_test", "nodes": [
         {"name": "stockpile_seg3d", "package": "agg_seg3d", "executable": "stockpile_seg3d", "namespace": "seg3d",
          "parameters": {"cloud_topic": MERGED, **POINTGROUP_WEIGHTS}},
-        _completion_node(instances_topic="/seg3d/instances")]}
+        _completion_node(instances_topic="/seg3d/instances", spec="FP14-1")]}
     recorded = harness.replay(LIDAR_BAG, ["/seg3d/instances", "/seg3d/labelled_cloud", *OUTPUTS], graph=graph,
                               ready_line="completing /seg3d/instances", settle_s=180.0,
                               answered=(COMPLETION_ANSWER, 1))
@@ -158,5 +158,11 @@ def test_the_lidar_graph_segments_completes_and_reports_the_bundled_scan(harness
     accepted = [shape for shape in completed[0].shapes if shape.accepted]
     assert all(0.02 < shape.morphology.equivalent_spherical_diameter_m < 0.3 for shape in accepted)   # RR3-sized
     assert len(recorded.of("/complete/gradation")) == 3
+    # the node's spec: every report carries the verdict on the accepted rocks, per control point
+    for report in recorded.of("/complete/gradation"):
+        assert report.spec == "FP14-1" and report.spec_measure == "intermediate_dimension"
+        assert report.spec_verdict in ("pass", "fail", "undecided")
+        assert list(report.spec_percents) == [15, 50, 85, 100] and len(report.spec_point_verdicts) == 4
+        assert all(0 < lo <= hi for lo, hi in zip(report.spec_ci_low, report.spec_ci_high))
     completion = recorded.counters(node="/complete/shape_completion")
     assert completion["received"] == completion["answered"] == 1

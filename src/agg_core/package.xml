@@ -18,6 +18,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-torch-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

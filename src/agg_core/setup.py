@@ -6,13 +6,14 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    package_data={package_name: ["data/specs/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=[
         "setuptools", "fpsample", "laspy", "lazrs", "matplotlib", "numpy", "open3d",
-        "opencv-python-headless", "pycocotools", "scipy", "torch", "tqdm"
+        "opencv-python-headless", "pycocotools", "PyYAML", "scipy", "torch", "tqdm"
     ],
     zip_safe=False,
     maintainer="agg maintainers",

@@ -16,6 +16,7 @@
   <exec_depend>agg_recon3d</exec_depend>
   <exec_depend>agg_seg3d</exec_depend>
   <exec_depend>agg_complete</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-open3d-pip</exec_depend>
   <exec_depend>python3-opencv</exec_depend>

@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "open3d", "opencv-python-headless", "scipy", "tqdm"],
+    install_requires=["setuptools", "matplotlib", "numpy", "open3d", "opencv-python-headless", "scipy", "tqdm"],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",
@@ -25,6 +25,7 @@ setup(
             "stockpile = agg_eval.cli.stockpile",
             "seg3d = agg_eval.cli.seg3d",
             "seg2d = agg_eval.cli.seg2d",
+            "volume = agg_eval.cli.volume",
         ],
     },
 )

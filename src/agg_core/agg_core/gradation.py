@@ -12,9 +12,32 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["STANDARD_BINS", "Gradation", "MetricSummary", "gradation", "log_bin_edges", "summarise_metric"]
+__all__ = ["D_PERCENTS", "STANDARD_BINS", "Gradation", "MetricSummary", "d_values", "gradation", "log_bin_edges",
+           "summarise_metric"]
 
 PERCENTILES = (10.0, 30.0, 50.0, 60.0, 90.0)     # D10, D30, D50, D60, D90
+#: the D-values every report and message carries (percent passing by the curve's weighting)
+D_PERCENTS = (10.0, 15.0, 30.0, 50.0, 60.0, 85.0, 90.0, 100.0)
+
+
+def d_values(sizes, weights, percents=D_PERCENTS) -> np.ndarray:
+    """The size at each percent passing, read on the sample's own cumulative curve, not on
+    a histogram's bins: rocks sorted by size, each at the percent passing halfway through
+    its own weight (count or mass; Hazen's plotting position, so one rock does not jump the
+    curve from 0 to 100), and the size interpolated between them on a log axis as sieve curves
+    are drawn. Below the first rock's position the smallest size is given, above the last
+    the largest (D100 is the largest rock). NaN for an empty sample."""
+    sizes = np.asarray(sizes, float)
+    weights = np.ones_like(sizes) if weights is None else np.asarray(weights, float)
+    keep = np.isfinite(sizes) & np.isfinite(weights) & (weights > 0) & (sizes > 0)
+    sizes, weights = sizes[keep], weights[keep]
+    percents = np.asarray(percents, float)
+    if len(sizes) == 0:
+        return np.full(percents.shape, np.nan)
+    order = np.argsort(sizes, kind="stable")
+    sizes, weights = sizes[order], weights[order]
+    passing = 100.0 * (np.cumsum(weights) - weights / 2) / weights.sum()
+    return 10 ** np.interp(percents, passing, np.log10(sizes))
 
 
 def log_bin_edges(low: float, high: float, per_decade: int = 10) -> np.ndarray:
@@ -67,6 +90,14 @@ class Gradation:
     above: float = 0.0                   # weight coarser than the last edge
     rejected: int = 0
     filters: list[str] = field(default_factory=list)
+    # the sample itself (finite sizes and their weights), for D-values on its own curve
+    sizes: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sample_weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def d_values(self, percents=D_PERCENTS) -> np.ndarray:
+        """Sizes at `percents` passing (by this gradation's weighting), interpolated on the
+        rocks' own cumulative curve (agg_core.gradation.d_values)."""
+        return d_values(self.sizes, self.sample_weights, percents)
 
     @property
     def sample_size(self) -> int:
@@ -86,7 +117,9 @@ class Gradation:
             raise ValueError("gradations add only with the same metric, weighting and bins")
         return Gradation(self.size_metric, self.size_unit, self.weighting, self.bin_edges, self.counts + other.counts,
                          self.weights + other.weights, self.below + other.below, self.above + other.above,
-                         self.rejected + other.rejected, sorted(set(self.filters) | set(other.filters)))
+                         self.rejected + other.rejected, sorted(set(self.filters) | set(other.filters)),
+                         np.concatenate([self.sizes, other.sizes]),
+                         np.concatenate([self.sample_weights, other.sample_weights]))
 
 
 def gradation(sizes, bin_edges, *, size_metric: str, size_unit: str, masses=None, rejected: int = 0,
@@ -106,4 +139,4 @@ def gradation(sizes, bin_edges, *, size_metric: str, size_unit: str, masses=None
     weighted, _ = np.histogram(sizes, edges, weights=weights)
     return Gradation(size_metric, size_unit, "count" if masses is None else "mass", edges, counts.astype(np.int64),
                      weighted, float(weights[sizes < edges[0]].sum()), float(weights[sizes >= edges[-1]].sum()),
-                     rejected + int((~finite).sum()), list(filters or []))
+                     rejected + int((~finite).sum()), list(filters or []), sizes.copy(), weights.copy())

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 
 import numpy as np
 from agg_core.errors import ConversionError
-from agg_core.gradation import Gradation, MetricSummary
+from agg_core.gradation import D_PERCENTS, Gradation, MetricSummary
 from agg_core.morphology2d import Morphology2D
 from agg_core.morphology3d import Morphology3D
+from agg_core.rocks import RockRow
 from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import RegionOfInterest
@@ -30,9 +32,9 @@ from agg_msgs.msg import Morphology2D as Morphology2DMsg
 from agg_msgs.msg import Morphology3D as Morphology3DMsg
 from agg_ros.convert import pointcloud2_to_xyz, structured_to_pointcloud2, xyz_to_pointcloud2
 
-__all__ = ["completed_cloud_to_msg", "completed_shapes_to_msg", "gradation_to_msg", "instances2d_to_msg",
-           "instances3d_from_msg", "instances3d_to_msg",
-           "mask_to_msg", "morphology2d_to_msg", "morphology3d_to_msg", "msg_to_mask"]
+__all__ = ["completed_cloud_to_msg", "completed_shapes_to_msg", "completed_to_rows", "gradation_to_msg",
+           "instances2d_to_msg", "instances2d_to_rows", "instances3d_from_msg", "instances3d_to_msg",
+           "mask_to_msg", "morphology2d_to_msg", "morphology3d_to_msg", "msg_to_mask", "particle_volume_to_row"]
 
 
 def _fill(message, value) -> object:
@@ -58,11 +60,13 @@ def morphology3d_to_msg(morphology: Morphology3D | None) -> Morphology3DMsg:
 
 
 def gradation_to_msg(gradation: Gradation, summaries: list[MetricSummary] = (), *, sample_id: str = "",
-                     header=None) -> GradationReport:
+                     header=None, verdict=None) -> GradationReport:
+    """A GradationReport; `verdict` (agg_core.specs.SpecVerdict) fills its spec fields."""
     message = GradationReport(sample_id=sample_id, size_metric=gradation.size_metric, size_unit=gradation.size_unit,
                               weighting=gradation.weighting, bin_edges=[float(v) for v in gradation.bin_edges],
                               counts=[int(v) for v in gradation.counts],
                               percent_passing=[float(v) for v in gradation.percent_passing],
+                              d_percents=list(D_PERCENTS), d_values=[float(v) for v in gradation.d_values(D_PERCENTS)],
                               sample_size=gradation.sample_size, rejected_count=int(gradation.rejected),
                               filters_applied=list(gradation.filters))
     if header is not None:
@@ -70,6 +74,17 @@ def gradation_to_msg(gradation: Gradation, summaries: list[MetricSummary] = (), 
     message.summaries = [MetricSummaryMsg(name=s.name, unit=s.unit, count=s.count, mean=s.mean, std=s.std, min=s.min,
                                           max=s.max, percentiles=list(s.percentiles),
                                           percentile_values=list(s.percentile_values)) for s in summaries]
+    if verdict is not None:
+        spec = verdict.spec
+        message.spec, message.spec_standard, message.spec_measure = spec.name, spec.standard, spec.measure
+        message.spec_basis, message.spec_verdict = spec.basis, verdict.status
+        message.spec_percents = [float(p.point.percent) for p in verdict.points]
+        message.spec_low = [float(p.point.low_si) for p in verdict.points]
+        message.spec_high = [float(p.point.high_si) for p in verdict.points]
+        message.spec_d_values = [float(p.value_si) for p in verdict.points]
+        message.spec_ci_low = [float(p.low_ci_si) for p in verdict.points]
+        message.spec_ci_high = [float(p.high_ci_si) for p in verdict.points]
+        message.spec_point_verdicts = [p.status for p in verdict.points]
     return message
 
 
@@ -233,3 +248,72 @@ def instances2d_to_msg(analysis, header, *, specific_gravity: float) -> Instance
         ball.ellipsoid_volume_m3 = ball.estimated_mass_kg = nan
         message.instances.append(ball)
     return message
+
+
+# -- per-rock rows (agg_core.rocks) of the result messages --------------------------------------------
+def _stamp_ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def instances2d_to_rows(array, *, source: str, sample_id: str = "", filters: list[str] = ()) -> list[RockRow]:
+    """The rocks of a stockpile_2d Instance2DArray (the calibration ball left out). A rock
+    counts unless the gradation leaves out rocks cut by the image border and it is one, or
+    the photo had no scale."""
+    rows = []
+    border_filter = "touches_border=false" in filters
+    for instance in array.instances:
+        if instance.label != "rock":
+            continue
+        m = instance.morphology
+        why = ""
+        if array.scale_source == "none":
+            why = "no scale in this photo: sizes in pixels only"
+        elif border_filter and instance.touches_border:
+            why = "cut by the image border"
+        elif not math.isfinite(instance.estimated_mass_kg):
+            why = "no mass estimate"
+        rows.append(RockRow(source=source, kind="photo", stamp_ns=_stamp_ns(array.header),
+                            frame_id=array.header.frame_id, sample_id=sample_id, rock_id=int(instance.id),
+                            scale_source=array.scale_source, counted=not why, why_not=why, filters=", ".join(filters),
+                            equivalent_diameter_m=m.equivalent_diameter_m, longest_dimension_m=m.feret_max_m,
+                            intermediate_dimension_m=m.feret_min_m, flat_elongated_ratio=m.flat_elongated_ratio,
+                            circularity=m.circularity, area_m2=m.area_m2, volume_m3=instance.ellipsoid_volume_m3,
+                            mass_kg=instance.estimated_mass_kg, score=float(instance.score)))
+    return rows
+
+
+def completed_to_rows(array, *, source: str, sample_id: str = "", filters: list[str] = ()) -> list[RockRow]:
+    """The rocks of a shape_completion CompletedShapeArray: each counts when accepted (completed,
+    and through the shape-percentage and instance-score filters); why not, from its diagnostic or
+    the filter it failed. Mass and volume as the gradation uses them (corrected where asked)."""
+    rows = []
+    for shape in array.shapes:
+        m = shape.morphology
+        why = ""
+        if not shape.accepted:
+            if shape.diagnostic:
+                why = shape.diagnostic
+            elif shape.shape_percentage < array.shape_percentage_threshold:
+                why = f"shape percentage {shape.shape_percentage:.2f} < {array.shape_percentage_threshold:g}"
+            else:
+                why = f"instance score {shape.instance_score:.2f} below the filter"
+        rows.append(RockRow(source=source, kind="completed", stamp_ns=_stamp_ns(array.header),
+                            frame_id=array.header.frame_id, sample_id=sample_id, rock_id=int(shape.id),
+                            scale_source="metric cloud", counted=bool(shape.accepted), why_not=why,
+                            filters=", ".join(filters), equivalent_diameter_m=m.equivalent_spherical_diameter_m,
+                            longest_dimension_m=m.longest_dimension_m, intermediate_dimension_m=m.intermediate_dimension_m,
+                            shortest_dimension_m=m.shortest_dimension_m, flat_elongated_ratio=m.flat_elongated_ratio,
+                            sphericity=m.sphericity, volume_m3=shape.corrected_volume_m3, mass_kg=shape.corrected_mass_kg,
+                            shape_percentage=float(shape.shape_percentage), score=float(shape.instance_score)))
+    return rows
+
+
+def particle_volume_to_row(message, *, source: str, sample_id: str = "") -> RockRow:
+    """A conveyor rock from three_view's ParticleVolume (every measured rock counts)."""
+    m = message.morphology
+    return RockRow(source=source, kind="three_view", stamp_ns=_stamp_ns(message.header), frame_id=message.header.frame_id,
+                   sample_id=sample_id, rock_id=int(message.id), scale_source=message.calibration_source, counted=True,
+                   why_not="", filters="", equivalent_diameter_m=m.equivalent_spherical_diameter_m,
+                   longest_dimension_m=m.longest_dimension_m, intermediate_dimension_m=m.intermediate_dimension_m,
+                   shortest_dimension_m=m.shortest_dimension_m, flat_elongated_ratio=m.flat_elongated_ratio,
+                   sphericity=m.sphericity, volume_m3=message.volume_m3, mass_kg=message.estimated_mass_kg)

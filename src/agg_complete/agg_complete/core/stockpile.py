@@ -240,3 +240,22 @@ def stockpile_gradations(rocks: list[CompletedRock], config: StockpileConfig, co
                                      filters=filters + extra)
         summaries[name] = summarise_metric(name, unit, values[name])
     return gradations, summaries
+
+
+#: a spec's measure (agg_core.specs.MEASURES) on a completed rock's morphology
+_SPEC_MEASURES = {"intermediate_dimension": "intermediate_dimension_m", "longest_dimension": "longest_dimension_m",
+                  "shortest_dimension": "shortest_dimension_m", "equivalent_diameter": "equivalent_spherical_diameter_m"}
+
+
+def spec_verdict(analysis: StockpileAnalysis, spec):
+    """The accepted rocks against a specification class (agg_core.specs.evaluate_spec): the
+    spec's measure from each completed rock, mass as the gradation uses it (corrected where a
+    correction is asked)."""
+    from agg_core.specs import evaluate_spec
+
+    accepted = [r for r in analysis.rocks if r.accepted]
+    mass_key = "corrected_mass_kg" if analysis.correction[1] != 1.0 else "mass_kg"
+    masses = [getattr(r, mass_key) for r in accepted]
+    values = masses if spec.measure == "mass" else \
+        [getattr(r.morphology, _SPEC_MEASURES[spec.measure]) for r in accepted]
+    return evaluate_spec(spec, values, masses)

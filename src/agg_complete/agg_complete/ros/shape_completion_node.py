@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
+from agg_core.specs import find_spec
 from agg_ros.agg_convert import (
     completed_cloud_to_msg,
     completed_shapes_to_msg,
@@ -41,7 +42,7 @@ from agg_ros.worker import BoundedWorker, WorkItem
 from sensor_msgs.msg import PointCloud2
 
 from agg_complete.core.completion import ShapeCompleter
-from agg_complete.core.stockpile import VOLUME_CORRECTIONS, StockpileConfig, analyse_instances
+from agg_complete.core.stockpile import VOLUME_CORRECTIONS, StockpileConfig, analyse_instances, spec_verdict
 from agg_msgs.msg import CompletedShapeArray, GradationReport, Instance3DArray
 
 
@@ -53,6 +54,7 @@ class ShapeCompletionParameters(StockpileConfig):
     source_cloud_topic: str = ""
     weights: str = ""
     sample_id: str = ""
+    spec: str = ""
     queue_depth: int = 2
     drop_policy: str = "oldest"
 
@@ -76,6 +78,8 @@ _DESCRIPTIONS = {
     "hull_with_observed": "measure each rock's hull over its completed and its observed points (else completed only)",
     "completed_std_ratio": "a completed point is a stray one beyond this many sigmas (dropped before the hull)",
     "sample_id": "sample name in the gradation reports (empty: the instances' frame)",
+    "spec": "a specification class (e.g. FP14-3, or FILE.yaml:CLASS) every gradation report carries the verdict "
+            "against (empty: none)",
     "max_points_per_rock": "larger instances are thinned (farthest points) before the shape percentage",
     "queue_depth": "instance arrays waiting to be completed; beyond it one is dropped (counted, diagnosed)",
     "drop_policy": "which array a full queue drops: oldest or newest",
@@ -92,6 +96,7 @@ class ShapeCompletionNode(GuardedNode):
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from None
         self.parameters = p
+        self.spec = find_spec(p.spec)[0] if p.spec else None
         self.completer = ShapeCompleter(p.weights or None)
         self.clouds: OrderedDict[int, np.ndarray] = OrderedDict()
         self.diagnostics = NodeDiagnostics(self)
@@ -141,9 +146,14 @@ class ShapeCompletionNode(GuardedNode):
         self.completed_publisher.publish(completed_shapes_to_msg(analysis, header, instance_count=received))
         self.cloud_publisher.publish(completed_cloud_to_msg(analysis, header))
         sample = self.parameters.sample_id or header.frame_id
+        verdict = spec_verdict(analysis, self.spec) if self.spec is not None else None
+        if verdict is not None:
+            self.get_logger().info(f"instances at {item.stamp_ns} ns against {self.spec.name}: {verdict.status} "
+                                   f"({verdict.sample_size} rocks: " + ", ".join(
+                                       f"D{p.point.percent:g} {p.status}" for p in verdict.points) + ")")
         for name, report in analysis.gradations.items():
             self.gradation_publisher.publish(gradation_to_msg(report, [analysis.summaries[name]], sample_id=sample,
-                                                              header=header))
+                                                              header=header, verdict=verdict))
         self.get_logger().info(f"instances at {item.stamp_ns} ns: {received} rocks, {analysis.completed_count} "
                                f"completed, {len(analysis.accepted)} accepted (SP >= {self.parameters.sp_threshold:g}, "
                                f"score >= {self.parameters.min_instance_score:g})")

@@ -14,7 +14,8 @@ import sys
 from agg_core.errors import AggError, ExitCode
 from agg_core.numeric_platform import pin_portable_simd
 
-VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report", "docs")
+VERBS = ("play", "record", "echo", "topic", "bag", "launch", "diagnostics", "eval", "train", "report", "export",
+         "volume", "docs")
 
 #: Commands whose output must be the same bytes on every machine for a seed: the generators
 #: (`agg sim`), which write the data and its truth once. numpy's loops are capped at AVX2 for
@@ -39,11 +40,25 @@ def _plugin_verbs() -> list:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agg_tools.cli import bag, diagnostics, docs, echo, evaluate, launch, play, record, report, topic, train
+    from agg_tools.cli import (
+        bag,
+        diagnostics,
+        docs,
+        echo,
+        evaluate,
+        export,
+        launch,
+        play,
+        record,
+        report,
+        topic,
+        train,
+        volume,
+    )
 
     parser = argparse.ArgumentParser(prog="agg", description="Aggregate imaging graph: bags, topics, launch.")
     verbs = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
-    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, report, docs,
+    for module in (play, record, echo, topic, bag, launch, diagnostics, evaluate, train, report, export, volume, docs,
                    *_plugin_verbs()):
         name = getattr(module, "VERB", module.__name__.rsplit(".", 1)[1])
         sub = verbs.add_parser(name, help=module.HELP, description=module.__doc__,

@@ -212,6 +212,9 @@ class BagPlayer:
 
     def play(self) -> PlayStats:
         stats = PlayStats()
+        if self.clock is not None:
+            # the bag's start time on /clock from the first moment, paused, as rosbag2 does
+            self.clock.hold(self.reader.time_bounds_ns()[0] + round(self.options.start_offset_s * 1e9))
         stats.unmatched_topics = self.wait_for_subscribers()
         if stats.unmatched_topics:
             self.log(f"fewer than {self.options.min_subscribers} subscriber(s) after "
@@ -223,8 +226,7 @@ class BagPlayer:
         first_ns = last_ns = None
         begin_ns, _ = self.reader.time_bounds_ns()
         stats.bag_start_ns = begin_ns
-        if self.clock is not None:
-            self.clock.hold(begin_ns + round(self.options.start_offset_s * 1e9))
+
         if self.options.start_offset_s > 0 or self.options.duration_s is not None:
             first_ns = begin_ns + round(self.options.start_offset_s * 1e9)
             if self.options.duration_s is not None:

@@ -108,8 +108,47 @@ def decoded_messages(path, topics=None, *, type_name: str | None = None):
     reader = BagReader(path)
     chosen = {name: info for name, info in reader.topics.items()
               if (topics is None or name in topics) and (type_name is None or info.type == type_name)}
-    classes = {name: message_class(info.type, info.message_definition) for name, info in chosen.items()}
-    if not classes:
+    decoders = {}
+    for name, info in chosen.items():
+        decoders[name] = _recorded_decoder(info) or (
+            lambda data, cls=message_class(info.type, info.message_definition): deserialize_message(data, cls))
+    if not decoders:
         return
-    for message in reader.messages(topics=list(classes)):
-        yield message.topic, message.log_time_ns, deserialize_message(message.data, classes[message.topic])
+    for message in reader.messages(topics=list(decoders)):
+        yield message.topic, message.log_time_ns, decoders[message.topic](message.data)
+
+
+def _fields_of(definition: str) -> dict[str, tuple[str, ...]]:
+    """Each type of a concatenated definition as its field and constant lines, comments and
+    layout left out: two recorders' texts of one definition compare equal."""
+    import re
+
+    sections = {}
+    for index, part in enumerate(re.split(r"^=+\s*$", definition, flags=re.MULTILINE)):
+        lines = part.strip().splitlines()
+        name = "root"
+        if index and lines and lines[0].startswith("MSG:"):
+            name, lines = lines[0][4:].strip(), lines[1:]
+        body = (re.sub(r"\s+", " ", line.split("#", 1)[0]).strip() for line in lines)
+        sections[name] = tuple(line for line in body if line)
+    return sections
+
+
+def _recorded_decoder(info):
+    """A decoder of the bag's own definition where it differs from the installed type's (a
+    results bag recorded before agg_msgs gained a field): mcap_ros2's dynamic decoder, whose
+    messages have the same attribute names. None where the installed type matches."""
+    from agg_tools.bag.msgdefs import message_definition
+
+    if not info.message_definition.strip() or try_message_class(normalise_type_name(info.type)) is None:
+        return None
+    try:
+        installed = message_definition(info.type)
+    except Exception:  # noqa: BLE001 - no installed definition text: rclpy's type decides
+        return None
+    if _fields_of(installed) == _fields_of(info.message_definition):
+        return None
+    from mcap_ros2._dynamic import generate_dynamic
+
+    decode = generate_dynamic(normalise_type_name(info.type), info.message_definition)
+    return decode[normalise_type_name(info.type)]

@@ -1,0 +1,205 @@
+"""Bulk volume and tonnage of a stockpile from its cloud, as WebODM, Pix4D and CloudCompare
+give them: a base surface (a plane fitted to the ground around the pile, to its lowest
+points, or through a user's polygon), the pile's top surface as a 2.5D height map of
+`cell_m` cells over that base (each cell the highest point in it; empty cells inside the
+pile filled from their neighbours), and the volume above the base; tonnage from a bulk
+density, or from the rock's specific gravity and the pile's porosity.
+
+Pure: numpy arrays in (N, 3, m), results out; `agg volume` reads the clouds and draws.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from matplotlib.path import Path as PolygonPath
+from scipy.interpolate import griddata
+from scipy.ndimage import binary_fill_holes, binary_propagation
+
+from agg_core.cloudprep import ground_plane
+from agg_core.units import WATER_DENSITY_KG_M3
+
+__all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "bulk_density", "pile_volume"]
+
+BASES = ("plane", "lowest", "polygon")
+CELL_HEIGHTS = ("median", "mean", "max")
+US_SHORT_TON_KG = 907.18474
+
+
+@dataclass
+class PileVolume:
+    volume_m3: float
+    footprint_m2: float              # area of the cells above the base by more than min_height_m
+    max_height_m: float
+    cell_m: float
+    base: str
+    plane: np.ndarray                # (a, b, c, d): a x + b y + c z + d = 0, unit normal up
+    heights: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0)))   # (rows, cols) m; NaN outside
+    origin_xy: tuple[float, float] = (0.0, 0.0)     # of the grid, in the base plane's frame
+    filled_cells: int = 0            # empty cells inside the pile given their neighbours' height
+    points: int = 0
+
+    def tonnage_kg(self, bulk_density_kg_m3: float) -> float:
+        return self.volume_m3 * bulk_density_kg_m3
+
+
+def bulk_density(*, bulk_density_kg_m3: float | None = None, specific_gravity: float | None = None,
+                 porosity: float | None = None) -> float:
+    """The pile's bulk density: given, or Gs x water x (1 - porosity)."""
+    if bulk_density_kg_m3 is not None:
+        if not bulk_density_kg_m3 > 0:
+            raise ValueError(f"bulk density {bulk_density_kg_m3}: must be positive")
+        return float(bulk_density_kg_m3)
+    if specific_gravity is None or porosity is None:
+        raise ValueError("give a bulk density, or a specific gravity and a porosity")
+    if not specific_gravity > 0 or not 0 <= porosity < 1:
+        raise ValueError(f"specific gravity {specific_gravity} (> 0) and porosity {porosity} (0 to 1)")
+    return float(specific_gravity * WATER_DENSITY_KG_M3 * (1.0 - porosity))
+
+
+def _plane_through(points: np.ndarray) -> np.ndarray:
+    """Least-squares plane (a, b, c, d) with c > 0 through points."""
+    centre = points.mean(axis=0)
+    normal = np.linalg.svd(points - centre, full_matrices=False)[2][-1]
+    if normal[2] < 0:
+        normal = -normal
+    return np.array([*normal, -normal @ centre])
+
+
+def _frame(plane: np.ndarray) -> np.ndarray:
+    """3 x 3 rotation whose rows are the plane's x, y axes and its normal."""
+    normal = plane[:3] / np.linalg.norm(plane[:3])
+    x_axis = np.cross([0.0, 1.0, 0.0], normal)
+    if np.linalg.norm(x_axis) < 1e-6:
+        x_axis = np.cross([1.0, 0.0, 0.0], normal)
+    x_axis /= np.linalg.norm(x_axis)
+    return np.stack([x_axis, np.cross(normal, x_axis), normal])
+
+
+def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, polygon_xy=None,
+                ground_distance_m: float = 0.01, lowest_fraction: float = 0.25, min_height_m: float | None = None,
+                cell_height: str = "mean", seed: int = 0) -> PileVolume:
+    """The bulk volume of the pile in `xyz` above its base.
+
+    base "plane": the dominant plane (RANSAC, the ground the pile stands on must show around
+    it); "lowest": a plane through the lowest `lowest_fraction` of the points per tile of the
+    cloud's edge ring (for a pile filling the scan); "polygon": a plane through the points on
+    the polygon's edge (x, y vertices in the cloud's frame), the volume counted inside it.
+    Cells less than `min_height_m` (default: two cells, at least 1 cm) above the base are
+    ground: the pile is the region of higher cells, its holes filled. A cell's height is the
+    mean of its points (`cell_height` "mean": unbiased by range noise on a top surface; on the
+    bundled orbit's stereo cloud it came closest to the truth), their median, or their highest
+    ("max": the top where a clean scan's cell also holds a rock's flank). Inside a polygon the volume
+    is net: cells below the base count negative, as a cut-and-fill survey counts them."""
+    if cell_height not in CELL_HEIGHTS:
+        raise ValueError(f"cell height {cell_height!r}: one of {', '.join(CELL_HEIGHTS)}")
+    xyz = np.asarray(xyz, float)
+    xyz = xyz[np.isfinite(xyz).all(axis=1)]
+    if base not in BASES:
+        raise ValueError(f"base {base!r}: one of {', '.join(BASES)}")
+    if not cell_m > 0:
+        raise ValueError(f"cell {cell_m} m: must be positive")
+    if len(xyz) < 100:
+        raise ValueError(f"{len(xyz)} points: a pile's volume needs at least 100")
+    inside = np.ones(len(xyz), bool)
+    if base == "plane":
+        found = ground_plane(xyz, ground_distance_m, seed=seed)
+        if found is None:
+            raise ValueError("no ground plane found in the cloud: use base lowest or polygon")
+        plane = np.array([*found[0], found[1]])
+        # RANSAC's plane is three points' plane: refit it to all its inliers by least squares
+        inliers = np.abs(xyz @ plane[:3] + plane[3]) <= ground_distance_m
+        plane = _plane_through(xyz[inliers])
+    elif base == "lowest":
+        plane = _plane_through(_edge_ring(xyz, lowest_fraction=lowest_fraction))
+    else:
+        polygon = np.asarray(polygon_xy, float)
+        if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
+            raise ValueError("a polygon needs three or more (x, y) vertices")
+        outline = PolygonPath(polygon)
+        inside = outline.contains_points(xyz[:, :2])
+        if inside.sum() < 100:
+            raise ValueError(f"{inside.sum()} points inside the polygon: need at least 100")
+        edge = _near_outline(xyz, polygon, max(2 * cell_m, 0.02))
+        if len(edge) < 3:
+            raise ValueError("no points on the polygon's edge to put the base through")
+        plane = _plane_through(edge)
+    rotation = _frame(plane)
+    local = xyz @ rotation.T
+    local[:, 2] += plane[3] / np.linalg.norm(plane[:3])          # height above the plane
+    threshold = max(2 * cell_m, 0.01) if min_height_m is None else min_height_m
+    lo = local[:, :2].min(axis=0)
+    cells = np.floor((local[:, :2] - lo) / cell_m).astype(np.int64)
+    shape = tuple(cells.max(axis=0) + 1)
+    if cell_height == "max":
+        top = np.full(shape, -np.inf)
+        np.maximum.at(top, (cells[:, 0], cells[:, 1]), local[:, 2])
+    elif cell_height == "median":
+        flat = cells[:, 0] * shape[1] + cells[:, 1]
+        order = np.lexsort((local[:, 2], flat))              # by cell, then by height
+        flat, heights_sorted = flat[order], local[order, 2]
+        starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
+        counts = np.diff(np.r_[starts, len(flat)])
+        lower, upper = heights_sorted[starts + (counts - 1) // 2], heights_sorted[starts + counts // 2]
+        top = np.full(shape[0] * shape[1], -np.inf)
+        top[flat[starts]] = (lower + upper) / 2
+        top = top.reshape(shape)
+    else:
+        sums, counts = np.zeros(shape), np.zeros(shape)
+        np.add.at(sums, (cells[:, 0], cells[:, 1]), local[:, 2])
+        np.add.at(counts, (cells[:, 0], cells[:, 1]), 1)
+        top = np.where(counts > 0, sums / np.maximum(counts, 1), -np.inf)
+    observed = np.isfinite(top)
+    mask = None
+    if base == "polygon":
+        centres = lo + (np.indices(shape).reshape(2, -1).T + 0.5) * cell_m
+        world_centres = np.column_stack([centres, np.zeros(len(centres))]) @ rotation
+        mask = PolygonPath(np.asarray(polygon_xy, float)).contains_points(world_centres[:, :2]).reshape(shape)
+    if base == "polygon":
+        region = mask & binary_fill_holes(observed)
+    else:
+        # the pile: cells clearly above the ground, grown out over its rim down to the ground's
+        # noise (two standard deviations of the ground cells' heights), holes filled
+        core = observed & (top > threshold)
+        ground = observed & (np.abs(top) <= threshold)
+        noise = 2 * float(np.std(top[ground])) if ground.sum() > 10 else 0.0
+        region = binary_fill_holes(binary_propagation(core, mask=observed & (top > noise)))
+    holes = region & ~observed
+    heights = np.where(observed, top, np.nan)
+    if holes.any() and observed.sum() >= 3:
+        known = np.argwhere(observed)
+        heights[holes] = griddata(known, top[observed], np.argwhere(holes), method="linear")
+    heights = np.where(region, heights if base == "polygon" else np.clip(heights, 0.0, None), np.nan)
+    counted = np.nan_to_num(heights, nan=0.0)
+    return PileVolume(volume_m3=float(counted.sum() * cell_m**2), footprint_m2=float(region.sum() * cell_m**2),
+                      max_height_m=float(np.nanmax(heights)) if np.isfinite(heights).any() else 0.0, cell_m=cell_m,
+                      base=base, plane=plane, heights=heights, origin_xy=(float(lo[0]), float(lo[1])),
+                      filled_cells=int(holes.sum()), points=int(inside.sum()))
+
+
+def _edge_ring(xyz: np.ndarray, tiles: int = 16, lowest_fraction: float = 0.05) -> np.ndarray:
+    """The lowest points of the cloud's outer ring (the outermost tenth of its extent), per
+    tile around it: where the ground shows under a pile that fills the scan."""
+    centre = np.median(xyz[:, :2], axis=0)
+    offset = xyz[:, :2] - centre
+    radius = np.linalg.norm(offset, axis=1)
+    ring = radius >= np.percentile(radius, 90)
+    angle = np.floor((np.arctan2(offset[:, 1], offset[:, 0]) + np.pi) / (2 * np.pi) * tiles).astype(int) % tiles
+    chosen = []
+    for tile in range(tiles):
+        points = xyz[ring & (angle == tile)]
+        if len(points):
+            keep = points[:, 2] <= np.percentile(points[:, 2], 100 * lowest_fraction)
+            chosen.append(points[keep])
+    return np.concatenate(chosen) if chosen else xyz[ring]
+
+
+def _near_outline(xyz: np.ndarray, polygon: np.ndarray, distance_m: float) -> np.ndarray:
+    """Points within `distance_m` (horizontally) of the polygon's edges."""
+    near = np.zeros(len(xyz), bool)
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+        edge = b - a
+        t = np.clip(((xyz[:, :2] - a) @ edge) / max(edge @ edge, 1e-12), 0, 1)
+        near |= np.linalg.norm(xyz[:, :2] - (a + t[:, None] * edge), axis=1) <= distance_m
+    return xyz[near]

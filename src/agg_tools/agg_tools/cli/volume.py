@@ -1,0 +1,121 @@
+"""`agg volume BAG_OR_CLOUD_FILE`: a stockpile's bulk volume above its base and its tonnage,
+from a LiDAR or UAV results bag (its map-frame or reconstructed cloud) or a cloud file (PLY,
+PCD, LAS, LAZ), with a picture of the height map (agg_core.volume).
+
+    agg volume out/uav_stockpile/results --gs 2.65 --porosity 0.4 --png out/pile_height.png
+    agg volume survey.laz --base polygon --polygon 0,0 30,0 30,20 0,20 --bulk-density 1600 --units us
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from agg_core.errors import ExitCode, UsageError
+
+HELP = "bulk volume and tonnage of a stockpile cloud above its base"
+
+#: the clouds of the graphs' results, in the order they are looked for
+CLOUD_TOPICS = ("/recon/cloud", "/lidar/map/points", "/lidar/merged/points")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", type=Path, help="a results bag, or a cloud file (.ply, .pcd, .las, .laz)")
+    parser.add_argument("--topic", help=f"the bag's PointCloud2 topic (default: the first of {', '.join(CLOUD_TOPICS)})")
+    parser.add_argument("--base", choices=("plane", "lowest", "polygon"), default="plane",
+                        help="base surface: plane (the ground around the pile, RANSAC; default), lowest (a plane "
+                             "through the lowest points of the cloud's edge), polygon (through the points on --polygon)")
+    parser.add_argument("--polygon", nargs="+", metavar="X,Y", help="with --base polygon: its vertices (m, cloud frame)")
+    parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell edge in m (default 0.01)")
+    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
+                        help="a cell's height: the mean of its points (default), their median, or the highest")
+    parser.add_argument("--bulk-density", type=float, metavar="KG_M3", help="the pile's bulk density (kg/m^3)")
+    parser.add_argument("--gs", type=float, help="or the rock's specific gravity ...")
+    parser.add_argument("--porosity", type=float, help="... and the pile's porosity (0 to 1)")
+    parser.add_argument("--units", choices=("si", "us"), default="si", help="si (m^3, t) or us (yd^3, US tons)")
+    parser.add_argument("--png", type=Path, help="write a picture of the height map")
+
+
+def read_cloud(source: Path, topic: str | None):
+    """(N, 3) points and where they came from: a cloud file, or a bag's last cloud on `topic`."""
+    import numpy as np
+    from agg_core.cloudio import CLOUD_SUFFIXES, read_cloud_file
+
+    if source.is_file() and source.suffix.lower() in CLOUD_SUFFIXES:
+        return read_cloud_file(source).xyz, str(source)
+    if not source.exists():
+        raise UsageError(f"{source}: no such bag or cloud file")
+    from agg_ros.convert import pointcloud2_to_xyz
+
+    from agg_tools.bag import BagReader
+    from agg_tools.ros.types import decoded_messages
+
+    topics = BagReader(source).topics
+    clouds = [name for name, info in topics.items() if info.type == "sensor_msgs/msg/PointCloud2"]
+    chosen = topic or next((t for t in CLOUD_TOPICS if t in clouds), None)
+    if chosen is None or chosen not in clouds:
+        raise UsageError(f"{source}: no cloud {'on ' + topic if topic else 'of the graphs'}; its PointCloud2 topics: "
+                         f"{', '.join(sorted(clouds)) or 'none'} (choose one with --topic)")
+    last = None
+    for _, _, message in decoded_messages(source, [chosen]):
+        last = message
+    return pointcloud2_to_xyz(last).astype(np.float64), f"{source} {chosen} (frame {last.header.frame_id})"
+
+
+def run(args: argparse.Namespace) -> int:
+    from agg_core.volume import US_SHORT_TON_KG, bulk_density, pile_volume
+
+    density = None
+    if args.bulk_density is not None or args.gs is not None or args.porosity is not None:
+        try:
+            density = bulk_density(bulk_density_kg_m3=args.bulk_density, specific_gravity=args.gs, porosity=args.porosity)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
+    polygon = None
+    if args.base == "polygon":
+        if not args.polygon:
+            raise UsageError("--base polygon needs --polygon X,Y X,Y X,Y ...")
+        try:
+            polygon = [tuple(float(v) for v in vertex.split(",")) for vertex in args.polygon]
+        except ValueError:
+            raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m") from None
+    xyz, origin = read_cloud(args.source, args.topic)
+    try:
+        result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height)
+    except ValueError as error:
+        raise UsageError(f"{origin}: {error}") from None
+    cubic_yard = 0.764554857984
+    volume = f"{result.volume_m3:.4g} m^3" if args.units == "si" else f"{result.volume_m3 / cubic_yard:.4g} yd^3"
+    print(f"{origin}: {result.points:,} points")
+    print(f"bulk volume {volume} above the {result.base} base (grid cell {result.cell_m * 1000:g} mm, "
+          f"{args.cell_height} height per cell, {result.filled_cells} empty cells filled); footprint "
+          f"{result.footprint_m2:.4g} m^2, highest {result.max_height_m:.3g} m")
+    if density is not None:
+        mass = result.tonnage_kg(density)
+        tonnage = f"{mass / 1000:.4g} t" if args.units == "si" else f"{mass / US_SHORT_TON_KG:.4g} US tons"
+        print(f"tonnage {tonnage} at a bulk density of {density:.0f} kg/m^3")
+    if args.png:
+        _height_map_png(result, args.png)
+        print(f"wrote {args.png}")
+    return ExitCode.OK
+
+
+def _height_map_png(result, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6, 5), dpi=110)
+    rows, cols = result.heights.shape
+    x0, y0 = result.origin_xy
+    image = axis.imshow(result.heights.T * 1000, origin="lower", cmap="viridis",
+                        extent=(x0, x0 + rows * result.cell_m, y0, y0 + cols * result.cell_m))
+    figure.colorbar(image, ax=axis, label="height above the base (mm)")
+    axis.set_xlabel("x on the base (m)")
+    axis.set_ylabel("y on the base (m)")
+    axis.set_title(f"{result.volume_m3:.4g} m^3 above the {result.base} base", fontsize=10)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    plt.close(figure)

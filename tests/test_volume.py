@@ -1,0 +1,100 @@
+"""Stockpile bulk volume (agg_core.volume, `agg volume`, `agg eval volume`): a cone of known
+volume on the ground within 2% on every base, in SI and US units with its tonnage; a cloud
+taken from the stored true surface of the bundled orbit against that surface; bad input named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from agg_core.errors import ExitCode
+from agg_core.volume import bulk_density, pile_volume
+
+REPO = Path(__file__).resolve().parents[1]
+CONE_M3 = np.pi * 1.0**2 * 0.5 / 3          # radius 1 m, height 0.5 m
+
+
+def _cone(rng, noise_m=0.002, points=200_000):
+    ground = rng.uniform(-1.5, 1.5, (points, 2))
+    radius = np.linalg.norm(ground, axis=1)
+    return np.column_stack([ground, np.clip(0.5 * (1 - radius), 0, None) + rng.normal(0, noise_m, points)])
+
+
+@pytest.mark.parametrize("base, polygon", [("plane", None), ("lowest", None),
+                                           ("polygon", [(-1.2, -1.2), (1.2, -1.2), (1.2, 1.2), (-1.2, 1.2)])])
+def test_a_cone_on_the_ground_within_two_percent(base, polygon):
+    result = pile_volume(_cone(np.random.default_rng(0)), base=base, polygon_xy=polygon, cell_m=0.02)
+    assert result.volume_m3 == pytest.approx(CONE_M3, rel=0.02)
+    assert result.max_height_m == pytest.approx(0.5, abs=0.02)
+
+
+def test_a_tilted_scan_and_the_cell_height_choices():
+    xyz = _cone(np.random.default_rng(1))
+    tilt = np.array([[1, 0, 0], [0, np.cos(0.1), -np.sin(0.1)], [0, np.sin(0.1), np.cos(0.1)]])
+    assert pile_volume(xyz @ tilt.T, cell_m=0.02).volume_m3 == pytest.approx(CONE_M3, rel=0.02)
+    for cell_height in ("mean", "max"):
+        assert pile_volume(xyz, cell_m=0.02, cell_height=cell_height).volume_m3 == pytest.approx(CONE_M3, rel=0.03)
+    assert bulk_density(specific_gravity=2.65, porosity=0.4) == pytest.approx(1590.0)
+
+
+@pytest.mark.parametrize("kwargs, reason", [
+    ({"xyz": np.zeros((10, 3))}, "at least 100"),
+    ({"base": "polygon", "polygon_xy": [(0, 0), (1, 0)]}, "three or more"),
+    ({"base": "hull"}, "base 'hull'"),
+    ({"cell_m": 0.0}, "must be positive"),
+])
+def test_bad_volume_input(kwargs, reason):
+    arguments = {"xyz": _cone(np.random.default_rng(2), points=5000), **kwargs}
+    with pytest.raises(ValueError, match=reason):
+        pile_volume(**arguments)
+
+
+def test_agg_volume_of_a_cloud_file_with_tonnage_in_us_units(harness, tmp_path):
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(_cone(np.random.default_rng(3))))
+    o3d.io.write_point_cloud(str(tmp_path / "cone.ply"), cloud)
+    code, output = harness.run_agg("volume", str(tmp_path / "cone.ply"), "--cell", "0.02", "--gs", "2.65",
+                                   "--porosity", "0.4", "--units", "us", "--png", str(tmp_path / "height.png"))
+    assert code == 0, output
+    yards = float(output.split("bulk volume ")[1].split(" yd^3")[0])
+    assert yards * 0.764554857984 == pytest.approx(CONE_M3, rel=0.02)
+    tons = float(output.split("tonnage ")[1].split(" US tons")[0])
+    assert tons == pytest.approx(CONE_M3 * 1590 / 907.18474, rel=0.03)
+    assert (tmp_path / "height.png").stat().st_size > 1000
+    code, output = harness.run_agg("volume", str(REPO / "bags" / "sensor_smoke"), "--topic", "/nope")
+    assert code == ExitCode.USAGE and "/rig/lidar/points" in output
+    code, output = harness.run_agg("volume", str(tmp_path / "cone.ply"), "--gs", "2.65")
+    assert code == ExitCode.USAGE and "a specific gravity and a porosity" in output
+
+
+def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
+    """A cloud sampled from the bundled orbit's stored true surface is measured against that
+    surface within a percent: the evaluation and its truth agree (the reconstruction's own
+    figure is the results page's)."""
+    import json
+
+    import open3d as o3d
+    from agg_core.truth import read_stored_surfaces
+    from agg_ros.convert import make_header, xyz_to_pointcloud2
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from rclpy.serialization import serialize_message
+
+    bag = REPO / "bags" / "sim_uav_orbit"
+    vertices, faces = read_stored_surfaces(bag, json.loads((bag / "ground_truth.json").read_text())).surface()
+    grid = np.random.default_rng(4).uniform(-1.3, 1.3, (400_000, 2))
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
+    rays = np.column_stack([grid, np.full(len(grid), 5.0), np.zeros((len(grid), 2)), -np.ones(len(grid))])
+    hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+    xyz = np.column_stack([grid, 5.0 - hit])[np.isfinite(hit)]
+    with BagWriter(tmp_path / "results") as writer:
+        writer.add_topic("/recon/cloud", "sensor_msgs/msg/PointCloud2", message_definition("sensor_msgs/msg/PointCloud2"),
+                         [RELIABLE_VOLATILE])
+        writer.write("/recon/cloud", 1, serialize_message(xyz_to_pointcloud2(xyz.astype(np.float32), make_header("map", 1))))
+    code, output = harness.run_agg("eval", "volume", "--results", str(tmp_path / "results"), "--truth", str(bag))
+    assert code == 0, output
+    error = float(output.split("error ")[1].split("%")[0])
+    assert abs(error) < 1.0, output
