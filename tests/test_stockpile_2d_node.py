@@ -177,7 +177,7 @@ def test_the_run_gradation_is_served_with_any_bins_and_a_new_sample_started_on_r
     from agg_msgs.srv import GetGradation
 
     images = len(read_bag_messages(PHOTO_BAG, ["/camera/image_raw"]).of("/camera/image_raw"))
-    launch = harness.launch(_graph())
+    launch = harness.launch(_graph(spec="FP14-3"))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(harness.env["ROS_DOMAIN_ID"]))
     try:
@@ -203,6 +203,9 @@ def test_the_run_gradation_is_served_with_any_bins_and_a_new_sample_started_on_r
         assert set(by_metric) == {"equivalent_diameter_m", "flat_elongated_ratio", "mass_kg"}
         esd = by_metric["equivalent_diameter_m"]
         assert esd.sample_id == "run" and esd.sample_size > 0 and esd.percent_passing[-1] == pytest.approx(100.0)
+        # the node's spec: the verdict on the run's rocks (L min as the intermediate dimension)
+        assert esd.spec == "FP14-3" and esd.spec_verdict in ("pass", "fail", "undecided")
+        assert list(esd.spec_percents) == [15, 50, 85, 100] and len(esd.spec_point_verdicts) == 4
         edges = [0.0, 0.05, 0.1, 0.2, 1.0]                        # the user's own sieves, in m
         sieves = call(GetGradation, "get_gradation", metric="equivalent_diameter_m", bin_edges=edges)
         assert sieves.success and len(sieves.reports) == 1
@@ -213,6 +216,7 @@ def test_the_run_gradation_is_served_with_any_bins_and_a_new_sample_started_on_r
         assert reset.success and "new sample run-2" in reset.message
         after = call(GetGradation, "get_gradation", metric="mass_kg")
         assert after.success and after.reports[0].sample_id == "run-2" and after.reports[0].sample_size == 0
+        assert after.reports[0].spec_verdict == "undecided"               # no rocks yet in the new sample
         gone = call(GetGradation, "get_gradation", sample_id="run")
         assert not gone.success and "not kept" in gone.message
         executor.shutdown()

@@ -30,7 +30,8 @@ from agg_segment2d.core.instances import BALL, Instances, InstanceSegmenter
 
 __all__ = ["BALL_DIAMETER_M", "BallDetection", "PhotoAnalysis", "PhotoConfig", "PhotoResult", "PhotoRun",
            "RockMeasurement", "RunGradation", "Scale", "analyse_photo", "empty_gradations", "find_ball",
-           "photo_gradations", "photo_summaries", "photo_overlay", "rock_values", "touches_border", "undistorted"]
+           "SPEC_MEASURES", "photo_gradations", "photo_summaries", "photo_overlay", "rock_values", "spec_measures",
+           "touches_border", "undistorted"]
 
 BALL_DIAMETER_M = STOCKPILE_BALL_DIAMETER_M        # the seed's stockpile calibration ball
 
@@ -223,6 +224,7 @@ class RunGradation:
     def __init__(self) -> None:
         self.gradations = empty_gradations()
         self.values: dict[str, list[float]] = {name: [] for name in GRADATION_BINS}
+        self.measures: dict[str, list[float]] = {name: [] for name in SPEC_MEASURES}   # for spec verdicts
         self.photos = 0
 
     def add(self, analysis: PhotoAnalysis, *, exclude_border: bool, specific_gravity: float) -> None:
@@ -234,6 +236,15 @@ class RunGradation:
         for name, values in rock_values(analysis.rocks, exclude_border=exclude_border,
                                         specific_gravity=specific_gravity).items():
             self.values[name].extend(values)
+        for name, values in spec_measures(analysis.rocks, exclude_border=exclude_border,
+                                          specific_gravity=specific_gravity).items():
+            self.measures[name].extend(values)
+
+    def spec_verdict(self, spec):
+        """The run's rocks (those its gradations count) against a specification class."""
+        from agg_core.specs import evaluate_spec
+
+        return evaluate_spec(spec, self.measures[spec.measure], self.measures["mass"])
 
     def summaries(self) -> dict[str, MetricSummary]:
         return _summaries(self.values)
@@ -320,6 +331,11 @@ class PhotoRun:
         with self._lock:
             return self.gradation.reports(metric, bin_edges)
 
+    def spec_verdict(self, spec):
+        """The current sample against a specification class (RunGradation.spec_verdict)."""
+        with self._lock:
+            return self.gradation.spec_verdict(spec)
+
     def reset(self) -> int:
         """Start a new sample: the gradations so far are dropped; its number is returned."""
         with self._lock:
@@ -365,6 +381,20 @@ def photo_overlay(rgb: np.ndarray, analysis: PhotoAnalysis) -> np.ndarray:
     scale = (f"{analysis.scale.m_per_px * 1000:.3f} mm/px ({analysis.scale.source})"
              if analysis.scale.source != SCALE_NONE else "no scale")
     return label_text(overlay, [f"{len(analysis.rocks)} rocks, {scale}"])
+
+
+#: the specification measures (agg_core.specs.MEASURES) a photo gives: a silhouette's L min is the
+#: rock's intermediate dimension as it lies, its L max the longest; no shortest dimension
+SPEC_MEASURES = ("intermediate_dimension", "longest_dimension", "equivalent_diameter", "mass")
+
+
+def spec_measures(rocks: list[RockMeasurement], *, exclude_border: bool, specific_gravity: float
+                  ) -> dict[str, list[float]]:
+    kept = [r for r in rocks if r.morphology is not None and not (exclude_border and r.touches_border)]
+    return {"intermediate_dimension": [r.morphology.feret_min_m for r in kept],
+            "longest_dimension": [r.morphology.feret_max_m for r in kept],
+            "equivalent_diameter": [r.morphology.equivalent_diameter_m for r in kept],
+            "mass": [r.ellipsoid.mass_kg(specific_gravity) if r.ellipsoid else float("nan") for r in kept]}
 
 
 def rock_values(rocks: list[RockMeasurement], *, exclude_border: bool, specific_gravity: float) -> dict[str, list[float]]:

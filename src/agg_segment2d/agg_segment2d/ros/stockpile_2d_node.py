@@ -22,6 +22,7 @@ import sys
 from dataclasses import dataclass
 
 from agg_core.errors import UsageError
+from agg_core.specs import find_spec
 from agg_ros.agg_convert import gradation_to_msg, instances2d_to_msg
 from agg_ros.convert import (
     DEFAULT_MAX_ASPECT_RATIO,
@@ -43,7 +44,7 @@ from std_srvs.srv import Trigger
 
 from agg_msgs.msg import GradationReport, Instance2DArray
 from agg_msgs.srv import GetGradation
-from agg_segment2d.core.stockpile_photo import BALL_DIAMETER_M, PhotoConfig, PhotoRun
+from agg_segment2d.core.stockpile_photo import BALL_DIAMETER_M, SPEC_MEASURES, PhotoConfig, PhotoRun
 from agg_segment2d.models.registry import DEFAULT_MODEL, SEGMENTERS, make_segmenter
 
 
@@ -68,6 +69,7 @@ class Stockpile2DParameters:
     distance_m: float = 0.0
     exclude_border: bool = True
     sample_id: str = "run"
+    spec: str = ""
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     max_aspect_ratio: float = DEFAULT_MAX_ASPECT_RATIO
     sensor_qos: str = "auto"
@@ -100,6 +102,8 @@ _DESCRIPTIONS = {
     "distance_m": "camera-to-pile distance: with CameraInfo, a scale when there is no ball (flagged camera_distance)",
     "exclude_border": "leave rocks cut by the image border out of the gradations",
     "sample_id": "sample name in the run's gradation reports (after a reset: <sample_id>-2, -3, ...)",
+    "spec": "a specification class (e.g. FP14-3, or FILE.yaml:CLASS) the run's gradation reports carry the verdict "
+            "against (empty: none); photos give intermediate dimension (L min), longest dimension, ESD or mass",
     "max_image_pixels": "larger images are refused with a diagnostic",
     "max_aspect_ratio": "images longer than this times their width (or wider) are refused with a diagnostic",
     "sensor_qos": "sensor inputs: auto (reliable, switched to best effort when a publisher offers only that, as "
@@ -123,6 +127,10 @@ class Stockpile2DNode(GuardedNode):
         except ValueError as error:
             raise UsageError(f"parameters: {error}") from None
         self.run = PhotoRun(self.segmenter, self.config)
+        self.spec = find_spec(p.spec)[0] if p.spec else None
+        if self.spec is not None and self.spec.measure not in SPEC_MEASURES:
+            raise UsageError(f"parameter spec={p.spec!r}: its measure {self.spec.measure!r} is not one a photo gives "
+                             f"({', '.join(SPEC_MEASURES)})")
         self.camera: CameraIntrinsics | None = None
         self.diagnostics = NodeDiagnostics(self)
         self.worker = BoundedWorker("stockpile_2d_worker", self._segment, self.diagnostics, depth=p.queue_depth,
@@ -174,7 +182,8 @@ class Stockpile2DNode(GuardedNode):
         except ValueError as error:
             response.success, response.message = False, str(error)
             return response
-        response.reports = [gradation_to_msg(report, [summary], sample_id=self.sample_id)
+        verdict = self.run.spec_verdict(self.spec) if self.spec is not None else None
+        response.reports = [gradation_to_msg(report, [summary], sample_id=self.sample_id, verdict=verdict)
                             for report, summary in reports.values()]
         response.success = True
         if request.reset:
@@ -209,9 +218,10 @@ class Stockpile2DNode(GuardedNode):
             for name, photo in result.analysis.gradations.items():
                 self.image_gradation_publisher.publish(gradation_to_msg(
                     photo, [result.photo_summaries[name]], sample_id=f"{sample}/{item.stamp_ns}", header=header))
+            verdict = self.run.spec_verdict(self.spec) if self.spec is not None else None
             for name, run in result.run_gradations.items():
                 self.gradation_publisher.publish(gradation_to_msg(run, [result.run_summaries[name]], sample_id=sample,
-                                                                  header=header))
+                                                                  header=header, verdict=verdict))
         self.get_logger().info(f"image at {item.stamp_ns} ns: {len(result.analysis.rocks)} rocks, scale "
                                f"{result.analysis.scale.source}, {result.size_note}")
 
