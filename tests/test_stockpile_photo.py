@@ -4,6 +4,8 @@ targets and decoding, its tiny training and resume, and the gradation report."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -203,6 +205,30 @@ def test_doubtful_rocks_are_dropped_but_a_doubtful_ball_is_kept():
     assert np.all(decoded.scores >= 0.69)
     kept = decode_instances(outputs, UNetConfig(seed_h=0.3, min_score=0.5))
     assert kept.rocks().count == 2
+
+
+def test_grow_px_grows_rocks_into_the_background_but_not_into_each_other_or_the_ball():
+    labels = np.zeros((120, 220), np.int32)
+    cv2.circle(labels, (40, 60), 20, 1, -1)        # a rock on its own
+    cv2.circle(labels, (100, 60), 20, 2, -1)       # two touching rocks
+    cv2.circle(labels, (140, 60), 20, 3, -1)
+    cv2.circle(labels, (190, 60), 15, 1000, -1)    # the ball, beside the third rock
+    labels = labels.astype(np.int64)
+    outputs = _perfect_outputs(labels)
+    as_decoded = decode_instances(outputs, UNetConfig(seed_h=0.3))
+    grown = decode_instances(outputs, UNetConfig(seed_h=0.3, grow_px=2))
+    assert grown.count == as_decoded.count == 4 and np.array_equal(grown.classes, as_decoded.classes)
+    ball = grown.labels == 1 + int(np.flatnonzero(grown.classes == BALL)[0])
+    assert np.array_equal(ball, as_decoded.labels == 1 + int(np.flatnonzero(as_decoded.classes == BALL)[0]))
+    for rock in np.flatnonzero(grown.classes == 1) + 1:
+        before, after = (as_decoded.labels == rock), (grown.labels == rock)
+        assert (before & ~after).sum() == 0                       # nothing taken away
+        assert after.sum() > before.sum()                         # grown ...
+        assert not (after & ~before & (as_decoded.labels > 0)).any()   # ... into the background only
+    lone = grown.labels[60, 40]
+    # a disc of radius r grown by 2 px: radius r + 2 (within a pixel of rasterisation)
+    radius_before = np.sqrt((as_decoded.labels == lone).sum() / np.pi)
+    assert np.sqrt((grown.labels == lone).sum() / np.pi) == pytest.approx(radius_before + 2, abs=0.6)
 
 
 def _oracle_segmenter(truth: np.ndarray, config: UNetConfig):
@@ -506,6 +532,14 @@ def test_unet_decoding_setting_is_saved_and_a_finished_run_resaves_with_it(tiny_
     train(tiny_dataset, tmp_path / "stage2.pt", config, init=out, progress=False, log=lambda _: None)
     inherited = load_unet(tmp_path / "stage2.pt")[1]
     assert inherited.seed_h == 0.1 and inherited.min_side_px == 0
+    # zero epochs from saved weights: the network as it is, re-saved with the decoding given
+    resaved = tmp_path / "resaved.pt"
+    history = train(tiny_dataset, resaved, replace(config, epochs=0), init=out, decoding={"grow_px": 2},
+                    progress=False, log=lambda _: None)["history"]
+    network, resaved_config, _ = load_unet(resaved)
+    assert history == [] and resaved_config.grow_px == 2 and resaved_config.seed_h == 0.1
+    for name, tensor in after.state_dict().items():
+        assert torch.equal(tensor, network.state_dict()[name]), name
 
 
 def test_weights_of_another_model_or_junk_are_refused_with_the_file_named(tmp_path):

@@ -10,7 +10,8 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "open3d", "opencv-python-headless", "pycolmap", "scikit-image", "scipy"],
+    install_requires=["setuptools", "matplotlib", "numpy", "open3d", "opencv-python-headless", "pycolmap", "scikit-image",
+                      "scipy", "tqdm"],
     zip_safe=False,
     maintainer="agg maintainers",
     maintainer_email="agg@example.invalid",
@@ -23,6 +24,7 @@ setup(
         ],
         "agg.verbs": [
             "library = agg_recon3d.cli.library",
+            "study = agg_recon3d.cli.study",
         ],
     },
 )

@@ -15,7 +15,7 @@ import numpy as np
 
 from agg_core.units import INCH_M, POUND_KG
 
-__all__ = ["Curve", "plot_curve", "plot_spec", "spec_html", "write_report"]
+__all__ = ["Curve", "figure_png", "img_html", "plot_curve", "plot_spec", "spec_html", "write_report"]
 
 #: how each metric is shown: axis label, factor from SI, unit (metric units; US customary on request)
 _DISPLAY = {"equivalent_diameter_m": ("ESD", 1000.0, "mm"), "feret_max_m": ("L max", 1000.0, "mm"),
@@ -55,7 +55,7 @@ def _display(metric: str, inches: bool) -> tuple[str, float, str]:
     return label, factor, unit
 
 
-def _png(figure, path: Path | None) -> bytes:
+def figure_png(figure, path: Path | None) -> bytes:
     """A finished figure as PNG bytes (written to `path` too when given); the figure closed."""
     import matplotlib.pyplot as plt
 
@@ -107,7 +107,7 @@ def plot_curve(curve: Curve, path: Path | None = None, *, inches: bool = False, 
     passing_axis.legend(loc="upper left", fontsize=8)
     counts_axis.set_title(title or f"{label}: {curve.sample_size} particles"
                           + (f", {curve.rejected} left out" if curve.rejected else ""), fontsize=10)
-    return _png(figure, path)
+    return figure_png(figure, path)
 
 
 def _size_at(curve: Curve, percent: float, factor: float) -> str:
@@ -123,7 +123,7 @@ def _size_at(curve: Curve, percent: float, factor: float) -> str:
     return f"&le;{curve.bin_edges[above[0] + 1] * factor:.3g} (bin)" if len(above) else "-"
 
 
-def _img(png: bytes, alt: str) -> str:
+def img_html(png: bytes, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
@@ -164,7 +164,7 @@ def plot_spec(verdict, values_si, weights_kg=None, path: Path | None = None, *, 
     axis.set_ylabel(f"percent passing by {spec.basis} (%)")
     axis.legend(loc="lower right", fontsize=8)
     axis.set_title(title or f"{spec.standard}: {spec.name}, {verdict.status}", fontsize=10)
-    return _png(figure, path)
+    return figure_png(figure, path)
 
 
 def spec_html(verdict, best: str, png: bytes) -> str:
@@ -179,7 +179,7 @@ def spec_html(verdict, best: str, png: bytes) -> str:
             f"{html.escape(best)}. A control point passes when the 95% bootstrap interval of its D lies within "
             "the limits, fails when it lies outside them, and is undecided when the sample is too small to tell."
             f"</p><table><tr><th>point</th><th>limits ({spec.unit})</th><th>measured</th><th>95% interval</th>"
-            f"<th>verdict</th></tr>{rows}</table><figure>{_img(png, spec.name)}</figure>")
+            f"<th>verdict</th></tr>{rows}</table><figure>{img_html(png, spec.name)}</figure>")
 
 
 def write_report(out: Path, title: str, curves: list[Curve], *, pictures: dict[str, bytes] | None = None,
@@ -192,13 +192,13 @@ def write_report(out: Path, title: str, curves: list[Curve], *, pictures: dict[s
         label, factor, unit = _display(curve.size_metric, inches)
         name = f"{curve.sample_id.replace('/', '_') or 'sample'}_{curve.size_metric}.png"
         png = plot_curve(curve, out / name, inches=inches)
-        figures.append(f"<figure>{_img(png, name)}<figcaption>{html.escape(name)}</figcaption></figure>")
+        figures.append(f"<figure>{img_html(png, name)}<figcaption>{html.escape(name)}</figcaption></figure>")
         d10, d50, d90 = (_size_at(curve, percent, factor) for percent in (10, 50, 90))
         rows.append(f"<tr><td>{html.escape(curve.sample_id)}</td><td>{html.escape(label)} ({unit})</td>"
                     f"<td>{curve.weighting}</td><td>{curve.sample_size}</td><td>{curve.rejected}</td>"
                     f"<td>{d10}</td><td>{d50}</td><td>{d90}</td>"
                     f"<td>{html.escape(', '.join(curve.filters))}</td></tr>")
-    pictures_html = "".join(f"<figure>{_img(png, name)}<figcaption>{html.escape(name)}</figcaption></figure>"
+    pictures_html = "".join(f"<figure>{img_html(png, name)}<figcaption>{html.escape(name)}</figcaption></figure>"
                             for name, png in (pictures or {}).items())
     for name, png in (pictures or {}).items():
         (out / name).write_bytes(png)

@@ -38,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(default: the weights' setting; tune it on a validation split, not the test split)")
     parser.add_argument("--min-score", type=float, help="unet: rocks with a lower mean foreground probability "
                         "are dropped (default 0.8, or the weights' own setting)")
+    parser.add_argument("--grow-px", type=int, help="unet: rocks grown by this many photo pixels into the "
+                        "background after decoding (default: the weights' setting; 0: as decoded)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--shrink-side-px", type=int, help="unet: photos with a longer short side are shrunk to it "
@@ -70,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     # each option belongs to its model (agg_segment2d.models.registry); one given to another is refused there
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
                                min_side_px=args.min_side_px, shrink_side_px=args.shrink_side_px,
-                               min_score=args.min_score, seed_h=args.seed_h, flip_average=args.flip_average,
+                               min_score=args.min_score, seed_h=args.seed_h, grow_px=args.grow_px,
+                               flip_average=args.flip_average,
                                runtime=args.runtime)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:
         results = evaluate_images(photos, segmenter, limit=args.limit, min_visible_fraction=args.min_visible_fraction,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from agg_core.errors import UsageError
+from agg_core.errors import ExitCode, UsageError
 from agg_core.labelled_photos import add_coco_arguments, coco_datasets_from_arguments, sim_dataset
 
 HELP = "train a stockpile-photo instance model (unet or maskrcnn)"
@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "rescale")
     parser.add_argument("--out", required=True, type=Path, help="weights file to write (.pt)")
     parser.add_argument("--architecture", choices=sorted(DEFAULTS), default="unet")
-    parser.add_argument("--epochs", type=int, help="default: unet 8, maskrcnn 24")
+    parser.add_argument("--epochs", type=int, help="default: unet 8, maskrcnn 24; 0 with --init: the network "
+                        "as it is, re-saved with the decoding settings given (--min-score, --grow-px, ...)")
     parser.add_argument("--batch-size", type=int, help="default: unet 8, maskrcnn 2")
     parser.add_argument("--learning-rate", type=float, help="default: unet 2e-3 (AdamW), maskrcnn 0.01 (SGD)")
     parser.add_argument("--crop", type=int, help="training crop size (px); default: unet 256, maskrcnn 512")
@@ -55,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-score", type=float,
                         help="unet: rocks with a lower mean foreground probability are dropped, saved with the "
                              "weights like --seed-h (default: 0.8, or the --init weights' own)")
+    parser.add_argument("--grow-px", type=int,
+                        help="unet: rocks grown by this many photo pixels into the background after decoding, "
+                             "saved with the weights like --seed-h (default: 0, or the --init weights' own)")
     parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
                         help="random rescale of each photo before cropping (default 0.75 1.35)")
     parser.add_argument("--widen", type=int, nargs="+", metavar="WIDTH",
@@ -85,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--min-side-px {args.min_side_px}: a unet setting, 0 (never enlarge) or a pixel count")
     if args.min_score is not None and (args.architecture != "unet" or not 0 <= args.min_score <= 1):
         raise UsageError(f"--min-score {args.min_score}: a unet setting, a probability from 0 to 1")
+    if args.grow_px is not None and (args.architecture != "unet" or not 0 <= args.grow_px <= 20):
+        raise UsageError(f"--grow-px {args.grow_px}: a unet setting, 0 to 20 photo pixels")
+    if args.epochs is not None and (args.epochs < 0 or (args.epochs == 0 and args.init is None)):
+        raise UsageError(f"--epochs {args.epochs}: a positive count, or 0 with --init (a re-save with new decoding)")
     if args.widen and (args.architecture != "unet" or args.init is None):
         raise UsageError("--widen: a unet going on from saved weights (--init) only")
     low, high = args.scale_range
@@ -103,9 +111,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         model = UNetConfig()
     decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
-                                              ("min_score", args.min_score)) if value is not None}
+                                              ("min_score", args.min_score), ("grow_px", args.grow_px))
+                if value is not None}
     metadata = train(sources, args.out, config, model, init=args.init, decoding=decoding,
                      widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)
+    if not metadata["history"]:
+        print(f"wrote {args.out}: the network of {args.init}, not trained further, with its decoding "
+              f"{', '.join(f'{k} {v}' for k, v in decoding.items()) or 'unchanged'}")
+        return ExitCode.OK
     print(f"wrote {args.out}: {len(metadata['history'])} epochs, last loss {metadata['history'][-1]['loss']:.3f} "
           f"({metadata['device']})")
-    return 0
+    return ExitCode.OK

@@ -45,6 +45,7 @@ class UNetOptions:
     shrink_side_px: int | None = None    # photos with a longer short side are shrunk to it (0: never)
     min_score: float | None = None       # rocks with a lower mean foreground probability are dropped
     seed_h: float | None = None          # the decoding's seed prominence
+    grow_px: int | None = None         # rocks grown by this many photo pixels after decoding (0: not)
     flip_average: bool = False           # average with the mirrored photo's outputs (a second pass)
     runtime: str = "auto"                # auto: ONNX Runtime on a CPU when installed, else torch
 
@@ -55,6 +56,8 @@ class UNetOptions:
                 raise ValueError(f"{name} {value}: 0 (never) or a pixel count")
         if self.min_score is not None and not 0.0 <= self.min_score <= 1.0:
             raise ValueError(f"min_score {self.min_score}: a probability, from 0 to 1")
+        if self.grow_px is not None and not 0 <= self.grow_px <= 20:
+            raise ValueError(f"grow_px {self.grow_px}: 0 (as decoded) to 20 photo pixels")
         if self.seed_h is not None and not self.seed_h > 0:
             raise ValueError(f"seed_h {self.seed_h}: must be positive")
         if self.runtime not in RUNTIMES:
@@ -86,8 +89,8 @@ def _build_unet(path: Path, options: UNetOptions) -> InstanceSegmenter:
         segmenter = UNetSegmenter(path, flip_average=options.flip_average, runtime=options.runtime)
     except ValueError as error:
         raise UsageError(f"model unet: {error}") from error
-    overrides = {name: getattr(options, name) for name in ("min_side_px", "shrink_side_px", "min_score", "seed_h")
-                 if getattr(options, name) is not None}
+    decoding = ("min_side_px", "shrink_side_px", "min_score", "seed_h", "grow_px")
+    overrides = {name: getattr(options, name) for name in decoding if getattr(options, name) is not None}
     segmenter.config = replace(segmenter.config, **overrides)
     return segmenter
 

@@ -60,6 +60,11 @@ class UNetConfig:
     # scale of its training photos, and a 12 MP phone photo's rocks are several times larger;
     # 1024 x 768 and smaller photos are left as they are
     shrink_side_px: int = 1024
+    # rocks grown by this many photo pixels into the background around them (never into another
+    # rock or the ball) after decoding: on the real belt photos people outline a rock a pixel or
+    # two outside the edge the network finds (its masks were a median 7% smaller); 0: as decoded
+    # (saved with the weights, chosen on each training's validation split)
+    grow_px: int = 0
 
 
 def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:
@@ -234,7 +239,7 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
     watershed over the distance inside the foreground; class by the larger mean
     probability, score = mean foreground probability; instances under `min_area_px` pixels and
-    rocks under `min_score` are dropped."""
+    rocks under `min_score` are dropped; the rocks left are grown by `grow_px`."""
     logits = outputs[: len(CLASSES)]
     probabilities = np.exp(logits - logits.max(axis=0))
     probabilities /= probabilities.sum(axis=0)
@@ -261,7 +266,15 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     keep = (areas >= config.min_area_px) & ((scores >= config.min_score) | (classes == 2))
     lookup = np.zeros(int(labels.max()) + 1, np.int32)
     lookup[ids[keep]] = np.arange(1, int(keep.sum()) + 1)
-    return Instances(lookup[labels], np.asarray(scores[keep], float), classes[keep])
+    labels, classes = lookup[labels], classes[keep]
+    if config.grow_px > 0:
+        # a dilation by a disc, taken only where there is background: OpenCV's, because
+        # skimage's expand_labels (a distance transform) took 0.13 s on a 1024 x 768 photo
+        rock_labels = np.where(np.concatenate([[False], classes == 1])[labels], labels, 0).astype(np.float32)
+        side = 2 * int(config.grow_px) + 1
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
+        labels = np.where(labels > 0, labels, cv2.dilate(rock_labels, disc).astype(np.int32))
+    return Instances(labels.astype(np.int32), np.asarray(scores[keep], float), classes)
 
 
 def fuse_for_inference(model: UNet) -> UNet:

@@ -60,6 +60,7 @@ class Stockpile2DParameters:
     min_side_px: int | None = None
     shrink_side_px: int | None = None
     min_score: float | None = None
+    grow_px: int | None = None
     flip_average: bool = False
     runtime: str = "auto"
     ball_diameter_m: float = BALL_DIAMETER_M
@@ -91,6 +92,8 @@ _DESCRIPTIONS = {
                       "their own size (unset: the weights' setting, 1024 for the committed ones; 0: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (unset: the weights' "
                  "setting: 0.7 for the committed default, 0.8 for unet_synthetic, 0.65 for unet_synthetic_belt)",
+    "grow_px": "unet: rocks are grown by this many photo pixels into the background after decoding (unset: the "
+               "weights' setting: 1 for the committed default, 0 for the synthetic-only ones; 0: as decoded)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
     "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "
@@ -119,7 +122,8 @@ class Stockpile2DNode(GuardedNode):
         self.parameters = p
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
                                         min_side_px=p.min_side_px, shrink_side_px=p.shrink_side_px,
-                                        min_score=p.min_score, flip_average=p.flip_average, runtime=p.runtime)
+                                        min_score=p.min_score, grow_px=p.grow_px, flip_average=p.flip_average,
+                                        runtime=p.runtime)
         try:
             self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
                                       specific_gravity=p.specific_gravity, exclude_border=p.exclude_border,
