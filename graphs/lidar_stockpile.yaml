@@ -1,7 +1,8 @@
 # The main stockpile job (seed ch. 8-10), LiDAR rig: the bundled 15-LiDAR stockpile scan
 # replayed as the rig publishes it (each scanner's cloud in its own frame, their poses on
 # /tf_static), merged into the map frame, split into rocks by 3D instance segmentation, every rock completed by SnowflakeNet, measured,
-# filtered by shape percentage and reported; everything recorded.
+# filtered by shape percentage and reported; the pile's bulk volume and tonnage measured; everything
+# recorded.
 #   .venv/bin/agg launch graphs/lidar_stockpile.yaml
 #   .venv/bin/agg report out/lidar_stockpile/results --out out/lidar_stockpile/report
 #   .venv/bin/python tools/demo_stockpile_report.py out/lidar_stockpile/results bags/sim_lidar_stockpile
@@ -42,13 +43,25 @@ nodes:
       smooth_partial_neighbours: 10
       sample_id: lidar_stockpile
       queue_depth: 4
+  - name: pile_volume
+    package: agg_complete
+    executable: pile_volume
+    namespace: pile
+    parameters:
+      cloud_topic: /lidar/map/points
+      base: plane                    # the ground around the pile
+      cell_m: 0.01
+      cell_height: median            # chosen on the validation piles (`agg eval volume --dataset data/piles_val`)
+      specific_gravity: 2.65         # the tonnage: Gs and the pile's porosity (set your pile's), or a
+      porosity: 0.4                  # bulk_density_kg_m3
+      sample_id: lidar_stockpile
   - name: recorder
     package: agg_capture
     executable: bag_recorder
     parameters:
       output: out/lidar_stockpile/results
       topics: [/lidar/map/points, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
-               /complete/gradation, /diagnostics]
+               /complete/gradation, /pile/volume, /diagnostics]
       compression: zstd
   - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
     command: [agg, echo, /complete/gradation, --count, "3", --timeout, "120", --max-array, "8"]
@@ -64,5 +77,6 @@ nodes:
                /lidar/l09/points, /lidar/l10/points, /lidar/l11/points, /lidar/l12/points, /lidar/l13/points,
                /lidar/l14/points]
       wait_for_subscribers_s: 60.0
-      delay_s: 3.0                   # the recorder discovers the nodes' outputs first
+      delay_s: 6.0                   # the nodes and the recorder discover each other first (3 s was short on a
+                                     # loaded 2-core machine: the merged scan went out before they matched)
     on_exit: continue                # the report's echo ends the graph once the pile is reported

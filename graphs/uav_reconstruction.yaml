@@ -1,6 +1,6 @@
 # Multi-view reconstruction (seed ch. 6, 10): the bundled UAV orbit (24 JPEG images of an RR3
 # pile with the three field markers) replayed into multiview_reconstruction; the metric
-# cloud, camera poses and quality report recorded, the report echoed.
+# cloud, camera poses, quality report and the pile's bulk volume recorded, the report echoed.
 #   .venv/bin/agg launch graphs/uav_reconstruction.yaml
 #   .venv/bin/agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit
 name: uav_reconstruction
@@ -18,17 +18,28 @@ nodes:
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
       dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer surfaces
+  - name: pile_volume
+    package: agg_complete
+    executable: pile_volume
+    namespace: pile
+    parameters:
+      cloud_topic: /recon/cloud
+      base: plane                    # the ground around the pile
+      cell_m: 0.01
+      specific_gravity: 2.65         # the tonnage: Gs and the pile's porosity (set your pile's), or a
+      porosity: 0.4                  # bulk_density_kg_m3
+      sample_id: uav_orbit
   - name: recorder
     package: agg_capture
     executable: bag_recorder
     parameters:
       output: out/uav_reconstruction/results
-      topics: [/recon/cloud, /recon/camera_poses, /recon/report, /diagnostics]
+      topics: [/recon/cloud, /recon/camera_poses, /recon/report, /pile/volume, /diagnostics]
       compression: zstd
   - name: report                     # the quality report echoed; the graph ends with it
     command: [agg, echo, /recon/report, --count, "1", --timeout, "300", --max-array, "4"]
     on_exit: shutdown
-    shutdown_delay_s: 3.0            # the recorder writes the last messages
+    shutdown_delay_s: 5.0            # the pile's volume is measured and the recorder writes the last messages
   - name: uav_player
     package: agg_capture
     executable: bag_player

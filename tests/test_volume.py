@@ -29,6 +29,18 @@ def test_a_cone_on_the_ground_within_two_percent(base, polygon):
     assert result.max_height_m == pytest.approx(0.5, abs=0.02)
 
 
+def test_a_polygon_base_interpolates_the_cells_no_scanner_saw():
+    """A shadow behind the pile that reaches the polygon's edge (a 30-degree wedge without
+    points, 8% of the cone) is no hole in the surface, yet inside the polygon it is the pile's:
+    it is interpolated from the cells around it, not left out."""
+    xyz = _cone(np.random.default_rng(5))
+    wedge = np.abs(np.arctan2(xyz[:, 1], xyz[:, 0])) < np.radians(15)
+    square = [(-1.2, -1.2), (1.2, -1.2), (1.2, 1.2), (-1.2, 1.2)]
+    result = pile_volume(xyz[~wedge], base="polygon", polygon_xy=square, cell_m=0.02)
+    assert result.volume_m3 == pytest.approx(CONE_M3, rel=0.02)
+    assert result.filled_cells > 0.05 * np.pi * 1.2**2 / 0.02**2
+
+
 def test_a_tilted_scan_and_the_cell_height_choices():
     xyz = _cone(np.random.default_rng(1))
     tilt = np.array([[1, 0, 0], [0, np.cos(0.1), -np.sin(0.1)], [0, np.sin(0.1), np.cos(0.1)]])
@@ -98,3 +110,28 @@ def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
     assert code == 0, output
     error = float(output.split("error ")[1].split("%")[0])
     assert abs(error) < 1.0, output
+
+
+def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(harness, tmp_path):
+    """`agg sim piles` stores every scene's true surface with it; `agg eval volume --dataset`
+    measures each scan against it (a working chain on a small RR3 pile, not the results
+    page's figure), and a scene whose truth stores no surface is named."""
+    import json
+
+    from agg_capture.core.datasets import write_piles
+    from agg_core.truth import read_stored_surfaces
+
+    piles = tmp_path / "piles"
+    write_piles(piles, 1, 11, mix="RR3", rocks=27)
+    document = json.loads((piles / "scene_0000.json").read_text())
+    surfaces = read_stored_surfaces(piles, document)
+    assert len(surfaces.rock_faces) == len(document["instances"]) == 27
+    code, output = harness.run_agg("eval", "volume", "--dataset", str(piles), "--base", "plane",
+                                   "--cell-height", "median")
+    assert code == 0, output
+    error = float(output.split("error ")[1].split("%")[0])
+    assert abs(error) < 10, output
+    del document["stored_truth"]
+    (piles / "scene_0000.json").write_text(json.dumps(document))
+    code, output = harness.run_agg("eval", "volume", "--dataset", str(piles))
+    assert code == ExitCode.USAGE and "scene_0000.json" in output and "stores no surfaces" in output, output

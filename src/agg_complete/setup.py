@@ -19,6 +19,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "pile_volume = agg_complete.ros.pile_volume_node:main",
             "shape_completion = agg_complete.ros.shape_completion_node:main",
         ],
         "agg.train": [

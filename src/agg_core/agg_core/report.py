@@ -159,6 +159,11 @@ def plot_spec(verdict, values_si, weights_kg=None, path: Path | None = None, *, 
                           xerr=[[spec.to_unit(p.value_si - p.low_ci_si)], [spec.to_unit(p.high_ci_si - p.value_si)]],
                           fmt="o", color={"pass": "#282", "fail": "#c22"}.get(p.status, "#b80"), capsize=3)
     axis.set_xscale("log")
+    # plain numbers on the log axis (3, 4, 6, 10 in.), not powers of ten
+    from matplotlib.ticker import FormatStrFormatter
+
+    axis.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+    axis.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
     axis.set_ylim(0, 102)
     axis.set_xlabel(f"{spec.measure.replace('_', ' ')} ({spec.unit})")
     axis.set_ylabel(f"percent passing by {spec.basis} (%)")

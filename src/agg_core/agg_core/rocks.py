@@ -14,12 +14,11 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields
 
-from agg_core.units import INCH_M, POUND_KG
+from agg_core.units import CUBIC_FOOT_M3, INCH_M, POUND_KG
 
 __all__ = ["ROCK_FIELDS", "UNIT_SYSTEMS", "RockRow", "rows_to_csv", "rows_to_json", "to_units"]
 
 UNIT_SYSTEMS = ("si", "us")
-CUBIC_FOOT_M3 = (12 * INCH_M) ** 3
 SQUARE_INCH_M2 = INCH_M**2
 
 

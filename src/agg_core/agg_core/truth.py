@@ -104,11 +104,12 @@ class StoredSurfaces:
 
 
 def write_stored_surfaces(folder: str | Path, truth: dict, vertices: np.ndarray, faces: np.ndarray,
-                          rock_faces: list[tuple[int, int, int]]) -> dict:
-    """Write the surface mesh under `folder` and add its "stored_truth" block to `truth` (the
-    document written as ground_truth.json). rock_faces: (instance id, first face, count)."""
-    write_mesh(Path(folder) / _SURFACE_FILE, vertices, faces)
-    truth["stored_truth"] = {"format_version": TRUTH_FORMAT_VERSION, "surface": _SURFACE_FILE,
+                          rock_faces: list[tuple[int, int, int]], *, surface: str = _SURFACE_FILE) -> dict:
+    """Write the surface mesh under `folder` (as `surface`, relative: a dataset of several
+    scenes names one per scene) and add its "stored_truth" block to `truth` (the document
+    written beside it). rock_faces: (instance id, first face, count)."""
+    write_mesh(Path(folder) / surface, vertices, faces)
+    truth["stored_truth"] = {"format_version": TRUTH_FORMAT_VERSION, "surface": surface,
                              "rocks": [{"instance_id": int(r), "first_face": int(f), "face_count": int(c)}
                                        for r, f, c in rock_faces]}
     return truth

@@ -1,9 +1,10 @@
 """Bulk volume and tonnage of a stockpile from its cloud, as WebODM, Pix4D and CloudCompare
 give them: a base surface (a plane fitted to the ground around the pile, to its lowest
 points, or through a user's polygon), the pile's top surface as a 2.5D height map of
-`cell_m` cells over that base (each cell the highest point in it; empty cells inside the
-pile filled from their neighbours), and the volume above the base; tonnage from a bulk
-density, or from the rock's specific gravity and the pile's porosity.
+`cell_m` cells over that base (each cell the mean, median or highest of its points; cells
+without points inside the pile, or inside the polygon, interpolated from the cells around
+them), and the volume above the base; tonnage from a bulk density, or from the rock's
+specific gravity and the pile's porosity.
 
 Pure: numpy arrays in (N, 3, m), results out; `agg volume` reads the clouds and draws.
 """
@@ -18,13 +19,12 @@ from scipy.interpolate import griddata
 from scipy.ndimage import binary_fill_holes, binary_propagation
 
 from agg_core.cloudprep import ground_plane
-from agg_core.units import WATER_DENSITY_KG_M3
+from agg_core.units import CUBIC_YARD_M3, INCH_M, SQUARE_FOOT_M2, US_SHORT_TON_KG, WATER_DENSITY_KG_M3
 
-__all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "bulk_density", "pile_volume"]
+__all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "bulk_density", "describe_volume", "pile_volume"]
 
 BASES = ("plane", "lowest", "polygon")
 CELL_HEIGHTS = ("median", "mean", "max")
-US_SHORT_TON_KG = 907.18474
 
 
 @dataclass
@@ -42,6 +42,25 @@ class PileVolume:
 
     def tonnage_kg(self, bulk_density_kg_m3: float) -> float:
         return self.volume_m3 * bulk_density_kg_m3
+
+
+def describe_volume(volume_m3: float, footprint_m2: float, max_height_m: float, *, base: str, cell_m: float,
+                    bulk_density_kg_m3: float | None = None, units: str = "si") -> str:
+    """One line for people: the volume above the base, the grid, footprint and height, and
+    the tonnage with a bulk density; `units` "si" (m^3, m^2, m, t) or "us" (yd^3, ft^2, in.,
+    US short tons)."""
+    if units == "us":
+        size = (f"{volume_m3 / CUBIC_YARD_M3:.4g} yd^3", f"{footprint_m2 / SQUARE_FOOT_M2:.4g} ft^2",
+                f"{max_height_m / INCH_M:.3g} in.")
+    else:
+        size = f"{volume_m3:.4g} m^3", f"{footprint_m2:.4g} m^2", f"{max_height_m:.3g} m"
+    line = (f"bulk volume {size[0]} above the {base} base ({cell_m * 1000:g} mm cells), footprint {size[1]}, "
+            f"highest {size[2]}")
+    if bulk_density_kg_m3 is not None and np.isfinite(bulk_density_kg_m3):
+        mass = volume_m3 * bulk_density_kg_m3
+        tonnage = f"{mass / US_SHORT_TON_KG:.4g} US tons" if units == "us" else f"{mass / 1000:.4g} t"
+        line += f"; tonnage {tonnage} at a bulk density of {bulk_density_kg_m3:.0f} kg/m^3"
+    return line
 
 
 def bulk_density(*, bulk_density_kg_m3: float | None = None, specific_gravity: float | None = None,
@@ -85,9 +104,10 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     base "plane": the dominant plane (RANSAC, the ground the pile stands on must show around
     it); "lowest": a plane through the lowest `lowest_fraction` of the points per tile of the
     cloud's edge ring (for a pile filling the scan); "polygon": a plane through the points on
-    the polygon's edge (x, y vertices in the cloud's frame), the volume counted inside it.
-    Cells less than `min_height_m` (default: two cells, at least 1 cm) above the base are
-    ground: the pile is the region of higher cells, its holes filled. A cell's height is the
+    the polygon's edge (x, y vertices in the cloud's frame), the volume counted inside it, every
+    cell inside it part of the surface (those without points interpolated). Other bases: cells
+    less than `min_height_m` (default: two cells, at least 1 cm) above the base are ground, the
+    pile is the region of higher cells, its holes filled. A cell's height is the
     mean of its points (`cell_height` "mean": unbiased by range noise on a top surface; on the
     bundled orbit's stereo cloud it came closest to the truth), their median, or their highest
     ("max": the top where a clean scan's cell also holds a rock's flank). Inside a polygon the volume
@@ -157,7 +177,10 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
         world_centres = np.column_stack([centres, np.zeros(len(centres))]) @ rotation
         mask = PolygonPath(np.asarray(polygon_xy, float)).contains_points(world_centres[:, :2]).reshape(shape)
     if base == "polygon":
-        region = mask & binary_fill_holes(observed)
+        # every cell inside the polygon is the pile's, as a survey's TIN spans the whole boundary:
+        # cells no scanner saw (the shadows behind rocks reach the ground and so are no holes)
+        # take the surface interpolated from the cells around them
+        region = mask
     else:
         # the pile: cells clearly above the ground, grown out over its rim down to the ground's
         # noise (two standard deviations of the ground cells' heights), holes filled
@@ -170,6 +193,9 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     if holes.any() and observed.sum() >= 3:
         known = np.argwhere(observed)
         heights[holes] = griddata(known, top[observed], np.argwhere(holes), method="linear")
+        beyond = holes & np.isnan(heights)              # outside the observed cells' hull: the nearest
+        if beyond.any():
+            heights[beyond] = griddata(known, top[observed], np.argwhere(beyond), method="nearest")
     heights = np.where(region, heights if base == "polygon" else np.clip(heights, 0.0, None), np.nan)
     counted = np.nan_to_num(heights, nan=0.0)
     return PileVolume(volume_m3=float(counted.sum() * cell_m**2), footprint_m2=float(region.sum() * cell_m**2),

@@ -24,6 +24,7 @@ from agg_msgs.msg import (
     Instance3D,
     Instance3DArray,
     OrientedBox,
+    StockpileVolume,
     VolumeCorrection,
 )
 from agg_msgs.msg import Mask as MaskMsg
@@ -34,7 +35,8 @@ from agg_ros.convert import pointcloud2_to_xyz, structured_to_pointcloud2, xyz_t
 
 __all__ = ["completed_cloud_to_msg", "completed_shapes_to_msg", "completed_to_rows", "gradation_to_msg",
            "instances2d_to_msg", "instances2d_to_rows", "instances3d_from_msg", "instances3d_to_msg",
-           "mask_to_msg", "morphology2d_to_msg", "morphology3d_to_msg", "msg_to_mask", "particle_volume_to_row"]
+           "mask_to_msg", "morphology2d_to_msg", "morphology3d_to_msg", "msg_to_mask", "particle_volume_to_row",
+           "pile_volume_to_msg"]
 
 
 def _fill(message, value) -> object:
@@ -317,3 +319,24 @@ def particle_volume_to_row(message, *, source: str, sample_id: str = "") -> Rock
                    longest_dimension_m=m.longest_dimension_m, intermediate_dimension_m=m.intermediate_dimension_m,
                    shortest_dimension_m=m.shortest_dimension_m, flat_elongated_ratio=m.flat_elongated_ratio,
                    sphericity=m.sphericity, volume_m3=message.volume_m3, mass_kg=message.estimated_mass_kg)
+
+
+def pile_volume_to_msg(volume, header, *, sample_id: str = "", cell_height: str = "", bulk_density_kg_m3=None,
+                       failure: str = "") -> StockpileVolume:
+    """agg_msgs/StockpileVolume of an agg_core.volume.PileVolume (None with `failure`: ok false,
+    the reason in message); the mass from the bulk density when one is given, else NaN."""
+    message = StockpileVolume(header=header, sample_id=sample_id, cell_height=cell_height)
+    density = float("nan") if bulk_density_kg_m3 is None else float(bulk_density_kg_m3)
+    message.bulk_density_kg_m3 = density
+    if volume is None:
+        message.ok, message.message = False, failure
+        for name in ("volume_m3", "footprint_m2", "max_height_m", "cell_m", "mass_kg"):
+            setattr(message, name, float("nan"))
+        return message
+    message.ok = True
+    message.volume_m3, message.footprint_m2 = float(volume.volume_m3), float(volume.footprint_m2)
+    message.max_height_m, message.cell_m, message.base = float(volume.max_height_m), float(volume.cell_m), volume.base
+    message.base_plane = [float(v) for v in volume.plane]
+    message.points, message.filled_cells = int(volume.points), int(volume.filled_cells)
+    message.mass_kg = float(volume.volume_m3 * density)
+    return message

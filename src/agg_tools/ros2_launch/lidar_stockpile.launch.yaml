@@ -42,6 +42,20 @@ launch:
     - {name: sample_id, value: lidar_stockpile}
     - {name: queue_depth, value: 4}
 - node:
+    pkg: agg_complete
+    exec: pile_volume
+    name: pile_volume
+    output: screen
+    namespace: pile
+    param:
+    - {name: cloud_topic, value: /lidar/map/points}
+    - {name: base, value: plane}
+    - {name: cell_m, value: 0.01}
+    - {name: cell_height, value: median}
+    - {name: specific_gravity, value: 2.65}
+    - {name: porosity, value: 0.4}
+    - {name: sample_id, value: lidar_stockpile}
+- node:
     pkg: agg_capture
     exec: bag_recorder
     name: recorder
@@ -50,7 +64,7 @@ launch:
     - {name: output, value: out/lidar_stockpile/results}
     - name: topics
       value: [/lidar/map/points, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
-        /complete/gradation, /diagnostics]
+        /complete/gradation, /pile/volume, /diagnostics]
     - {name: compression, value: zstd}
 - executable: {cmd: agg echo /complete/gradation --count 3 --timeout 120 --max-array 8, name: report, output: screen,
     on_exit: shutdown}
@@ -66,4 +80,4 @@ launch:
         /lidar/l05/points, /lidar/l06/points, /lidar/l07/points, /lidar/l08/points, /lidar/l09/points, /lidar/l10/points,
         /lidar/l11/points, /lidar/l12/points, /lidar/l13/points, /lidar/l14/points]
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 3.0}
+    - {name: delay_s, value: 6.0}

@@ -1,7 +1,8 @@
 """Datasets on disk, deterministic from a seed (one function per dataset; `agg sim ...`).
 
     library/   <id>.ply (LOD0), <id>_lod<faces>.ply, library.json (morphology, mass)
-    piles/     scene_<k>.npz (xyz, rgb, lidar_id, instance_id), scene_<k>.json (per-instance truth)
+    piles/     scene_<k>.npz (xyz, rgb, lidar_id, instance_id), scene_<k>.json (per-instance truth; its
+               stored_truth block names truth/scene_<k>.ply.gz: every rock in its final pose and the ground)
     images/    images/<name>.png, instances/<name>.png (uint16 ids), annotations.json (COCO, RLE masks,
                each with the share of its rock in view: visible_fraction)
     conveyor/  <rock>_o<k>_<view>.png, <rock>_o<k>_<view>_mask.png, conveyor.json (volume, mass, cameras)
@@ -27,6 +28,7 @@ import open3d as o3d
 from agg_core.jsonio import dump_json
 from agg_core.numeric_platform import numeric_platform
 from agg_core.rig import STOCKPILE_BALL_DIAMETER_M
+from agg_core.truth import write_stored_surfaces
 from pycocotools import mask as coco_mask
 
 from agg_capture.core.conveyor import VIEW_AXES, ConveyorRig, image_rock
@@ -95,6 +97,31 @@ def pile_truth(scene: PileScene) -> list[dict]:
     return truth
 
 
+def joined_surface(meshes, roi_m: float) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, int]]]:
+    """(vertices, faces) of `meshes` ((vertices, faces, instance id or None), rocks first) and
+    the ground (z = 0, 1.5 x the region of interest) as one mesh, and each rock's faces in it
+    (instance id, first face, face count): what agg_core.truth stores."""
+    half = 1.5 * roi_m
+    meshes = [*meshes, (np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], float),
+                        np.array([[0, 1, 2], [0, 2, 3]]), None)]
+    vertices, faces, rocks, offset, first_face = [], [], [], 0, 0
+    for v, f, instance_id in meshes:
+        vertices.append(np.asarray(v, float))
+        faces.append(np.asarray(f, np.int64) + offset)
+        if instance_id is not None:
+            rocks.append((int(instance_id), first_face, len(f)))
+        offset += len(v)
+        first_face += len(f)
+    return np.concatenate(vertices), np.concatenate(faces), rocks
+
+
+def pile_surface(scene: PileScene) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, int]]]:
+    """The pile's stored true surface: every rock in its final pose at the detail the LiDARs
+    scanned, and the ground."""
+    rocks = [(v, f, i) for v, f, i, _ in geometry_from_pile(scene, faces=LIDAR_FACES).meshes]
+    return joined_surface(rocks, scene.config.roi_m)
+
+
 def write_library(out: Path, counts: dict[str, int], seed: int, progress: Progress = _noop) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     entries, particles = [], []
@@ -130,7 +157,9 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
         truth = pile_truth(scene)
         for entry in truth:
             entry["visible_points"] = int(visible[entry["instance_id"]])
-        dump_json(out / f"scene_{index:04d}.json", {"stats": scene.reproducible_stats(), "instances": truth})
+        document = {"stats": scene.reproducible_stats(), "instances": truth, "roi_m": scene.config.roi_m}
+        dump_json(out / f"scene_{index:04d}.json",
+                  write_stored_surfaces(out, document, *pile_surface(scene), surface=f"truth/scene_{index:04d}.ply.gz"))
         progress(1)
     _write_manifest(out, {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
                           "lidar_rig": LidarRig().__dict__})
@@ -322,20 +351,9 @@ class OrbitCapture:
     def surface_with_rocks(self) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, int]]]:
         """surface_mesh and each rock's faces in it: (instance id, first face, face count);
         the rocks come first, in the scene's order (what agg_core.truth stores)."""
-        geometry = geometry_from_pile(self.scene, faces=RENDER_FACES)
-        meshes = [(v, f) for v, f, _, _ in [*geometry.meshes, *self.markers.meshes]]
-        half = 1.5 * self.scene.config.roi_m
-        meshes.append((np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, half, 0]], float),
-                       np.array([[0, 1, 2], [0, 2, 3]])))
-        vertices, faces, offset, first_face, rocks = [], [], 0, 0, []
-        for index, (v, f) in enumerate(meshes):
-            vertices.append(np.asarray(v, float))
-            faces.append(np.asarray(f, np.int64) + offset)
-            if index < len(geometry.meshes):
-                rocks.append((int(geometry.meshes[index][2]), first_face, len(f)))
-            offset += len(v)
-            first_face += len(f)
-        return np.concatenate(vertices), np.concatenate(faces), rocks
+        rocks = [(v, f, i) for v, f, i, _ in geometry_from_pile(self.scene, faces=RENDER_FACES).meshes]
+        markers = [(v, f, None) for v, f, _, _ in self.markers.meshes]
+        return joined_surface(rocks + markers, self.scene.config.roi_m)
 
     def rock_meshes(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """(instance id, world vertices, faces) of every rock at the renders' detail."""
@@ -398,7 +416,6 @@ def write_orbits(out: Path, count: int, seed: int, *, images: int = 24, width: i
     capture_seeds: orbit_capture seeds to write (orbit_<seed>, the bundled bag's palette;
     seed 0 is the bag's pile) instead of `count` orbits of seed * 1000 + k with alternating
     palettes."""
-    from agg_core.truth import write_stored_surfaces
 
     jobs = ([(f"orbit_{s:03d}", s, "dolomite") for s in capture_seeds] if capture_seeds is not None else
             [(f"orbit_{k:03d}", seed * 1000 + k, "dolomite" if k % 2 == 0 else "limestone") for k in range(count)])

@@ -1,8 +1,10 @@
 """`agg volume` against a simulated pile's stored truth: the bulk volume of a recorded UAV
 reconstruction (or LiDAR map cloud) inside the truth's region of interest, against the true
-surface's volume on the same grid.
+surface's volume on the same grid; or of every LiDAR scan of an `agg sim piles` dataset
+against its scene's stored surface, per pile and over the piles.
 
     agg eval volume --results out/uav_stockpile/results --truth bags/sim_uav_orbit
+    agg eval volume --dataset data/piles_test            # a piles dataset, or a folder of them
 """
 
 from __future__ import annotations
@@ -18,15 +20,86 @@ HELP = "bulk volume of a recorded cloud against the simulated pile's true surfac
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--results", type=Path, required=True, help="a results bag with the pile's cloud")
-    parser.add_argument("--truth", type=Path, required=True, help="the simulated bag (ground_truth.json, stored surfaces)")
+    parser.add_argument("--results", type=Path, help="a results bag with the pile's cloud (with --truth)")
+    parser.add_argument("--truth", type=Path, help="the simulated bag (ground_truth.json, stored surfaces)")
+    parser.add_argument("--dataset", type=Path, help="or an `agg sim piles` dataset (or a folder of them): each "
+                        "scene's LiDAR scan against its stored surface")
+    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
+                        help="a cell's height from its points, as agg volume's (default mean)")
+    parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
+    parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
+                        help="--dataset: polygon (the base through the square around the pile, volume inside it; "
+                             "default), plane (the ground plane, RANSAC) or lowest (through the lowest points of the "
+                             "scan's edge), the last two against the truth over the scan's extent")
     parser.add_argument("--topic", help="the cloud topic (default: as agg volume chooses)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell in m (default 0.01)")
     parser.add_argument("--margin", type=float, default=0.2, metavar="M",
                         help="the region: the truth's ROI square grown by this much on each side (default 0.2 m)")
 
 
+def _square(half: float) -> list[tuple[float, float]]:
+    return [(-half, -half), (half, -half), (half, half), (-half, half)]
+
+
+def _run_dataset(args: argparse.Namespace) -> int:
+    """Every scene of the piles dataset: its scan's volume inside the square around the pile
+    (the region of interest grown by --margin) against the stored true surface's."""
+    from agg_core.truth import TruthError, read_stored_surfaces
+    from agg_core.volume import pile_volume
+
+    from agg_eval.seg3d import dataset_folders
+    from agg_eval.volume import true_volume_in_polygon
+
+    folders = dataset_folders(args.dataset)
+    if not folders:
+        raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
+                         "`agg sim piles`)")
+    errors = []
+    for folder in folders:
+        for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]:
+            truth = json.loads(scene.with_suffix(".json").read_text())
+            try:
+                surfaces = read_stored_surfaces(folder, truth)
+            except TruthError as error:
+                raise UsageError(f"{scene.with_suffix('.json')}: {error}") from None
+            with np.load(scene) as data:
+                xyz = np.asarray(data["xyz"], np.float64)
+            if args.base == "polygon":
+                polygon = _square(truth.get("roi_m", 2.0) / 2 + args.margin)
+            else:                           # the ground plane: all the scan covers is counted
+                (x0, y0), (x1, y1) = xyz[:, :2].min(axis=0), xyz[:, :2].max(axis=0)
+                polygon = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+            try:
+                measured = pile_volume(xyz, base=args.base, polygon_xy=polygon if args.base == "polygon" else None,
+                                       cell_m=args.cell, cell_height=args.cell_height)
+            except ValueError as error:
+                print(f"{folder.name}/{scene.stem}: no volume: {error}")
+                errors.append(np.nan)
+                continue
+            true = true_volume_in_polygon(*surfaces.surface(), polygon, args.cell)
+            errors.append(100.0 * (measured.volume_m3 / true - 1))
+            print(f"{folder.name}/{scene.stem}: {measured.points:,} points, volume {measured.volume_m3:.5f} m^3, "
+                  f"true {true:.5f} m^3: error {errors[-1]:+.2f}%")
+    errors = np.array(errors)
+    measured = errors[np.isfinite(errors)]
+    if not len(measured):
+        print(f"{len(errors)} piles: none measured")
+        return ExitCode.NO_RESULT
+    base = {"polygon": "base through the square's edge", "plane": "base the ground plane",
+            "lowest": "base through the lowest edge points"}[args.base]
+    print(f"{len(errors)} piles, {len(measured)} measured ({args.cell * 1000:g} mm cells, {args.cell_height} height per "
+          f"cell, {base}): mean error {measured.mean():+.2f}%, mean |error| {np.abs(measured).mean():.2f}%, "
+          f"largest |error| {np.abs(measured).max():.2f}%")
+    return ExitCode.OK
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.dataset is not None:
+        if args.results is not None or args.truth is not None:
+            raise UsageError("--dataset, or --results with --truth: not both")
+        return _run_dataset(args)
+    if args.results is None or args.truth is None:
+        raise UsageError("give --results BAG with --truth SIM_BAG, or --dataset PILES")
     from agg_core.truth import TruthError, read_stored_surfaces
     from agg_core.volume import pile_volume
     from agg_tools.cli.volume import read_cloud
@@ -46,8 +119,8 @@ def run(args: argparse.Namespace) -> int:
     if "(frame marker_ground)" in origin:
         xyz = marker_to_world(xyz, truth)                 # the marker ground frame placed where the truth is
     half = truth.get("roi_m", 2.0) / 2 + args.margin
-    polygon = [(-half, -half), (half, -half), (half, half), (-half, half)]
-    measured = pile_volume(xyz, base="polygon", polygon_xy=polygon, cell_m=args.cell)
+    polygon = _square(half)
+    measured = pile_volume(xyz, base="polygon", polygon_xy=polygon, cell_m=args.cell, cell_height=args.cell_height)
     true = true_volume_in_polygon(*surfaces.surface(), polygon, args.cell)
     error = 100.0 * (measured.volume_m3 / true - 1)
     print(f"{origin}: {measured.points:,} points in the {2 * half:g} m square around the pile")

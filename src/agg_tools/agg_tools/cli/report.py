@@ -11,6 +11,9 @@ bag holds measured rocks. --spec NAME (a bundled class, see agg_core/data/specs)
 (your own bands; FILE.yaml:CLASS for one class of it) adds, per rock source, the verdict with
 a 95% bootstrap interval per control point and the best-matching class of that standard.
 
+A bag with StockpileVolume topics (the pile_volume node of the LiDAR and UAV graphs) also gets
+its last volume and tonnage on the page; a bag with only those gets a page of them.
+
 --truth takes {"truth": {"<size_metric>": [values in SI], ...}} or a simulated bag's
 ground_truth.json (the mass of every rock visible in its images).
 """
@@ -26,10 +29,12 @@ from agg_core.errors import UsageError
 HELP = "write the gradation report (PNG + HTML) of a results bag"
 
 GRADATION_TYPE = "agg_msgs/msg/GradationReport"
+VOLUME_TYPE = "agg_msgs/msg/StockpileVolume"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("bag", type=Path, help="a bag recorded from the graph (with GradationReport topics)")
+    parser.add_argument("bag", type=Path, help="a bag recorded from the graph (with GradationReport or "
+                        "StockpileVolume topics)")
     parser.add_argument("--out", required=True, type=Path, help="folder for index.html and the PNGs")
     parser.add_argument("--topic", action="append", help="gradation topic(s) to report (default: every "
                         "GradationReport topic whose name ends in 'gradation' and not 'image_gradation')")
@@ -84,8 +89,10 @@ def run(args: argparse.Namespace) -> int:
     for topic, _, message in decoded_messages(args.bag, args.topic, type_name=GRADATION_TYPE):
         if args.topic or (topic.endswith("gradation") and not topic.endswith("image_gradation")):
             latest[(topic, message.size_metric)] = message
-    if not latest:
-        raise UsageError(f"{args.bag}: no gradation reports (topics of type {GRADATION_TYPE}) to report")
+    volumes = _latest_volumes(args.bag)
+    if not latest and not volumes:
+        raise UsageError(f"{args.bag}: no gradation reports (topics of type {GRADATION_TYPE}) and no stockpile "
+                         f"volumes ({VOLUME_TYPE}) to report")
     curves = []
     for (topic, metric), message in sorted(latest.items()):
         values, weights = truth.get(metric, (None, None))
@@ -110,14 +117,44 @@ def run(args: argparse.Namespace) -> int:
     notes = [f"bag {args.bag}", f"{len(curves)} gradation curve(s) from {', '.join(sorted({t for t, _ in latest}))}"]
     if args.truth:
         notes.append(f"ground truth {args.truth} ({', '.join(truth) or 'no matching metric'})")
-    sections = _rock_table_and_verdicts(args, units, specs, notes)
+    sections = (_rock_table_and_verdicts(args, units, specs, notes) if latest else []) + \
+        _volume_section(volumes, units)
     page = write_report(args.out, args.title or f"Gradation report: {args.bag.name}", curves, pictures=pictures,
                         inches=args.inches, notes=notes, sections=sections)
     for curve in curves:
         print(f"{curve.sample_id} {curve.size_metric}: {curve.sample_size} particles ({curve.weighting}), "
               f"{curve.rejected} left out")
+    for topic, volume in volumes.items():
+        print(f"{topic}: {_volume_line(volume, units)}")
     print(f"wrote {page}")
     return 0
+
+
+def _latest_volumes(bag: Path) -> dict:
+    """The last StockpileVolume of each topic of the bag."""
+    from agg_tools.ros.types import decoded_messages
+
+    return {topic: message for topic, _, message in decoded_messages(bag, type_name=VOLUME_TYPE)}
+
+
+def _volume_line(volume, units: str) -> str:
+    from agg_core.volume import describe_volume
+
+    if not volume.ok:
+        return f"no volume: {volume.message}"
+    return describe_volume(volume.volume_m3, volume.footprint_m2, volume.max_height_m, base=volume.base,
+                           cell_m=volume.cell_m, bulk_density_kg_m3=volume.bulk_density_kg_m3, units=units)
+
+
+def _volume_section(volumes: dict, units: str) -> list[str]:
+    import html
+
+    if not volumes:
+        return []
+    items = "".join(f"<li><b>{html.escape(v.sample_id or t)}</b> ({html.escape(t)}): {html.escape(_volume_line(v, units))}"
+                    "</li>" for t, v in volumes.items())
+    return [f"<h2>Stockpile volume</h2><p>The pile's bulk volume above its base (agg_core.volume, the "
+            f"pile_volume node), from the last cloud of the run.</p><ul>{items}</ul>"]
 
 
 def _rock_table_and_verdicts(args, units: str, specs, notes: list[str]) -> list[str]:

@@ -63,7 +63,7 @@ def read_cloud(source: Path, topic: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from agg_core.volume import US_SHORT_TON_KG, bulk_density, pile_volume
+    from agg_core.volume import bulk_density, describe_volume, pile_volume
 
     density = None
     if args.bulk_density is not None or args.gs is not None or args.porosity is not None:
@@ -84,16 +84,10 @@ def run(args: argparse.Namespace) -> int:
         result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height)
     except ValueError as error:
         raise UsageError(f"{origin}: {error}") from None
-    cubic_yard = 0.764554857984
-    volume = f"{result.volume_m3:.4g} m^3" if args.units == "si" else f"{result.volume_m3 / cubic_yard:.4g} yd^3"
     print(f"{origin}: {result.points:,} points")
-    print(f"bulk volume {volume} above the {result.base} base (grid cell {result.cell_m * 1000:g} mm, "
-          f"{args.cell_height} height per cell, {result.filled_cells} empty cells filled); footprint "
-          f"{result.footprint_m2:.4g} m^2, highest {result.max_height_m:.3g} m")
-    if density is not None:
-        mass = result.tonnage_kg(density)
-        tonnage = f"{mass / 1000:.4g} t" if args.units == "si" else f"{mass / US_SHORT_TON_KG:.4g} US tons"
-        print(f"tonnage {tonnage} at a bulk density of {density:.0f} kg/m^3")
+    print(describe_volume(result.volume_m3, result.footprint_m2, result.max_height_m, base=result.base,
+                          cell_m=result.cell_m, bulk_density_kg_m3=density, units=args.units)
+          + f" ({args.cell_height} height per cell, {result.filled_cells} empty cells filled)")
     if args.png:
         _height_map_png(result, args.png)
         print(f"wrote {args.png}")
