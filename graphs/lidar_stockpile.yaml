@@ -63,8 +63,9 @@ nodes:
       topics: [/lidar/map/points, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
                /complete/gradation, /pile/volume, /diagnostics]
       compression: zstd
-  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
-    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "120", --max-array, "8"]
+  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them (or,
+                                     # a result lost upstream, gives up at the deadline: exit 9)
+    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "120", --deadline, "900", --max-array, "8"]
     on_exit: shutdown
     shutdown_delay_s: 3.0            # the recorder writes the last messages
   - name: lidar_player

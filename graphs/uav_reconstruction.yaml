@@ -36,8 +36,8 @@ nodes:
       output: out/uav_reconstruction/results
       topics: [/recon/cloud, /recon/camera_poses, /recon/report, /pile/volume, /diagnostics]
       compression: zstd
-  - name: report                     # the quality report echoed; the graph ends with it
-    command: [agg, echo, /recon/report, --count, "1", --timeout, "300", --max-array, "4"]
+  - name: report                     # the quality report echoed; the graph ends with it (or at the deadline)
+    command: [agg, echo, /recon/report, --count, "1", --timeout, "300", --deadline, "1200", --max-array, "4"]
     on_exit: shutdown
     shutdown_delay_s: 5.0            # the pile's volume is measured and the recorder writes the last messages
   - name: uav_player

@@ -60,8 +60,9 @@ nodes:
       topics: [/recon/cloud, /recon/camera_poses, /recon/report, /seg3d/instances, /seg3d/labelled_cloud,
                /complete/completed, /complete/completed_cloud, /complete/gradation, /diagnostics]
       compression: zstd
-  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them
-    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "400", --max-array, "8"]
+  - name: report                     # the stockpile's gradation reports echoed; the graph ends with them (or,
+                                     # a result lost upstream, gives up at the deadline: exit 9)
+    command: [agg, echo, /complete/gradation, --count, "3", --timeout, "400", --deadline, "1800", --max-array, "8"]
     on_exit: shutdown
     shutdown_delay_s: 3.0
   - name: uav_player

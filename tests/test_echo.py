@@ -79,6 +79,21 @@ def test_echo_agg_msgs_type_with_count_and_field(harness, tmp_path):
     assert "data: '<sequence type: uint8, length: 1200>'" in image_echo.output
 
 
+def test_echo_gives_up_at_its_deadline_saying_how_many_came(harness, tmp_path):
+    """--deadline: a graph that ends on its echo ends when the messages do not all come (a
+    result lost upstream), with exit 9 and the count, instead of waiting for ever."""
+    from agg_core.errors import ExitCode
+
+    bag = _bag(tmp_path)
+    echo = harness.agg("echo", "/report", "--count", "5", "--timeout", "60", "--deadline", "20", name="echo")
+    code, output = harness.play(bag, "--topics", "/report", "--wait-for-subscribers", "60")
+    assert code == 0, output
+    assert echo.wait(60) == ExitCode.NO_RESULT
+    assert "/report: 3 of 5 messages in 20 s; giving up" in echo.output
+    code, output = harness.run_agg("echo", "/report", "--deadline", "5")
+    assert code == ExitCode.USAGE and "with --count N or --once" in output
+
+
 def test_a_hung_agg_process_shows_its_stacks_when_the_harness_gives_up(harness):
     """A replay test that times out prints where the process hung (faulthandler on SIGABRT),
     not only its output."""

@@ -41,6 +41,21 @@ def test_a_polygon_base_interpolates_the_cells_no_scanner_saw():
     assert result.filled_cells > 0.05 * np.pi * 1.2**2 / 0.02**2
 
 
+def test_a_plane_base_finds_the_ground_under_a_pile_that_hides_most_of_it():
+    """A pile of large rocks whose flat tops hold more points than the ground around it (here
+    a 2 m square block 0.2 m high, 80% of the points): the dominant plane is the tops, and the
+    base is the lower parallel plane beneath them, the ground."""
+    rng = np.random.default_rng(6)
+    top = np.column_stack([rng.uniform(-1, 1, (80_000, 2)), np.full(80_000, 0.2)])
+    ground = rng.uniform(-1.3, 1.3, (60_000, 2))
+    ground = ground[np.abs(ground).max(axis=1) > 1.0][:20_000]
+    xyz = np.concatenate([top, np.column_stack([ground, np.zeros(len(ground))])])
+    xyz[:, 2] += rng.normal(0, 0.002, len(xyz))
+    result = pile_volume(xyz, base="plane", cell_m=0.02)
+    assert abs(result.plane[3]) < 0.01                          # through z = 0, not the tops at 0.2 m
+    assert result.volume_m3 == pytest.approx(2.0 * 2.0 * 0.2, rel=0.03)
+
+
 def test_a_tilted_scan_and_the_cell_height_choices():
     xyz = _cone(np.random.default_rng(1))
     tilt = np.array([[1, 0, 0], [0, np.cos(0.1), -np.sin(0.1)], [0, np.sin(0.1), np.cos(0.1)]])

@@ -77,6 +77,31 @@ def bulk_density(*, bulk_density_kg_m3: float | None = None, specific_gravity: f
     return float(specific_gravity * WATER_DENSITY_KG_M3 * (1.0 - porosity))
 
 
+#: a plane with more than this share of the points beneath it is a face of the pile (the rock
+#: tops of a pile of large rocks that hides most of the ground), not the ground
+_BENEATH_SHARE = 0.1
+
+
+def _ground_under_the_pile(xyz: np.ndarray, distance_m: float, seed: int) -> np.ndarray | None:
+    """(a, b, c, d) of the ground: the dominant plane (RANSAC), or, while many points lie
+    beneath it, the dominant plane of those below that is parallel to it (within 10 degrees)
+    and holds at least 2% of the cloud, so that a pile of large rocks showing little ground
+    is measured from the ground and not from its own tops (up to three steps down)."""
+    found = ground_plane(xyz, distance_m, seed=seed)
+    if found is None:
+        return None
+    plane = np.array([*found[0], found[1]])
+    for _ in range(3):
+        below = xyz[xyz @ plane[:3] + plane[3] < -distance_m]
+        if len(below) <= _BENEATH_SHARE * len(xyz):
+            break
+        lower = ground_plane(below, distance_m, seed=seed)
+        if lower is None or lower[2] < max(100, 0.02 * len(xyz)) or float(lower[0] @ plane[:3]) < np.cos(np.radians(10)):
+            break
+        plane = np.array([*lower[0], lower[1]])
+    return plane
+
+
 def _plane_through(points: np.ndarray) -> np.ndarray:
     """Least-squares plane (a, b, c, d) with c > 0 through points."""
     centre = points.mean(axis=0)
@@ -102,7 +127,8 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     """The bulk volume of the pile in `xyz` above its base.
 
     base "plane": the dominant plane (RANSAC, the ground the pile stands on must show around
-    it); "lowest": a plane through the lowest `lowest_fraction` of the points per tile of the
+    it), or the lower parallel plane beneath it when it has many points under it (the tops of
+    a pile of large rocks); "lowest": a plane through the lowest `lowest_fraction` of the points per tile of the
     cloud's edge ring (for a pile filling the scan); "polygon": a plane through the points on
     the polygon's edge (x, y vertices in the cloud's frame), the volume counted inside it, every
     cell inside it part of the surface (those without points interpolated). Other bases: cells
@@ -124,10 +150,9 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
         raise ValueError(f"{len(xyz)} points: a pile's volume needs at least 100")
     inside = np.ones(len(xyz), bool)
     if base == "plane":
-        found = ground_plane(xyz, ground_distance_m, seed=seed)
-        if found is None:
+        plane = _ground_under_the_pile(xyz, ground_distance_m, seed)
+        if plane is None:
             raise ValueError("no ground plane found in the cloud: use base lowest or polygon")
-        plane = np.array([*found[0], found[1]])
         # RANSAC's plane is three points' plane: refit it to all its inliers by least squares
         inliers = np.abs(xyz @ plane[:3] + plane[3]) <= ground_distance_m
         plane = _plane_through(xyz[inliers])

@@ -66,8 +66,8 @@ launch:
       value: [/lidar/map/points, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed, /complete/completed_cloud,
         /complete/gradation, /pile/volume, /diagnostics]
     - {name: compression, value: zstd}
-- executable: {cmd: agg echo /complete/gradation --count 3 --timeout 120 --max-array 8, name: report, output: screen,
-    on_exit: shutdown}
+- executable: {cmd: agg echo /complete/gradation --count 3 --timeout 120 --deadline 900 --max-array 8, name: report,
+    output: screen, on_exit: shutdown}
 - node:
     pkg: agg_capture
     exec: bag_player

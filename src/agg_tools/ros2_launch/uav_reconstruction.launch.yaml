@@ -41,8 +41,8 @@ launch:
     - name: topics
       value: [/recon/cloud, /recon/camera_poses, /recon/report, /pile/volume, /diagnostics]
     - {name: compression, value: zstd}
-- executable: {cmd: agg echo /recon/report --count 1 --timeout 300 --max-array 4, name: report, output: screen,
-    on_exit: shutdown}
+- executable: {cmd: agg echo /recon/report --count 1 --timeout 300 --deadline 1200 --max-array 4, name: report,
+    output: screen, on_exit: shutdown}
 - node:
     pkg: agg_capture
     exec: bag_player

@@ -60,8 +60,8 @@ launch:
       value: [/recon/cloud, /recon/camera_poses, /recon/report, /seg3d/instances, /seg3d/labelled_cloud, /complete/completed,
         /complete/completed_cloud, /complete/gradation, /diagnostics]
     - {name: compression, value: zstd}
-- executable: {cmd: agg echo /complete/gradation --count 3 --timeout 400 --max-array 8, name: report, output: screen,
-    on_exit: shutdown}
+- executable: {cmd: agg echo /complete/gradation --count 3 --timeout 400 --deadline 1800 --max-array 8, name: report,
+    output: screen, on_exit: shutdown}
 - node:
     pkg: agg_capture
     exec: bag_player

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
-from agg_core.errors import ExitCode
+from agg_core.errors import ExitCode, UsageError
 
 HELP = "print messages of a topic"
 
@@ -25,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="cut strings longer than N characters (default 128)")
     parser.add_argument("--timeout", type=float, default=10.0, metavar="S",
                         help="fail if the topic has no publisher after S seconds (default 10)")
+    parser.add_argument("--deadline", type=float, metavar="S",
+                        help="with --count/--once: give up after S seconds (exit 9, saying how many arrived) when "
+                             "the messages have not all come; a graph that ends on its echo then ends")
     parser.add_argument("--qos-reliability", choices=("auto", "reliable", "best_effort"), default="auto")
 
 
@@ -38,6 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from agg_tools.ros.types import try_message_class
 
     limit = 1 if args.once else args.count
+    if args.deadline is not None and (limit is None or not args.deadline > 0):
+        raise UsageError("--deadline S: a positive number of seconds, with --count N or --once")
+    started = time.monotonic()
     with CliNode("agg_echo", own_signals=True) as cli:
         topic = cli.node.resolve_topic_name(args.topic)
         type_name = wait_for_topic_type(cli, topic, args.timeout)
@@ -63,5 +70,9 @@ def run(args: argparse.Namespace) -> int:
 
         cli.node.create_subscription(msg_type, topic, on_message, qos)
         while not cli.stop_requested and (limit is None or printed["n"] < limit):
+            if args.deadline is not None and time.monotonic() - started > args.deadline:
+                print(f"agg echo: {topic}: {printed['n']} of {limit} messages in {args.deadline:g} s; giving up",
+                      file=sys.stderr)
+                return ExitCode.NO_RESULT
             cli.executor.spin_once(timeout_sec=0.05)
     return ExitCode.OK
