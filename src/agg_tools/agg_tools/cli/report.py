@@ -117,6 +117,9 @@ def run(args: argparse.Namespace) -> int:
     notes = [f"bag {args.bag}", f"{len(curves)} gradation curve(s) from {', '.join(sorted({t for t, _ in latest}))}"]
     if args.truth:
         notes.append(f"ground truth {args.truth} ({', '.join(truth) or 'no matching metric'})")
+    if specs and not latest:
+        raise UsageError(f"{args.bag}: --spec needs measured rocks, and the bag has no gradation reports (topics of "
+                         f"type {GRADATION_TYPE}); its stockpile volumes are reported without --spec")
     sections = (_rock_table_and_verdicts(args, units, specs, notes) if latest else []) + \
         _volume_section(volumes, units)
     page = write_report(args.out, args.title or f"Gradation report: {args.bag.name}", curves, pictures=pictures,
