@@ -41,6 +41,17 @@ def test_a_polygon_base_interpolates_the_cells_no_scanner_saw():
     assert result.filled_cells > 0.05 * np.pi * 1.2**2 / 0.02**2
 
 
+@pytest.mark.parametrize("base", ["plane", "lowest"])
+def test_a_polygon_bounds_the_volume_on_a_fitted_base(base):
+    """With a ground-fitted base a polygon is the surveyed area: half the cone, cut by a
+    rectangle through its apex, is half the volume (a scan's edge holds only the sides of the
+    rocks lying across it, which no grid can measure)."""
+    half = [(-1.5, -1.5), (0.0, -1.5), (0.0, 1.5), (-1.5, 1.5)]
+    result = pile_volume(_cone(np.random.default_rng(1)), base=base, polygon_xy=half, cell_m=0.02)
+    assert result.volume_m3 == pytest.approx(CONE_M3 / 2, rel=0.03)
+    assert result.points < 0.6 * 200_000
+
+
 def test_a_plane_base_finds_the_ground_under_a_pile_that_hides_most_of_it():
     """A pile of large rocks whose flat tops hold more points than the ground around it (here
     a 2 m square block 0.2 m high, 80% of the points): the dominant plane is the tops, and the
@@ -144,6 +155,7 @@ def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(har
     code, output = harness.run_agg("eval", "volume", "--dataset", str(piles), "--base", "plane",
                                    "--cell-height", "median")
     assert code == 0, output
+    assert "inside the scanned square" in output, output
     error = float(output.split("error ")[1].split("%")[0])
     assert abs(error) < 10, output
     del document["stored_truth"]

@@ -133,7 +133,9 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     the polygon's edge (x, y vertices in the cloud's frame), the volume counted inside it, every
     cell inside it part of the surface (those without points interpolated). Other bases: cells
     less than `min_height_m` (default: two cells, at least 1 cm) above the base are ground, the
-    pile is the region of higher cells, its holes filled. A cell's height is the
+    pile is the region of higher cells, its holes filled, counted only inside `polygon_xy`
+    when one is given (the surveyed area: beyond a scan's edge it holds only the sides of rocks
+    lying across it). A cell's height is the
     mean of its points (`cell_height` "mean": unbiased by range noise on a top surface; on the
     bundled orbit's stereo cloud it came closest to the truth), their median, or their highest
     ("max": the top where a clean scan's cell also holds a rock's flank). Inside a polygon the volume
@@ -149,6 +151,15 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     if len(xyz) < 100:
         raise ValueError(f"{len(xyz)} points: a pile's volume needs at least 100")
     inside = np.ones(len(xyz), bool)
+    if polygon_xy is not None:
+        polygon = np.asarray(polygon_xy, float)
+        if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
+            raise ValueError("a polygon needs three or more (x, y) vertices")
+        inside = PolygonPath(polygon).contains_points(xyz[:, :2])
+        if inside.sum() < 100:
+            raise ValueError(f"{inside.sum()} points inside the polygon: need at least 100")
+    elif base == "polygon":
+        raise ValueError("a polygon needs three or more (x, y) vertices")
     if base == "plane":
         plane = _ground_under_the_pile(xyz, ground_distance_m, seed)
         if plane is None:
@@ -159,13 +170,6 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     elif base == "lowest":
         plane = _plane_through(_edge_ring(xyz, lowest_fraction=lowest_fraction))
     else:
-        polygon = np.asarray(polygon_xy, float)
-        if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
-            raise ValueError("a polygon needs three or more (x, y) vertices")
-        outline = PolygonPath(polygon)
-        inside = outline.contains_points(xyz[:, :2])
-        if inside.sum() < 100:
-            raise ValueError(f"{inside.sum()} points inside the polygon: need at least 100")
         edge = _near_outline(xyz, polygon, max(2 * cell_m, 0.02))
         if len(edge) < 3:
             raise ValueError("no points on the polygon's edge to put the base through")
@@ -197,7 +201,7 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
         top = np.where(counts > 0, sums / np.maximum(counts, 1), -np.inf)
     observed = np.isfinite(top)
     mask = None
-    if base == "polygon":
+    if polygon_xy is not None:
         centres = lo + (np.indices(shape).reshape(2, -1).T + 0.5) * cell_m
         world_centres = np.column_stack([centres, np.zeros(len(centres))]) @ rotation
         mask = PolygonPath(np.asarray(polygon_xy, float)).contains_points(world_centres[:, :2]).reshape(shape)
@@ -213,6 +217,8 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
         ground = observed & (np.abs(top) <= threshold)
         noise = 2 * float(np.std(top[ground])) if ground.sum() > 10 else 0.0
         region = binary_fill_holes(binary_propagation(core, mask=observed & (top > noise)))
+        if mask is not None:
+            region &= mask
     holes = region & ~observed
     heights = np.where(observed, top, np.nan)
     if holes.any() and observed.sum() >= 3:

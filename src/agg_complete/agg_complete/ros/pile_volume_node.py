@@ -53,7 +53,8 @@ _DESCRIPTIONS = {
     "cloud_topic": "PointCloud2 of the pile and the ground around it (x, y, z float in m)",
     "base": f"base surface: {', '.join(BASES)} (the ground plane around the pile, RANSAC; a plane through the "
             "lowest points of the cloud's edge; a plane through the points on polygon_xy, volume inside it)",
-    "polygon_xy": "with base polygon: its vertices x0, y0, x1, y1, ... in m in the cloud's frame",
+    "polygon_xy": "the surveyed area's vertices x0, y0, x1, y1, ... in m in the cloud's frame, the volume counted "
+                  "inside it (empty: all the cloud; base polygon needs it, its edge the base's)",
     "cell_m": "grid cell edge of the 2.5D height map in m",
     "cell_height": f"a cell's height from its points: {', '.join(CELL_HEIGHTS)}",
     "bulk_density_kg_m3": "the pile's bulk density for its mass (unset: from specific_gravity and porosity, or no "
@@ -80,9 +81,9 @@ class PileVolumeNode(GuardedNode):
         if not p.cell_m > 0:
             raise UsageError(f"parameter cell_m={p.cell_m}: must be positive")
         self.polygon = None
-        if p.base == "polygon":
+        if p.base == "polygon" or p.polygon_xy:
             if len(p.polygon_xy) < 6 or len(p.polygon_xy) % 2:
-                raise UsageError(f"parameter polygon_xy: base polygon needs three or more x, y pairs (got "
+                raise UsageError(f"parameter polygon_xy: a polygon needs three or more x, y pairs (got "
                                  f"{len(p.polygon_xy)} numbers)")
             self.polygon = np.asarray(p.polygon_xy, float).reshape(-1, 2)
         self.density = None

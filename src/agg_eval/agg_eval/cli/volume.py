@@ -24,13 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", type=Path, help="the simulated bag (ground_truth.json, stored surfaces)")
     parser.add_argument("--dataset", type=Path, help="or an `agg sim piles` dataset (or a folder of them): each "
                         "scene's LiDAR scan against its stored surface")
-    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
+    parser.add_argument("--cell-height", choices=("mean", "median", "max", "top"), default="mean",
                         help="a cell's height from its points, as agg volume's (default mean)")
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
                         help="--dataset: polygon (the base through the square around the pile, volume inside it; "
                              "default), plane (the ground plane, RANSAC) or lowest (through the lowest points of the "
-                             "scan's edge), the last two against the truth over the scan's extent")
+                             "scan's edge), the last two counted inside the square the LiDAR rig scans")
     parser.add_argument("--topic", help="the cloud topic (default: as agg volume chooses)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell in m (default 0.01)")
     parser.add_argument("--margin", type=float, default=0.2, metavar="M",
@@ -56,6 +56,9 @@ def _run_dataset(args: argparse.Namespace) -> int:
                          "`agg sim piles`)")
     errors = []
     for folder in folders:
+        rig = json.loads((folder / "dataset.json").read_text()).get("lidar_rig", {}) \
+            if (folder / "dataset.json").is_file() else {}
+        scanned_half = rig.get("roi_m", 2.0) * rig.get("coverage", 1.2) / 2
         for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]:
             truth = json.loads(scene.with_suffix(".json").read_text())
             try:
@@ -66,12 +69,13 @@ def _run_dataset(args: argparse.Namespace) -> int:
                 xyz = np.asarray(data["xyz"], np.float64)
             if args.base == "polygon":
                 polygon = _square(truth.get("roi_m", 2.0) / 2 + args.margin)
-            else:                           # the ground plane: all the scan covers is counted
-                (x0, y0), (x1, y1) = xyz[:, :2].min(axis=0), xyz[:, :2].max(axis=0)
-                polygon = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+            else:
+                # the ground plane: the volume inside the square the rig scans (its rays' ground
+                # grid); beyond it the scan holds only the sides of rocks that rolled out
+                polygon = _square(scanned_half)
             try:
-                measured = pile_volume(xyz, base=args.base, polygon_xy=polygon if args.base == "polygon" else None,
-                                       cell_m=args.cell, cell_height=args.cell_height)
+                measured = pile_volume(xyz, base=args.base, polygon_xy=polygon, cell_m=args.cell,
+                                       cell_height=args.cell_height)
             except ValueError as error:
                 print(f"{folder.name}/{scene.stem}: no volume: {error}")
                 errors.append(np.nan)
@@ -85,8 +89,8 @@ def _run_dataset(args: argparse.Namespace) -> int:
     if not len(measured):
         print(f"{len(errors)} piles: none measured")
         return ExitCode.NO_RESULT
-    base = {"polygon": "base through the square's edge", "plane": "base the ground plane",
-            "lowest": "base through the lowest edge points"}[args.base]
+    base = {"polygon": "base through the square's edge", "plane": "base the ground plane, inside the scanned square",
+            "lowest": "base through the lowest edge points, inside the scanned square"}[args.base]
     print(f"{len(errors)} piles, {len(measured)} measured ({args.cell * 1000:g} mm cells, {args.cell_height} height per "
           f"cell, {base}): mean error {measured.mean():+.2f}%, mean |error| {np.abs(measured).mean():.2f}%, "
           f"largest |error| {np.abs(measured).max():.2f}%")

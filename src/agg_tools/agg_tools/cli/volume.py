@@ -4,6 +4,7 @@ PCD, LAS, LAZ), with a picture of the height map (agg_core.volume).
 
     agg volume out/uav_stockpile/results --gs 2.65 --porosity 0.4 --png out/pile_height.png
     agg volume survey.laz --base polygon --polygon 0,0 30,0 30,20 0,20 --bulk-density 1600 --units us
+    agg volume scan.ply --polygon -1.2,-1.2 1.2,-1.2 1.2,1.2 -1.2,1.2      # ground plane, inside the area
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--base", choices=("plane", "lowest", "polygon"), default="plane",
                         help="base surface: plane (the ground around the pile, RANSAC; default), lowest (a plane "
                              "through the lowest points of the cloud's edge), polygon (through the points on --polygon)")
-    parser.add_argument("--polygon", nargs="+", metavar="X,Y", help="with --base polygon: its vertices (m, cloud frame)")
+    parser.add_argument("--polygon", nargs="+", metavar="X,Y",
+                        help="the surveyed area's vertices (m, cloud frame): the volume counted inside it; with "
+                             "--base polygon also the base's edge (required there)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell edge in m (default 0.01)")
     parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
                         help="a cell's height: the mean of its points (default), their median, or the highest")
@@ -72,9 +75,9 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as error:
             raise UsageError(str(error)) from None
     polygon = None
-    if args.base == "polygon":
-        if not args.polygon:
-            raise UsageError("--base polygon needs --polygon X,Y X,Y X,Y ...")
+    if args.base == "polygon" and not args.polygon:
+        raise UsageError("--base polygon needs --polygon X,Y X,Y X,Y ...")
+    if args.polygon:
         try:
             polygon = [tuple(float(v) for v in vertex.split(",")) for vertex in args.polygon]
         except ValueError:
