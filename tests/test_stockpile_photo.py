@@ -21,7 +21,13 @@ from agg_segment2d.core.stockpile_photo import (
     analyse_photo,
     find_ball,
 )
-from agg_segment2d.models.unet import UNetConfig, UNetSegmenter, decode_instances, instance_targets
+from agg_segment2d.models.unet import (
+    UNetConfig,
+    UNetSegmenter,
+    convex_fill_rocks,
+    decode_instances,
+    instance_targets,
+)
 
 BALL_PX = 40          # ball diameter in the synthetic photo
 
@@ -229,6 +235,48 @@ def test_grow_px_grows_rocks_into_the_background_but_not_into_each_other_or_the_
     # a disc of radius r grown by 2 px: radius r + 2 (within a pixel of rasterisation)
     radius_before = np.sqrt((as_decoded.labels == lone).sum() / np.pi)
     assert np.sqrt((grown.labels == lone).sum() / np.pi) == pytest.approx(radius_before + 2, abs=0.6)
+
+
+def test_convex_fill_fills_a_rocks_notches_with_background_only():
+    """A rock with a notch cut into it (the ragged edge a network gives) is filled out to its
+    hull where the notch is background; the neighbour lying in the other notch and the ball
+    keep every pixel; a convex rock is all but left as it is."""
+    labels = np.zeros((100, 200), np.int32)
+    cv2.circle(labels, (50, 50), 30, 1, -1)
+    labels[40:60, 60:81] = 0                       # a notch of background at the rock's right
+    cv2.rectangle(labels, (20, 40), (35, 60), 2, -1)   # a neighbour sitting in its left side
+    cv2.circle(labels, (150, 50), 20, 3, -1)       # a convex rock
+    labels[90:95, 10:15] = 4                       # the ball (not a rock): never filled
+    rock = np.array([True, True, True, False])
+    filled = convex_fill_rocks(labels, rock)
+    assert (filled[40:60, 60:81] == 1).sum() > 0.8 * 20 * 21       # the notch is the rock's again
+    assert np.array_equal(filled == 2, labels == 2)                 # the neighbour is untouched
+    assert np.array_equal(filled == 4, labels == 4)
+    # a raster disc is convex but for its staircase: the hull's edges take in the pixels they
+    # touch along it (a quarter of a pixel around the outline, 2.5% of this disc)
+    assert ((filled == 3) & (labels != 3)).sum() < 0.04 * (labels == 3).sum()
+    assert not ((filled != labels) & (labels > 0)).any()            # only background changed
+
+
+def test_boundary_weight_splits_touching_rocks_along_the_boundary_the_network_sees():
+    """Two touching discs whose distance (centre seeds) puts the watershed's split in the
+    middle, where the network's boundary lies off it: weighting the boundary moves the split
+    onto it, and the rocks come out as the truth."""
+    truth = np.zeros((80, 160), np.int32)
+    cv2.circle(truth, (55, 40), 30, 1, -1)
+    cv2.circle(truth, (105, 40), 20, 2, -1)        # the smaller rock overlaps the larger one's edge
+    outputs = _perfect_outputs(truth.astype(np.int64))
+    # a distance that has lost the rocks' sizes: two equal cones, so its valley is the middle
+    yy, xx = np.mgrid[:80, :160]
+    cones = np.maximum(1 - np.hypot(yy - 40, xx - 55) / 40, 1 - np.hypot(yy - 40, xx - 105) / 40)
+    outputs[4] = np.log(np.clip(cones, 1e-3, 0.999) / (1 - np.clip(cones, 1e-3, 0.999)))
+
+    def small_rock_iou(config):
+        decoded = decode_instances(outputs, config)
+        label = decoded.labels[40, 105]
+        return ((decoded.labels == label) & (truth == 2)).sum() / ((decoded.labels == label) | (truth == 2)).sum()
+
+    assert small_rock_iou(UNetConfig(seed_h=0.3, boundary_weight=2.0)) > small_rock_iou(UNetConfig(seed_h=0.3)) + 0.05
 
 
 def _oracle_segmenter(truth: np.ndarray, config: UNetConfig):

@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "are dropped (default 0.8, or the weights' own setting)")
     parser.add_argument("--grow-px", type=int, help="unet: rocks grown by this many photo pixels into the "
                         "background after decoding (default: the weights' setting; 0: as decoded)")
+    parser.add_argument("--convex-fill", action=argparse.BooleanOptionalAction, default=None,
+                        help="unet: rocks filled out to their convex hulls over the background (default: the "
+                             "weights' setting)")
+    parser.add_argument("--boundary-weight", type=float, help="unet: the split between touching rocks follows "
+                        "the distance minus this much of the boundary probability (default: the weights' setting)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--shrink-side-px", type=int, help="unet: photos with a longer short side are shrunk to it "
@@ -73,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     segmenter = make_segmenter(args.model, args.weights, score_threshold=args.score_threshold,
                                min_side_px=args.min_side_px, shrink_side_px=args.shrink_side_px,
                                min_score=args.min_score, seed_h=args.seed_h, grow_px=args.grow_px,
+                               convex_fill=args.convex_fill, boundary_weight=args.boundary_weight,
                                flip_average=args.flip_average,
                                runtime=args.runtime)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:

@@ -59,6 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grow-px", type=int,
                         help="unet: rocks grown by this many photo pixels into the background after decoding, "
                              "saved with the weights like --seed-h (default: 0, or the --init weights' own)")
+    parser.add_argument("--convex-fill", action=argparse.BooleanOptionalAction, default=None,
+                        help="unet: rocks filled out to their convex hulls over the background after decoding, saved "
+                             "with the weights (default: off, or the --init weights' own)")
+    parser.add_argument("--boundary-weight", type=float,
+                        help="unet: the split between touching rocks follows the distance minus this much of the "
+                             "boundary probability, saved with the weights (default: 0, or the --init weights' own)")
     parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
                         help="random rescale of each photo before cropping (default 0.75 1.35)")
     parser.add_argument("--widen", type=int, nargs="+", metavar="WIDTH",
@@ -91,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--min-score {args.min_score}: a unet setting, a probability from 0 to 1")
     if args.grow_px is not None and (args.architecture != "unet" or not 0 <= args.grow_px <= 20):
         raise UsageError(f"--grow-px {args.grow_px}: a unet setting, 0 to 20 photo pixels")
+    if args.convex_fill is not None and args.architecture != "unet":
+        raise UsageError("--convex-fill: a unet setting")
+    if args.boundary_weight is not None and (args.architecture != "unet" or not 0 <= args.boundary_weight <= 10):
+        raise UsageError(f"--boundary-weight {args.boundary_weight}: a unet setting, 0 to 10")
     if args.epochs is not None and (args.epochs < 0 or (args.epochs == 0 and args.init is None)):
         raise UsageError(f"--epochs {args.epochs}: a positive count, or 0 with --init (a re-save with new decoding)")
     if args.widen and (args.architecture != "unet" or args.init is None):
@@ -111,7 +121,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         model = UNetConfig()
     decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
-                                              ("min_score", args.min_score), ("grow_px", args.grow_px))
+                                              ("min_score", args.min_score), ("grow_px", args.grow_px),
+                                              ("convex_fill", args.convex_fill),
+                                              ("boundary_weight", args.boundary_weight))
                 if value is not None}
     metadata = train(sources, args.out, config, model, init=args.init, decoding=decoding,
                      widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)

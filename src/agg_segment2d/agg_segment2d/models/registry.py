@@ -46,6 +46,8 @@ class UNetOptions:
     min_score: float | None = None       # rocks with a lower mean foreground probability are dropped
     seed_h: float | None = None          # the decoding's seed prominence
     grow_px: int | None = None         # rocks grown by this many photo pixels after decoding (0: not)
+    convex_fill: bool | None = None      # rocks filled out to their convex hulls over the background
+    boundary_weight: float | None = None  # the split between touching rocks also follows the boundary
     flip_average: bool = False           # average with the mirrored photo's outputs (a second pass)
     runtime: str = "auto"                # auto: ONNX Runtime on a CPU when installed, else torch
 
@@ -58,6 +60,8 @@ class UNetOptions:
             raise ValueError(f"min_score {self.min_score}: a probability, from 0 to 1")
         if self.grow_px is not None and not 0 <= self.grow_px <= 20:
             raise ValueError(f"grow_px {self.grow_px}: 0 (as decoded) to 20 photo pixels")
+        if self.boundary_weight is not None and not 0.0 <= self.boundary_weight <= 10.0:
+            raise ValueError(f"boundary_weight {self.boundary_weight}: 0 (the distance alone) to 10")
         if self.seed_h is not None and not self.seed_h > 0:
             raise ValueError(f"seed_h {self.seed_h}: must be positive")
         if self.runtime not in RUNTIMES:
@@ -89,7 +93,7 @@ def _build_unet(path: Path, options: UNetOptions) -> InstanceSegmenter:
         segmenter = UNetSegmenter(path, flip_average=options.flip_average, runtime=options.runtime)
     except ValueError as error:
         raise UsageError(f"model unet: {error}") from error
-    decoding = ("min_side_px", "shrink_side_px", "min_score", "seed_h", "grow_px")
+    decoding = ("min_side_px", "shrink_side_px", "min_score", "seed_h", "grow_px", "convex_fill", "boundary_weight")
     overrides = {name: getattr(options, name) for name in decoding if getattr(options, name) is not None}
     segmenter.config = replace(segmenter.config, **overrides)
     return segmenter

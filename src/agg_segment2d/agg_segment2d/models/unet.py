@@ -27,8 +27,8 @@ from torch import nn
 from agg_segment2d.core.instances import Instances
 from agg_segment2d.models.registry import RUNTIMES
 
-__all__ = ["OnnxRuntimeNetwork", "UNetConfig", "UNetSegmenter", "build_unet", "decode_instances",
-           "h_maxima_by_component", "instance_targets", "load_unet", "save_unet", "widen_unet"]
+__all__ = ["OnnxRuntimeNetwork", "UNetConfig", "UNetSegmenter", "build_unet", "convex_fill_rocks",
+           "decode_instances", "h_maxima_by_component", "instance_targets", "load_unet", "save_unet", "widen_unet"]
 
 CLASSES = ("background", "rock", "calibration_ball")
 OUTPUTS = len(CLASSES) + 2          # class logits, boundary logit, distance logit
@@ -65,6 +65,35 @@ class UNetConfig:
     # two outside the edge the network finds (its masks were a median 7% smaller); 0: as decoded
     # (saved with the weights, chosen on each training's validation split)
     grow_px: int = 0
+    # each rock filled out to its convex hull over the background around it (never over another
+    # rock or the ball), before growing: rocks are convex where the network's edge is ragged, and
+    # people outline them with a few straight strokes (saved with the weights)
+    convex_fill: bool = False
+    # the watershed between touching rocks runs over the distance minus this much of the
+    # boundary probability: the split follows the boundary the network sees, not only the
+    # distance's valley (0: the distance alone; saved with the weights)
+    boundary_weight: float = 0.0
+
+
+def convex_fill_rocks(labels: np.ndarray, rock: np.ndarray) -> np.ndarray:
+    """Every rock label (1..n, `rock[label - 1]` true) filled out to its convex hull where the
+    hull covers background (0), never another instance; the rocks' own boxes only (OpenCV's
+    hull of the outline)."""
+    filled = labels.copy()
+    height, width = labels.shape
+    for index, box in enumerate(scipy.ndimage.find_objects(labels), start=1):
+        if box is None or not rock[index - 1]:
+            continue
+        # one pixel of margin: a hull's raster may reach past the outline's box by one
+        rows = slice(max(box[0].start - 1, 0), min(box[0].stop + 1, height))
+        cols = slice(max(box[1].start - 1, 0), min(box[1].stop + 1, width))
+        own = (labels[rows, cols] == index).astype(np.uint8)
+        contours, _ = cv2.findContours(own, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        hull = np.zeros_like(own)
+        cv2.fillPoly(hull, [cv2.convexHull(np.concatenate(contours))], 1)
+        window = filled[rows, cols]
+        window[(hull > 0) & (labels[rows, cols] == 0) & (window == 0)] = index
+    return filled
 
 
 def _block(inputs: int, outputs: int, convolutions: int = 2) -> nn.Sequential:
@@ -239,7 +268,8 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
     watershed over the distance inside the foreground; class by the larger mean
     probability, score = mean foreground probability; instances under `min_area_px` pixels and
-    rocks under `min_score` are dropped; the rocks left are grown by `grow_px`."""
+    rocks under `min_score` are dropped; the rocks left are filled out to their convex hulls
+    (`convex_fill`) and grown by `grow_px`."""
     logits = outputs[: len(CLASSES)]
     probabilities = np.exp(logits - logits.max(axis=0))
     probabilities /= probabilities.sum(axis=0)
@@ -253,7 +283,9 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     # float32, not 8 bits: quantising makes plateaus that merge neighbouring seeds
     peaks = h_maxima_by_component(np.where(inside, distance, 0).astype(np.float32), config.seed_h) & inside
     seeds, _ = scipy.ndimage.label(peaks)
-    labels = skimage.segmentation.watershed(-distance, seeds, mask=foreground)
+    elevation = -distance + np.float32(config.boundary_weight) * boundary.astype(np.float32) \
+        if config.boundary_weight else -distance
+    labels = skimage.segmentation.watershed(elevation, seeds, mask=foreground)
     ids = np.unique(labels[labels > 0])
     if not len(ids):
         return Instances(np.zeros(labels.shape, np.int32), np.zeros(0), np.zeros(0, np.int64))
@@ -267,6 +299,8 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     lookup = np.zeros(int(labels.max()) + 1, np.int32)
     lookup[ids[keep]] = np.arange(1, int(keep.sum()) + 1)
     labels, classes = lookup[labels], classes[keep]
+    if config.convex_fill:
+        labels = convex_fill_rocks(labels, classes == 1)
     if config.grow_px > 0:
         # a dilation by a disc, taken only where there is background: OpenCV's, because
         # skimage's expand_labels (a distance transform) took 0.13 s on a 1024 x 768 photo

@@ -61,6 +61,8 @@ class Stockpile2DParameters:
     shrink_side_px: int | None = None
     min_score: float | None = None
     grow_px: int | None = None
+    convex_fill: bool | None = None
+    boundary_weight: float | None = None
     flip_average: bool = False
     runtime: str = "auto"
     ball_diameter_m: float = BALL_DIAMETER_M
@@ -94,6 +96,12 @@ _DESCRIPTIONS = {
                  "setting: 0.7 for the committed default, 0.8 for unet_synthetic, 0.65 for unet_synthetic_belt)",
     "grow_px": "unet: rocks are grown by this many photo pixels into the background after decoding (unset: the "
                "weights' setting: 1 for the committed default, 0 for the synthetic-only ones; 0: as decoded)",
+    "convex_fill": "unet: rocks are filled out to their convex hulls over the background around them after "
+                   "decoding (unset: the weights' setting: on for the committed default, off for the synthetic-only "
+                   "ones)",
+    "boundary_weight": "unet: the split between touching rocks follows the distance minus this much of the "
+                       "boundary probability (unset: the weights' setting: 1 for the committed default, 0 for the "
+                       "synthetic-only ones)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
     "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "
@@ -122,7 +130,8 @@ class Stockpile2DNode(GuardedNode):
         self.parameters = p
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
                                         min_side_px=p.min_side_px, shrink_side_px=p.shrink_side_px,
-                                        min_score=p.min_score, grow_px=p.grow_px, flip_average=p.flip_average,
+                                        min_score=p.min_score, grow_px=p.grow_px, convex_fill=p.convex_fill,
+                                        boundary_weight=p.boundary_weight, flip_average=p.flip_average,
                                         runtime=p.runtime)
         try:
             self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
