@@ -425,6 +425,26 @@ def test_unet_training_is_seeded_resumes_and_segments(tiny_dataset, tmp_path):
     assert instances.labels.shape == (237, 301) and instances.labels.max() == instances.count
 
 
+def test_the_dice_weight_adds_the_masks_soft_dice_loss_to_the_training_loss():
+    """`--dice-weight W`: the same network on the same batch costs W x (1 - soft Dice of its
+    rock-or-ball probability against the truth) more; the Dice term lies in (0, 1)."""
+    import torch
+    from agg_segment2d.models.training import TrainConfig, _UNetTask
+
+    labels = np.zeros((2, 64, 64), np.int64)
+    labels[0, 10:30, 10:30], labels[1, 30:60, 5:40] = 1, 2
+    images = torch.from_numpy(np.random.default_rng(0).random((2, 3, 64, 64), np.float32))
+    losses = []
+    for weight in (0.0, 1.0, 2.0):
+        task = _UNetTask(TrainConfig(dice_weight=weight, seed=3), UNetConfig(widths=(8, 16, 24)))
+        batch = task.collate([(image, label) for image, label in zip(images, labels)])
+        with torch.no_grad():
+            losses.append(float(task.loss(*batch, "cpu")))
+    dice_term = losses[1] - losses[0]
+    assert 0 < dice_term < 1
+    assert losses[2] - losses[0] == pytest.approx(2 * dice_term, rel=1e-4)
+
+
 def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
     """The default runtime on a CPU is ONNX Runtime (faster); it must give torch's outputs, at
     any photo size (the export's height and width are dynamic), and the same instances; a

@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--crop", type=int, help="training crop size (px); default: unet 256, maskrcnn 512")
     parser.add_argument("--crops-per-image", type=int, help="samples per image per epoch; default: unet 4, maskrcnn 1")
     parser.add_argument("--warmup", type=int, default=300, help="linear learning-rate warm-up (steps)")
+    parser.add_argument("--dice-weight", type=float, default=0.0,
+                        help="unet: a soft Dice loss on the rock-or-ball probability added with this weight "
+                             "(default 0: cross-entropy alone)")
     parser.add_argument("--init", type=Path,
                         help="go on from these saved weights of --architecture (their model settings; "
                              "fresh optimiser and schedule)")
@@ -101,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--convex-fill: a unet setting")
     if args.boundary_weight is not None and (args.architecture != "unet" or not 0 <= args.boundary_weight <= 10):
         raise UsageError(f"--boundary-weight {args.boundary_weight}: a unet setting, 0 to 10")
+    if args.dice_weight and (args.architecture != "unet" or args.dice_weight < 0):
+        raise UsageError(f"--dice-weight {args.dice_weight}: a unet setting, 0 or more")
     if args.epochs is not None and (args.epochs < 0 or (args.epochs == 0 and args.init is None)):
         raise UsageError(f"--epochs {args.epochs}: a positive count, or 0 with --init (a re-save with new decoding)")
     if args.widen and (args.architecture != "unet" or args.init is None):
@@ -115,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
                          batch_size=pick(args.batch_size, batch), learning_rate=pick(args.learning_rate, rate),
                          crop_px=pick(args.crop, crop), crops_per_image=pick(args.crops_per_image, crops),
                          scale_range=(low, high), warmup_steps=args.warmup, seed=args.seed, limit_images=args.limit,
-                         real_share=args.real_share, inference_scale=args.inference_scale)
+                         real_share=args.real_share, inference_scale=args.inference_scale,
+                         dice_weight=args.dice_weight)
     if args.architecture == "maskrcnn":
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:

@@ -43,6 +43,10 @@ class TrainConfig:
     # and shrink_side_px, `unet.working_size`), then by the random factor: a 250 px belt photo
     # is enlarged to 720 px at inference, so its rocks are learnt at that size
     inference_scale: bool = False
+    # unet: a soft Dice loss on each crop's rock-or-ball probability added with this weight (0:
+    # none): cross-entropy weighs every pixel alike, Dice the overlap of the masks, which is what
+    # the seed's precision (the matched rocks' IoU) measures
+    dice_weight: float = 0.0
 
 
 class StockpileCrops(torch.utils.data.Dataset):
@@ -177,6 +181,8 @@ class _UNetTask:
                  widen_to: tuple[int, ...] | None = None):
         from agg_segment2d.models.unet import UNetConfig, build_unet, load_unet, widen_unet
 
+        self.dice_weight = config.dice_weight
+
         self.model, self.model_config, self.init_metadata = _start_model(
             init, load_unet, build_unet, model_config or UNetConfig(), config.seed)
         if widen_to:
@@ -203,7 +209,13 @@ class _UNetTask:
         inside = (classes > 0).float()
         distance_loss = (functional.binary_cross_entropy_with_logits(outputs[:, len(CLASSES) + 1], distance,
                                                                      reduction="none") * inside).sum() / inside.sum().clamp(min=1)
-        return class_loss + boundary_loss + distance_loss
+        loss = class_loss + boundary_loss + distance_loss
+        if self.dice_weight:
+            foreground = 1.0 - torch.softmax(outputs[:, : len(CLASSES)], dim=1)[:, 0]
+            overlap = (foreground * inside).sum(dim=(1, 2))
+            dice = (2 * overlap + 1) / (foreground.sum(dim=(1, 2)) + inside.sum(dim=(1, 2)) + 1)
+            loss = loss + self.dice_weight * (1 - dice).mean()
+        return loss
 
     def save(self, out, metadata):
         from agg_segment2d.models.unet import save_unet

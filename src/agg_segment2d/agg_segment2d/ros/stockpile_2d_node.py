@@ -93,9 +93,9 @@ _DESCRIPTIONS = {
     "shrink_side_px": "unet: images with a longer short side are shrunk to it for the network and labelled at "
                       "their own size (unset: the weights' setting, 1024 for the committed ones; 0: never)",
     "min_score": "unet: rocks with a lower score (mean foreground probability) are dropped (unset: the weights' "
-                 "setting: 0.7 for the committed default, 0.8 for unet_synthetic, 0.65 for unet_synthetic_belt)",
+                 "setting: 0.75 for the committed default, 0.8 for unet_synthetic, 0.65 for unet_synthetic_belt)",
     "grow_px": "unet: rocks are grown by this many photo pixels into the background after decoding (unset: the "
-               "weights' setting: 1 for the committed default, 0 for the synthetic-only ones; 0: as decoded)",
+               "weights' setting: 0 for the committed ones; 0: as decoded)",
     "convex_fill": "unet: rocks are filled out to their convex hulls over the background around them after "
                    "decoding (unset: the weights' setting: on for the committed default, off for the synthetic-only "
                    "ones)",
