@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+from agg_core.errors import ExitCode
 
 CONE_M3 = np.pi * 1.0**2 * 0.5 / 3          # radius 1 m, height 0.5 m
 
@@ -63,3 +64,8 @@ def test_pile_volume_measures_each_cloud_and_answers_the_ones_it_cannot(harness,
     assert f"bulk volume {cubic_yards:.4g} yd^3 above the plane base" in output, output
     assert "US tons at a bulk density of 1590 kg/m^3" in output
     assert "Stockpile volume" in (tmp_path / "report" / "index.html").read_text()
+    # a specification needs measured rocks: asked of a bag with volumes only, it is refused with
+    # the reason, not silently left out of the report
+    code, output = harness.run_agg("report", str(recorded.path), "--out", str(tmp_path / "spec"), "--spec", "FP14-3")
+    assert code == ExitCode.USAGE and "--spec needs measured rocks" in output, output
+    assert not (tmp_path / "spec" / "index.html").exists()
