@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", type=Path, help="the simulated bag (ground_truth.json, stored surfaces)")
     parser.add_argument("--dataset", type=Path, help="or an `agg sim piles` dataset (or a folder of them): each "
                         "scene's LiDAR scan against its stored surface")
-    parser.add_argument("--cell-height", choices=("mean", "median", "max", "top"), default="mean",
+    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
                         help="a cell's height from its points, as agg volume's (default mean)")
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
@@ -56,9 +56,12 @@ def _run_dataset(args: argparse.Namespace) -> int:
                          "`agg sim piles`)")
     errors = []
     for folder in folders:
-        rig = json.loads((folder / "dataset.json").read_text()).get("lidar_rig", {}) \
-            if (folder / "dataset.json").is_file() else {}
-        scanned_half = rig.get("roi_m", 2.0) * rig.get("coverage", 1.2) / 2
+        manifest = folder / "dataset.json"
+        rig = json.loads(manifest.read_text()).get("lidar_rig") if manifest.is_file() else None
+        if args.base != "polygon" and not (rig and "roi_m" in rig and "coverage" in rig):
+            raise UsageError(f"{manifest}: no lidar_rig with roi_m and coverage (the square the rig scans, written "
+                             "by `agg sim piles`): make the dataset again, or use --base polygon")
+        scanned_half = rig["roi_m"] * rig["coverage"] / 2 if rig else None
         for scene in sorted(folder.glob("scene_*.npz"))[: args.limit]:
             truth = json.loads(scene.with_suffix(".json").read_text())
             try:
