@@ -27,6 +27,8 @@ from agg_segment2d.models.unet import (
     convex_fill_rocks,
     decode_instances,
     instance_targets,
+    merge_unseparated,
+    smooth_outlines,
 )
 
 BALL_PX = 40          # ball diameter in the synthetic photo
@@ -279,6 +281,63 @@ def test_boundary_weight_splits_touching_rocks_along_the_boundary_the_network_se
     assert small_rock_iou(UNetConfig(seed_h=0.3, boundary_weight=2.0)) > small_rock_iou(UNetConfig(seed_h=0.3)) + 0.05
 
 
+def test_merge_joins_the_pieces_of_a_rock_the_network_saw_no_edge_between():
+    """A rock cut in two by the watershed (a second peak of its distance) comes back whole when
+    the network's boundary along the cut is low; two rocks with the boundary seen between them,
+    and a rock touching no one, stay as they are; the labels come out numbered 1..m."""
+    labels = np.zeros((60, 200), np.int32)
+    labels[10:50, 10:40], labels[10:50, 40:70] = 1, 2         # one rock, cut down the middle
+    labels[10:50, 100:130], labels[10:50, 130:160] = 3, 4     # two rocks side by side
+    labels[10:50, 180:195] = 5                                # a rock on its own
+    boundary = np.full(labels.shape, 0.05, np.float32)
+    boundary[:, 128:132] = 0.9                                # the edge the network sees
+    merged = merge_unseparated(labels, boundary, 0.15)
+    assert set(np.unique(merged)) == {0, 1, 2, 3, 4}
+    assert len(np.unique(merged[10:50, 10:70])) == 1 and merged[20, 20] > 0    # whole again
+    assert merged[20, 110] != merged[20, 150]                 # the seen edge keeps two rocks
+    assert np.array_equal(merged > 0, labels > 0)             # no pixel changes side
+    assert np.array_equal(merge_unseparated(labels, boundary, 0.0), labels)    # 0: never merged
+    # a weak cut only where the threshold is above its mean boundary
+    boundary[:, 38:42] = 0.3
+    assert merge_unseparated(labels, boundary, 0.15)[20, 20] != merge_unseparated(labels, boundary, 0.15)[20, 60]
+    assert merge_unseparated(labels, boundary, 0.4)[20, 20] == merge_unseparated(labels, boundary, 0.4)[20, 60]
+
+
+def test_smoothing_takes_a_spur_and_a_notch_off_a_rocks_outline():
+    """A disc with a one-pixel spur and a one-pixel notch: smoothed by a pixel, the spur and the
+    notch go, the disc keeps its area within a few percent, and two touching rocks keep their
+    shared edge where it was."""
+    labels = np.zeros((80, 160), np.int32)
+    cv2.circle(labels, (40, 40), 25, 1, -1)
+    labels[40, 65:72] = 1                                     # a pixel-wide spur to the right
+    labels[10:40, 40] = 0                                     # a pixel-wide notch from the top
+    labels[10:70, 100:130], labels[10:70, 130:150] = 2, 3     # two rocks sharing an edge
+    smoothed = smooth_outlines(labels, 1.0)
+    assert (smoothed[40, 67:72] == 0).all()                   # the spur is gone
+    assert (smoothed[20:36, 40] == 1).all()                   # the notch is filled
+    assert (smoothed == 1).sum() == pytest.approx(np.pi * 25 ** 2, rel=0.04)
+    assert (smoothed[20:60, 102:128] == 2).all() and (smoothed[20:60, 131:148] == 3).all()
+    assert (smoothed[20:60, 129] == 2).all() and (smoothed[20:60, 130] == 3).all()
+
+
+def test_decoding_merges_and_smooths_only_when_asked():
+    """The committed decoding of a network's outputs is unchanged with both settings off
+    (their default), and a rock the watershed split in two comes back whole with the merge on."""
+    truth = np.zeros((80, 160), np.int32)
+    cv2.ellipse(truth, (80, 40), (60, 22), 0, 0, 360, 1, -1)  # one long rock
+    outputs = _perfect_outputs(truth.astype(np.int64))
+    # a distance with two peaks along the rock (as a network gives a long one), no edge between
+    yy, xx = np.mgrid[:80, :160]
+    cones = np.maximum(1 - np.hypot(yy - 40, xx - 50) / 30, 1 - np.hypot(yy - 40, xx - 110) / 30)
+    outputs[4] = np.log(np.clip(cones, 1e-3, 0.999) / (1 - np.clip(cones, 1e-3, 0.999)))
+    config = UNetConfig(seed_h=0.3)
+    assert decode_instances(outputs, config).count == 2
+    assert decode_instances(outputs, replace(config, merge_below_boundary=0.15)).count == 1
+    plain = decode_instances(outputs, config)
+    assert np.array_equal(decode_instances(outputs, replace(config, merge_below_boundary=0.0, smooth_px=0.0)).labels,
+                          plain.labels)
+
+
 def _oracle_segmenter(truth: np.ndarray, config: UNetConfig):
     """A U-Net segmenter whose network is an oracle: it answers the truth resized to whatever
     working size the photo is shown at; also the list of the (padded) sizes it was shown."""
@@ -494,6 +553,16 @@ def test_onnxruntime_runs_the_same_network_as_torch(tmp_path):
     assert make_segmenter("unet", "unet_synthetic").working_size(480, 640) == (720, 960)
     with pytest.raises(UsageError, match="min_score 1.5"):
         make_segmenter("unet", tmp_path / "w.pt", min_score=1.5)
+    # the merge and smoothing: set, refused out of range, the committed default's own
+    tuned = make_segmenter("unet", tmp_path / "w.pt", merge_below_boundary=0.2, smooth_px=1.5).config
+    assert (tuned.merge_below_boundary, tuned.smooth_px) == (0.2, 1.5)
+    with pytest.raises(UsageError, match="merge_below_boundary 1.0"):
+        make_segmenter("unet", tmp_path / "w.pt", merge_below_boundary=1.0)
+    with pytest.raises(UsageError, match="smooth_px -1"):
+        make_segmenter("unet", tmp_path / "w.pt", smooth_px=-1)
+    with pytest.raises(UsageError, match="smooth_px applies to the unet model only"):
+        make_segmenter("watershed", smooth_px=1.0)
+    assert (committed.config.merge_below_boundary, committed.config.smooth_px) == (0.15, 1.0)
     with pytest.raises(ValueError, match="onnxruntime: needs"):
         UNetSegmenter(tmp_path / "w.pt", device="cuda", runtime="onnxruntime")
 

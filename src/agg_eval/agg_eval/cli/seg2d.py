@@ -45,6 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "weights' setting)")
     parser.add_argument("--boundary-weight", type=float, help="unet: the split between touching rocks follows "
                         "the distance minus this much of the boundary probability (default: the weights' setting)")
+    parser.add_argument("--merge-below-boundary", type=float, help="unet: touching rocks whose shared border has a "
+                        "lower mean boundary probability are one rock (0: never; default: the weights' setting)")
+    parser.add_argument("--smooth-px", type=float, help="unet: rock outlines smoothed by a Gaussian of this sigma in "
+                        "photo pixels before the convex fill (0: as decoded; default: the weights' setting)")
     parser.add_argument("--min-side-px", type=int, help="unet: photos with a shorter side are enlarged to it for the "
                         "network (0: never; default: the weights' setting, 720 for the committed ones)")
     parser.add_argument("--shrink-side-px", type=int, help="unet: photos with a longer short side are shrunk to it "
@@ -79,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
                                min_side_px=args.min_side_px, shrink_side_px=args.shrink_side_px,
                                min_score=args.min_score, seed_h=args.seed_h, grow_px=args.grow_px,
                                convex_fill=args.convex_fill, boundary_weight=args.boundary_weight,
+                               merge_below_boundary=args.merge_below_boundary, smooth_px=args.smooth_px,
                                flip_average=args.flip_average,
                                runtime=args.runtime)
     with tqdm(desc="images", unit="image", disable=args.quiet, file=sys.stderr) as bar:

@@ -68,6 +68,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--boundary-weight", type=float,
                         help="unet: the split between touching rocks follows the distance minus this much of the "
                              "boundary probability, saved with the weights (default: 0, or the --init weights' own)")
+    parser.add_argument("--merge-below-boundary", type=float,
+                        help="unet: touching rocks whose shared border has a lower mean boundary probability are "
+                             "one rock, saved with the weights (default: 0, never, or the --init weights' own)")
+    parser.add_argument("--smooth-px", type=float,
+                        help="unet: rock outlines smoothed by a Gaussian of this sigma (photo pixels) before the "
+                             "convex fill, saved with the weights (default: 0, or the --init weights' own)")
     parser.add_argument("--scale-range", type=float, nargs=2, metavar=("LOW", "HIGH"), default=(0.75, 1.35),
                         help="random rescale of each photo before cropping (default 0.75 1.35)")
     parser.add_argument("--widen", type=int, nargs="+", metavar="WIDTH",
@@ -104,6 +110,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--convex-fill: a unet setting")
     if args.boundary_weight is not None and (args.architecture != "unet" or not 0 <= args.boundary_weight <= 10):
         raise UsageError(f"--boundary-weight {args.boundary_weight}: a unet setting, 0 to 10")
+    if args.merge_below_boundary is not None and (args.architecture != "unet"
+                                                  or not 0 <= args.merge_below_boundary < 1):
+        raise UsageError(f"--merge-below-boundary {args.merge_below_boundary}: a unet setting, a probability from 0 "
+                         "(never) to below 1")
+    if args.smooth_px is not None and (args.architecture != "unet" or not 0 <= args.smooth_px <= 10):
+        raise UsageError(f"--smooth-px {args.smooth_px}: a unet setting, 0 to 10 photo pixels")
     if args.dice_weight and (args.architecture != "unet" or args.dice_weight < 0):
         raise UsageError(f"--dice-weight {args.dice_weight}: a unet setting, 0 or more")
     if args.epochs is not None and (args.epochs < 0 or (args.epochs == 0 and args.init is None)):
@@ -129,7 +141,9 @@ def run(args: argparse.Namespace) -> int:
     decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
                                               ("min_score", args.min_score), ("grow_px", args.grow_px),
                                               ("convex_fill", args.convex_fill),
-                                              ("boundary_weight", args.boundary_weight))
+                                              ("boundary_weight", args.boundary_weight),
+                                              ("merge_below_boundary", args.merge_below_boundary),
+                                              ("smooth_px", args.smooth_px))
                 if value is not None}
     metadata = train(sources, args.out, config, model, init=args.init, decoding=decoding,
                      widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)

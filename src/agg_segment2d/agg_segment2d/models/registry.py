@@ -48,6 +48,8 @@ class UNetOptions:
     grow_px: int | None = None         # rocks grown by this many photo pixels after decoding (0: not)
     convex_fill: bool | None = None      # rocks filled out to their convex hulls over the background
     boundary_weight: float | None = None  # the split between touching rocks also follows the boundary
+    merge_below_boundary: float | None = None  # touching rocks with a weaker boundary between are one (0: never)
+    smooth_px: float | None = None       # outlines smoothed by a Gaussian of this sigma (0: not)
     flip_average: bool = False           # average with the mirrored photo's outputs (a second pass)
     runtime: str = "auto"                # auto: ONNX Runtime on a CPU when installed, else torch
 
@@ -62,6 +64,10 @@ class UNetOptions:
             raise ValueError(f"grow_px {self.grow_px}: 0 (as decoded) to 20 photo pixels")
         if self.boundary_weight is not None and not 0.0 <= self.boundary_weight <= 10.0:
             raise ValueError(f"boundary_weight {self.boundary_weight}: 0 (the distance alone) to 10")
+        if self.merge_below_boundary is not None and not 0.0 <= self.merge_below_boundary < 1.0:
+            raise ValueError(f"merge_below_boundary {self.merge_below_boundary}: a probability, 0 (never) to below 1")
+        if self.smooth_px is not None and not 0.0 <= self.smooth_px <= 10.0:
+            raise ValueError(f"smooth_px {self.smooth_px}: 0 (as decoded) to 10 photo pixels")
         if self.seed_h is not None and not self.seed_h > 0:
             raise ValueError(f"seed_h {self.seed_h}: must be positive")
         if self.runtime not in RUNTIMES:
@@ -93,7 +99,8 @@ def _build_unet(path: Path, options: UNetOptions) -> InstanceSegmenter:
         segmenter = UNetSegmenter(path, flip_average=options.flip_average, runtime=options.runtime)
     except ValueError as error:
         raise UsageError(f"model unet: {error}") from error
-    decoding = ("min_side_px", "shrink_side_px", "min_score", "seed_h", "grow_px", "convex_fill", "boundary_weight")
+    decoding = ("min_side_px", "shrink_side_px", "min_score", "seed_h", "grow_px", "convex_fill", "boundary_weight",
+                "merge_below_boundary", "smooth_px")
     overrides = {name: getattr(options, name) for name in decoding if getattr(options, name) is not None}
     segmenter.config = replace(segmenter.config, **overrides)
     return segmenter

@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass, fields, replace
 import cv2
 import numpy as np
 import scipy.ndimage
+import scipy.sparse
+import scipy.sparse.csgraph
 import skimage.morphology
 import skimage.segmentation
 import torch
@@ -73,6 +75,67 @@ class UNetConfig:
     # boundary probability: the split follows the boundary the network sees, not only the
     # distance's valley (0: the distance alone; saved with the weights)
     boundary_weight: float = 0.0
+    # touching instances whose shared border has a mean boundary probability below this are one
+    # rock: the watershed cut it at a second peak of its distance where the network saw no edge
+    # (0: never merged; saved with the weights)
+    merge_below_boundary: float = 0.0
+    # each rock's outline smoothed, before the convex fill: its mask blurred by a Gaussian of this
+    # sigma (photo pixels) and cut at a half, so a ragged pixel-wide notch or spur goes (0: as
+    # decoded; saved with the weights)
+    smooth_px: float = 0.0
+
+
+def merge_unseparated(labels: np.ndarray, boundary: np.ndarray, below: float) -> np.ndarray:
+    """Labels (0 background, 1..n) with every pair of touching instances whose shared border
+    (4-neighbour pixel pairs, each counted at both pixels) has a mean `boundary` probability
+    under `below` joined into one, transitively; labels renumbered 1..m in order of first label.
+    By hand over numpy: skimage.graph.rag_boundary builds a networkx graph per photo (0.7 s on a
+    1024 x 768 one, more than the whole network pass)."""
+    count = int(labels.max()) + 1
+    if count < 3:
+        return labels
+    keys, values = [], []
+    for first, second, first_b, second_b in ((labels[:, :-1], labels[:, 1:], boundary[:, :-1], boundary[:, 1:]),
+                                             (labels[:-1], labels[1:], boundary[:-1], boundary[1:])):
+        touching = (first != second) & (first > 0) & (second > 0)
+        low = np.minimum(first[touching], second[touching]).astype(np.int64)
+        high = np.maximum(first[touching], second[touching]).astype(np.int64)
+        keys.append(low * count + high)
+        values.append((first_b[touching] + second_b[touching]) / 2)
+    keys, values = np.concatenate(keys), np.concatenate(values)
+    if not len(keys):
+        return labels
+    pairs, inverse = np.unique(keys, return_inverse=True)
+    mean = np.bincount(inverse, weights=values) / np.bincount(inverse)
+    weak = pairs[mean < below]
+    if not len(weak):
+        return labels
+    graph = scipy.sparse.coo_matrix((np.ones(len(weak)), (weak // count, weak % count)), shape=(count, count))
+    _, component = scipy.sparse.csgraph.connected_components(graph, directed=False)
+    # renumber the components of the instances (label 0's component may hold no one else)
+    _, renumbered = np.unique(component[1:], return_inverse=True)
+    lookup = np.concatenate([[0], renumbered + 1]).astype(np.int32)
+    return np.where(labels > 0, lookup[labels], 0).astype(labels.dtype)
+
+
+def smooth_outlines(labels: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Each instance's mask blurred by a Gaussian of `sigma_px` and cut at a half, in its own
+    box; where two blurred masks pass a half, the stronger takes the pixel."""
+    strongest = np.zeros(labels.shape, np.float32)
+    smoothed = np.zeros_like(labels)
+    margin = int(np.ceil(3 * sigma_px)) + 1
+    height, width = labels.shape
+    for index, box in enumerate(scipy.ndimage.find_objects(labels), start=1):
+        if box is None:
+            continue
+        rows = slice(max(box[0].start - margin, 0), min(box[0].stop + margin, height))
+        cols = slice(max(box[1].start - margin, 0), min(box[1].stop + margin, width))
+        blurred = cv2.GaussianBlur((labels[rows, cols] == index).astype(np.float32), (0, 0), sigma_px)
+        window_strength, window_labels = strongest[rows, cols], smoothed[rows, cols]
+        taken = (blurred > 0.5) & (blurred > window_strength)
+        window_strength[taken] = blurred[taken]
+        window_labels[taken] = index
+    return smoothed
 
 
 def convex_fill_rocks(labels: np.ndarray, rock: np.ndarray) -> np.ndarray:
@@ -266,10 +329,11 @@ def h_maxima_by_component(image: np.ndarray, h: float) -> np.ndarray:
 def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     """Instances from the network's (OUTPUTS, H, W) logits: seeds at the distance's maxima
     (h-maxima: prominent by `seed_h`, whatever the network's distance scale), grown by
-    watershed over the distance inside the foreground; class by the larger mean
-    probability, score = mean foreground probability; instances under `min_area_px` pixels and
-    rocks under `min_score` are dropped; the rocks left are filled out to their convex hulls
-    (`convex_fill`) and grown by `grow_px`."""
+    watershed over the distance inside the foreground; neighbours the network saw no edge
+    between joined (`merge_below_boundary`); class by the larger mean probability, score = mean
+    foreground probability; instances under `min_area_px` pixels and rocks under `min_score` are
+    dropped; the outlines left are smoothed (`smooth_px`), the rocks filled out to their convex
+    hulls (`convex_fill`) and grown by `grow_px`."""
     logits = outputs[: len(CLASSES)]
     probabilities = np.exp(logits - logits.max(axis=0))
     probabilities /= probabilities.sum(axis=0)
@@ -286,6 +350,8 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     elevation = -distance + np.float32(config.boundary_weight) * boundary.astype(np.float32) \
         if config.boundary_weight else -distance
     labels = skimage.segmentation.watershed(elevation, seeds, mask=foreground)
+    if config.merge_below_boundary > 0:
+        labels = merge_unseparated(labels, boundary, config.merge_below_boundary)
     ids = np.unique(labels[labels > 0])
     if not len(ids):
         return Instances(np.zeros(labels.shape, np.int32), np.zeros(0), np.zeros(0, np.int64))
@@ -299,6 +365,8 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
     lookup = np.zeros(int(labels.max()) + 1, np.int32)
     lookup[ids[keep]] = np.arange(1, int(keep.sum()) + 1)
     labels, classes = lookup[labels], classes[keep]
+    if config.smooth_px > 0:
+        labels = smooth_outlines(labels, config.smooth_px)
     if config.convex_fill:
         labels = convex_fill_rocks(labels, classes == 1)
     if config.grow_px > 0:

@@ -63,6 +63,8 @@ class Stockpile2DParameters:
     grow_px: int | None = None
     convex_fill: bool | None = None
     boundary_weight: float | None = None
+    merge_below_boundary: float | None = None
+    smooth_px: float | None = None
     flip_average: bool = False
     runtime: str = "auto"
     ball_diameter_m: float = BALL_DIAMETER_M
@@ -100,8 +102,13 @@ _DESCRIPTIONS = {
                    "decoding (unset: the weights' setting: on for the committed default, off for the synthetic-only "
                    "ones)",
     "boundary_weight": "unet: the split between touching rocks follows the distance minus this much of the "
-                       "boundary probability (unset: the weights' setting: 1 for the committed default, 0 for the "
+                       "boundary probability (unset: the weights' setting: 0.5 for the committed default, 0 for the "
                        "synthetic-only ones)",
+    "merge_below_boundary": "unet: touching rocks whose shared border has a lower mean boundary probability are "
+                            "one rock (unset: the weights' setting: 0.15 for the committed default, 0 (never) for "
+                            "the synthetic-only ones)",
+    "smooth_px": "unet: rock outlines are smoothed by a Gaussian of this sigma (photo pixels) before the convex "
+                 "fill (unset: the weights' setting: 1 for the committed default, 0 for the synthetic-only ones)",
     "flip_average": "unet: also segment the photo mirrored left to right and average the two passes (more "
                     "complete and precise, twice the network's time)",
     "runtime": "unet: how the network runs: auto (ONNX Runtime on a CPU when installed, else torch), torch or "
@@ -131,7 +138,9 @@ class Stockpile2DNode(GuardedNode):
         self.segmenter = make_segmenter(p.model, p.weights, score_threshold=p.score_threshold, tile_px=p.tile_px,
                                         min_side_px=p.min_side_px, shrink_side_px=p.shrink_side_px,
                                         min_score=p.min_score, grow_px=p.grow_px, convex_fill=p.convex_fill,
-                                        boundary_weight=p.boundary_weight, flip_average=p.flip_average,
+                                        boundary_weight=p.boundary_weight,
+                                        merge_below_boundary=p.merge_below_boundary, smooth_px=p.smooth_px,
+                                        flip_average=p.flip_average,
                                         runtime=p.runtime)
         try:
             self.config = PhotoConfig(ball_diameter_m=p.ball_diameter_m, fer_3d=p.fer_3d,
