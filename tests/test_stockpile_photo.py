@@ -336,6 +336,17 @@ def test_decoding_merges_and_smooths_only_when_asked():
     plain = decode_instances(outputs, config)
     assert np.array_equal(decode_instances(outputs, replace(config, merge_below_boundary=0.0, smooth_px=0.0)).labels,
                           plain.labels)
+    # a sliver rock a pixel wide is gone after smoothing, and so is its score: no empty instance
+    truth = np.zeros((80, 160), np.int32)
+    cv2.circle(truth, (40, 40), 20, 1, -1)
+    truth[10:70, 120:122] = 2                                 # two pixels wide, 60 long
+    outputs = _perfect_outputs(truth.astype(np.int64))
+    outputs[3][truth == 2] = -4.0                             # a network that sees no edge in it ...
+    outputs[4][truth == 2] = np.where(np.arange(10, 70) == 40, 2.0, 1.0).repeat(2).reshape(60, 2).ravel()  # ... a peak
+    sliver = decode_instances(outputs, UNetConfig(seed_h=0.05, min_area_px=12))
+    smoothed = decode_instances(outputs, UNetConfig(seed_h=0.05, min_area_px=12, smooth_px=1.5))
+    assert sliver.count == 2 and smoothed.count == 1 and len(smoothed.scores) == 1
+    assert all(mask.any() for mask in smoothed.masks())
 
 
 def _oracle_segmenter(truth: np.ndarray, config: UNetConfig):

@@ -112,7 +112,7 @@ def merge_unseparated(labels: np.ndarray, boundary: np.ndarray, below: float) ->
         return labels
     graph = scipy.sparse.coo_matrix((np.ones(len(weak)), (weak // count, weak % count)), shape=(count, count))
     _, component = scipy.sparse.csgraph.connected_components(graph, directed=False)
-    # renumber the components of the instances (label 0's component may hold no one else)
+    # label 0 has no edge, so it is a component of its own: renumber the instances' components
     _, renumbered = np.unique(component[1:], return_inverse=True)
     lookup = np.concatenate([[0], renumbered + 1]).astype(np.int32)
     return np.where(labels > 0, lookup[labels], 0).astype(labels.dtype)
@@ -376,7 +376,13 @@ def decode_instances(outputs: np.ndarray, config: UNetConfig) -> Instances:
         side = 2 * int(config.grow_px) + 1
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
         labels = np.where(labels > 0, labels, cv2.dilate(rock_labels, disc).astype(np.int32))
-    return Instances(labels.astype(np.int32), np.asarray(scores[keep], float), classes)
+    instances = Instances(labels.astype(np.int32), np.asarray(scores[keep], float), classes)
+    if config.smooth_px > 0:
+        # a sliver a pixel or two wide does not survive the blur: it goes with its score
+        left = np.bincount(instances.labels.ravel(), minlength=instances.count + 1)[1:] > 0
+        if not left.all():
+            instances = instances.select(left)
+    return instances
 
 
 def fuse_for_inference(model: UNet) -> UNet:
