@@ -158,6 +158,15 @@ def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(har
     assert "inside the scanned square" in output, output
     error = float(output.split("error ")[1].split("%")[0])
     assert abs(error) < 10, output
+    assert "not at rest" not in output, output
+    # a pile the simulator stopped while rocks still moved is named, and left out of the mean
+    # of the piles at rest
+    moving = {**document, "stats": {**document["stats"], "at_rest": False, "max_speed_m_s": 3.2}}
+    (piles / "scene_0000.json").write_text(json.dumps(moving))
+    code, output = harness.run_agg("eval", "volume", "--dataset", str(piles), "--base", "plane",
+                                   "--cell-height", "median")
+    assert code == 0 and "not at rest when the simulator stopped, fastest rock 3.20 m/s" in output, output
+    assert "1 of them not at rest when the simulator stopped; none at rest" in output, output
     del document["stored_truth"]
     (piles / "scene_0000.json").write_text(json.dumps(document))
     code, output = harness.run_agg("eval", "volume", "--dataset", str(piles))

@@ -54,7 +54,7 @@ def _run_dataset(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
-    errors = []
+    errors, settled = [], []
     for folder in folders:
         manifest = folder / "dataset.json"
         rig = json.loads(manifest.read_text()).get("lidar_rig") if manifest.is_file() else None
@@ -70,6 +70,10 @@ def _run_dataset(args: argparse.Namespace) -> int:
                 raise UsageError(f"{scene.with_suffix('.json')}: {error}") from None
             with np.load(scene) as data:
                 xyz = np.asarray(data["xyz"], np.float64)
+            # a pile the simulator stopped before it came to rest may hold rocks in the air: the
+            # true surface then counts the air under them (stats written by `agg sim piles`)
+            stats = truth.get("stats", {})
+            settled.append(stats.get("at_rest", True) is not False)
             if args.base == "polygon":
                 polygon = _square(truth.get("roi_m", 2.0) / 2 + args.margin)
             else:
@@ -85,9 +89,13 @@ def _run_dataset(args: argparse.Namespace) -> int:
                 continue
             true = true_volume_in_polygon(*surfaces.surface(), polygon, args.cell)
             errors.append(100.0 * (measured.volume_m3 / true - 1))
+            unsettled = "" if settled[-1] else (f" (not at rest when the simulator stopped, fastest rock "
+                                                f"{stats.get('max_speed_m_s', float('nan')):.2f} m/s: rocks "
+                                                "in the air count their column in the truth)")
             print(f"{folder.name}/{scene.stem}: {measured.points:,} points, volume {measured.volume_m3:.5f} m^3, "
-                  f"true {true:.5f} m^3: error {errors[-1]:+.2f}%")
+                  f"true {true:.5f} m^3: error {errors[-1]:+.2f}%{unsettled}")
     errors = np.array(errors)
+    settled = np.array(settled, bool)
     measured = errors[np.isfinite(errors)]
     if not len(measured):
         print(f"{len(errors)} piles: none measured")
@@ -97,6 +105,11 @@ def _run_dataset(args: argparse.Namespace) -> int:
     print(f"{len(errors)} piles, {len(measured)} measured ({args.cell * 1000:g} mm cells, {args.cell_height} height per "
           f"cell, {base}): mean error {measured.mean():+.2f}%, mean |error| {np.abs(measured).mean():.2f}%, "
           f"largest |error| {np.abs(measured).max():.2f}%")
+    at_rest = errors[np.isfinite(errors) & settled]
+    if len(at_rest) < len(measured):
+        print(f"  {len(measured) - len(at_rest)} of them not at rest when the simulator stopped; "
+              + (f"the {len(at_rest)} at rest: mean error {at_rest.mean():+.2f}%, mean |error| "
+                 f"{np.abs(at_rest).mean():.2f}%" if len(at_rest) else "none at rest"))
     return ExitCode.OK
 
 
