@@ -37,6 +37,7 @@ def test_every_parameter_set_at_run_time_is_refused_with_the_reason(entry):
 def test_the_bag_player_answers_its_parameter_services_while_it_plays(harness, tmp_path):
     import rclpy
     from agg_tools.testing.bags import write_image_bag
+    from agg_tools.testing.services import call_with_retry
     from rcl_interfaces.srv import GetParameters
 
     bag = write_image_bag(tmp_path / "images", count=60, width=32, height=24, rate_hz=5.0)
@@ -47,14 +48,12 @@ def test_the_bag_player_answers_its_parameter_services_while_it_plays(harness, t
     try:
         launch.wait_for_line("started bag_player", 30)
         node = rclpy.create_node("asker", context=context)
-        client = node.create_client(GetParameters, "/bag_player/get_parameters")
-        assert client.wait_for_service(timeout_sec=30.0), launch.output
-        future = client.call_async(GetParameters.Request(names=["rate", "bag"]))
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        executor.spin_until_future_complete(future, timeout_sec=20.0)
-        assert future.done(), launch.output
-        rate, played = future.result().values
+        answer = call_with_retry(node, executor, GetParameters, "/bag_player/get_parameters",
+                                 GetParameters.Request(names=["rate", "bag"]), timeout_s=40.0)
+        assert answer is not None, launch.output
+        rate, played = answer.values
         assert rate.double_value == 0.5 and played.string_value == str(bag)
         assert "published" not in launch.output                     # asked while it was still playing
         executor.shutdown()

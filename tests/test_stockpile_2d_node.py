@@ -14,6 +14,7 @@ from agg_ros.convert import ns_to_stamp, stamp_to_ns
 from agg_tools.bag import BagWriter, message_definition
 from agg_tools.bag.qos import RELIABLE_VOLATILE
 from agg_tools.testing import read_bag_messages
+from agg_tools.testing.services import call_with_retry
 
 REPO = Path(__file__).resolve().parents[1]
 PHOTO_BAG = REPO / "bags" / "sim_stockpile_photos"
@@ -190,12 +191,10 @@ def test_the_run_gradation_is_served_with_any_bins_and_a_new_sample_started_on_r
         executor.add_node(node)
 
         def call(service_type, name, **fields):
-            client = node.create_client(service_type, f"/stockpile/stockpile_2d/{name}")
-            assert client.wait_for_service(timeout_sec=30.0), launch.output
-            future = client.call_async(service_type.Request(**fields))
-            executor.spin_until_future_complete(future, timeout_sec=30.0)
-            assert future.done(), launch.output
-            return future.result()
+            answer = call_with_retry(node, executor, service_type, f"/stockpile/stockpile_2d/{name}",
+                                     service_type.Request(**fields), timeout_s=60.0, attempt_s=10.0)
+            assert answer is not None, launch.output
+            return answer
 
         every = call(GetGradation, "get_gradation")
         assert every.success, every.message
