@@ -37,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             verb.add_argument("--mix", default="RR3", help="RR3, RR4 or RR3+RR4")
             verb.add_argument("--form", choices=("cone", "layered"), default="cone")
             verb.add_argument("--rocks", type=int, default=150, help="rocks per pile")
+            verb.add_argument("--release", default="legacy",
+                              help="where a cone's next rocks are dropped: legacy (0.8 spacings above the highest "
+                              "released rock, which a one-rock wave ratchets up: mixed piles end still moving; every "
+                              "dataset made before 2026-12-23 night) or clear (just clear of the rocks below)")
+            verb.add_argument("--max-sim-s", type=float, default=8.0,
+                              help="seconds of settling allowed after the last wave (the pile stops earlier at rest)")
         elif name == "images":
             verb.add_argument("--scenes", type=int, default=4)
             verb.add_argument("--style", choices=("pile", "belt"), default="pile",
@@ -106,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         print(format_library_summary(summary))
     elif args.sim_verb == "piles":
         bar, update = _progress(args.count, "piles", args.quiet)
-        datasets.write_piles(out, args.count, args.seed, mix=args.mix, form=args.form, rocks=args.rocks, progress=update)
+        datasets.write_piles(out, args.count, args.seed, mix=args.mix, form=args.form, rocks=args.rocks,
+                             release=args.release, max_sim_s=args.max_sim_s, progress=update)
         bar.close()
     elif args.sim_verb == "images":
         bar, update = _progress(args.scenes, "scenes", args.quiet)

@@ -71,9 +71,10 @@ def _categories(mix: str) -> list[str]:
 
 
 def make_pile(seed: int, *, mix: str = "RR3", form: str = "cone", pool_size: int = 20, rocks: int = 150,
-              pool: list[Particle] | None = None) -> PileScene:
+              pool: list[Particle] | None = None, release: str = "legacy", max_sim_s: float = 8.0) -> PileScene:
     """One settled pile of about `rocks` rocks; the instance pool is made from (seed,
-    category) so scenes of one seed reuse the same rocks."""
+    category) so scenes of one seed reuse the same rocks. `release` and `max_sim_s`: PileConfig's
+    (how a cone's waves are released; the settling time after the last)."""
     if pool is None:
         counts = {category: pool_size for category in _categories(mix)}
         pool = generate_library(counts, seed=seed)
@@ -84,7 +85,8 @@ def make_pile(seed: int, *, mix: str = "RR3", form: str = "cone", pool_size: int
         fraction = 0.6   # large rocks: widen the release grid rather than drop one at a time
     grid_n = max(1, min(3 if form == "cone" else 8, int(2.0 * fraction // largest)))
     return assemble_pile(pool, PileConfig(form=form, layers=(max(1, -(-rocks // (grid_n * grid_n))),) * 2,
-                                          grid_n=grid_n, grid_fraction=fraction, max_instances=rocks), rng)
+                                          grid_n=grid_n, grid_fraction=fraction, max_instances=rocks,
+                                          release=release, max_sim_s=max_sim_s), rng)
 
 
 def pile_truth(scene: PileScene) -> list[dict]:
@@ -145,11 +147,12 @@ def write_library(out: Path, counts: dict[str, int], seed: int, progress: Progre
 
 
 def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str = "cone", rocks: int = 150,
-                progress: Progress = _noop) -> None:
+                release: str = "legacy", max_sim_s: float = 8.0, progress: Progress = _noop) -> None:
+    PileConfig(form=form, release=release, max_sim_s=max_sim_s).validate()    # before any pile is made
     out.mkdir(parents=True, exist_ok=True)
     pool = generate_library({c: 20 for c in _categories(mix)}, seed=seed)
     for index in range(count):
-        scene = make_pile(seed * 1000 + index, pool=pool, form=form, rocks=rocks)
+        scene = make_pile(seed * 1000 + index, pool=pool, form=form, rocks=rocks, release=release, max_sim_s=max_sim_s)
         scan = scan_lidars(geometry_from_pile(scene, faces=LIDAR_FACES, rng=np.random.default_rng(index)), LidarRig(),
                            np.random.default_rng([seed, index]), range_noise_m=0.002)
         np.savez_compressed(out / f"scene_{index:04d}.npz", **{k: v for k, v in scan.items() if k != "rays_cast"})
@@ -162,7 +165,7 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
                   write_stored_surfaces(out, document, *pile_surface(scene), surface=f"truth/scene_{index:04d}.ply.gz"))
         progress(1)
     _write_manifest(out, {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
-                          "lidar_rig": LidarRig().__dict__})
+                          "release": release, "max_sim_s": max_sim_s, "lidar_rig": LidarRig().__dict__})
 
 
 def _coco_category(label: int) -> int:

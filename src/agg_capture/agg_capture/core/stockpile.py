@@ -26,6 +26,9 @@ class SceneConfigError(AggError, ValueError):
     """A scene that cannot be built: say which parameter and why."""
 
 
+RELEASES = ("legacy", "clear")
+
+
 @dataclass(frozen=True)
 class PileConfig:
     roi_m: float = 2.0                   # edge of the square region of interest (m)
@@ -40,6 +43,13 @@ class PileConfig:
     rest_speed_m_s: float = 0.02         # at rest when every rock is slower than this
     collider_faces: int = 500            # LOD whose convex hull collides
     max_hull_vertices: int = 48
+    # where a cone pile's next wave is released. "legacy": 0.8 grid spacings above the highest
+    # released rock's centre, which, when a wave is one rock, is usually the rock released 0.2 s
+    # before and still falling: the height ratchets up, rocks fall from metres, a mixed pile is
+    # still moving when the time runs out (every dataset made before 2026-12-23 night; kept so
+    # their commands reproduce them). "clear": each rock just clear of the bounding spheres of the
+    # released rocks that could touch it (horizontally within both radii), by 5% of a spacing.
+    release: str = "legacy"
 
     def validate(self) -> None:
         if self.form not in ("cone", "layered"):
@@ -57,6 +67,10 @@ class PileConfig:
             raise SceneConfigError(f"timestep_s={self.timestep_s} is outside 0.5-20 ms")
         if self.friction <= 0:
             raise SceneConfigError("friction must be positive")
+        if self.release not in RELEASES:
+            raise SceneConfigError(f"release must be one of {', '.join(RELEASES)}, got {self.release!r}")
+        if not 0 < self.max_sim_s <= 600:
+            raise SceneConfigError(f"max_sim_s={self.max_sim_s} is outside 0-600 s")
 
 
 @dataclass(frozen=True)
@@ -104,6 +118,21 @@ def _slope_deg(instances: list[PileInstance]) -> float:
 def _pile_top(data: mujoco.MjData, bodies: list[int]) -> float:
     """Height (m) of the highest released rock's centre."""
     return float(max((data.xpos[b][2] for b in bodies), default=0.0))
+
+
+def _clear_release_height(model: mujoco.MjModel, data: mujoco.MjData, released: list[int], geom: int,
+                          xy: np.ndarray, margin_m: float) -> float:
+    """Height (m) at which the geom `geom`, placed at `xy`, clears the bounding spheres of the
+    `released` geoms that could touch it (horizontally within both radii) and the ground."""
+    radius = float(model.geom_rbound[geom])
+    height = radius
+    if released:
+        centres = data.geom_xpos[released]
+        radii = model.geom_rbound[released]
+        near = np.linalg.norm(centres[:, :2] - xy, axis=1) < radii + radius
+        if near.any():
+            height = max(height, float((centres[near, 2] + radii[near]).max()) + radius)
+    return height + margin_m
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -189,6 +218,7 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
     per_wave = grid_n * grid_n
     released = len(starts) if config.form != "cone" else 0
     body_of = [model.body(f"r{n}").id for n in range(len(starts))]
+    geom_of = [n + 1 + (4 if config.form == "layered" else 0) for n in range(len(starts))]  # after the ground (and walls)
     if config.form == "cone":
         model.body_gravcomp[body_of] = 1.0
     next_wave_s = 0.0
@@ -202,7 +232,13 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
                 address = model.jnt_qposadr[model.body_jntadr[body_of[n]]]
                 quat = np.zeros(4)
                 mujoco.mju_mat2Quat(quat, rotation.reshape(-1))
-                data.qpos[address:address + 3] = [position[0], position[1], top + spacing * 0.8]
+                if config.release == "clear":
+                    # the wave's earlier rocks count too: they are placed before this one
+                    mujoco.mj_kinematics(model, data)
+                    height = _clear_release_height(model, data, geom_of[:n], geom_of[n], position[:2], spacing * 0.05)
+                else:
+                    height = top + spacing * 0.8
+                data.qpos[address:address + 3] = [position[0], position[1], height]
                 data.qpos[address + 3:address + 7] = quat
                 data.qvel[model.jnt_dofadr[model.body_jntadr[body_of[n]]]:][:6] = 0.0
                 model.body_gravcomp[body_of[n]] = 0.0
@@ -216,8 +252,7 @@ def assemble_pile(pool: list[Particle], config: PileConfig, rng: np.random.Gener
     wall_s = time.monotonic() - started
     instances = []
     for number, (index, _, _) in enumerate(starts):
-        geom = number + 1 + (4 if config.form == "layered" else 0)  # after the ground (and walls)
-        rotation, translation = _instance_pose(model, data, geom)
+        rotation, translation = _instance_pose(model, data, geom_of[number])
         instances.append(PileInstance(number + 1, index, rotation, translation))
     heights = np.array([i.translation[2] for i in instances])
     in_roi = np.array([np.all(np.abs(i.translation[:2]) <= config.roi_m / 2) for i in instances])
