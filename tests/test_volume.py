@@ -107,27 +107,50 @@ def test_agg_volume_of_a_cloud_file_with_tonnage_in_us_units(harness, tmp_path):
     assert code == ExitCode.USAGE and "a specific gravity and a porosity" in output
 
 
-def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
-    """A cloud sampled from the bundled orbit's stored true surface is measured against that
-    surface within a percent: the evaluation and its truth agree (the reconstruction's own
-    figure is the results page's)."""
+def _sampled_true_surface(bag: Path) -> np.ndarray:
+    """400,000 points of a simulated bag's stored true surface, seen straight from above."""
     import json
 
     import open3d as o3d
     from agg_core.truth import read_stored_surfaces
-    from agg_ros.convert import make_header, xyz_to_pointcloud2
-    from agg_tools.bag import BagWriter, message_definition
-    from agg_tools.bag.qos import RELIABLE_VOLATILE
-    from rclpy.serialization import serialize_message
 
-    bag = REPO / "bags" / "sim_uav_orbit"
     vertices, faces = read_stored_surfaces(bag, json.loads((bag / "ground_truth.json").read_text())).surface()
     grid = np.random.default_rng(4).uniform(-1.3, 1.3, (400_000, 2))
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(vertices.astype(np.float32), faces.astype(np.uint32))
     rays = np.column_stack([grid, np.full(len(grid), 5.0), np.zeros((len(grid), 2)), -np.ones(len(grid))])
     hit = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
-    xyz = np.column_stack([grid, 5.0 - hit])[np.isfinite(hit)]
+    return np.column_stack([grid, 5.0 - hit])[np.isfinite(hit)]
+
+
+def test_the_reconstruction_evaluation_scores_the_bulk_volume_against_the_truth():
+    """`agg eval recon` scores every cloud's bulk volume too: the stored true surface itself,
+    sampled, comes out within a percent of it."""
+    import json
+
+    from agg_core.truth import read_stored_surfaces
+    from agg_eval.recon import evaluate_metric_cloud
+
+    bag = REPO / "bags" / "sim_uav_orbit"
+    truth = json.loads((bag / "ground_truth.json").read_text())
+    result = evaluate_metric_cloud(_sampled_true_surface(bag), {}, truth, read_stored_surfaces(bag, truth).surface(),
+                                   in_world=True)
+    assert abs(result["volume_error_pct"]) < 1.0, result
+    assert result["volume_m3"] > 0 and result["true_volume_m3"] > 0
+
+
+def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
+    """A cloud sampled from the bundled orbit's stored true surface is measured against that
+    surface within a percent: the evaluation and its truth agree (the reconstruction's own
+    figure is the results page's)."""
+
+    from agg_ros.convert import make_header, xyz_to_pointcloud2
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from rclpy.serialization import serialize_message
+
+    bag = REPO / "bags" / "sim_uav_orbit"
+    xyz = _sampled_true_surface(bag)
     with BagWriter(tmp_path / "results") as writer:
         writer.add_topic("/recon/cloud", "sensor_msgs/msg/PointCloud2", message_definition("sensor_msgs/msg/PointCloud2"),
                          [RELIABLE_VOLATILE])

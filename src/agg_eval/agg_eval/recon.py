@@ -23,6 +23,8 @@ from agg_recon3d.core.reconstruction import Reconstruction
 from agg_recon3d.core.sfm import SfmView
 from scipy.spatial import cKDTree
 
+from agg_eval.volume import volume_against_truth
+
 __all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "label_points_by_rock", "load_orbit",
            "marker_config_from_truth", "marker_to_world"]
 
@@ -132,6 +134,13 @@ def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth
     if over_pile.any():
         result.update(pile_error_median_mm=1000 * float(np.median(distance[over_pile])),
                       pile_error_p95_mm=1000 * float(np.percentile(distance[over_pile], 95)))
+    try:
+        # the bulk volume a surveyor would take from this cloud (agg volume, base through the
+        # square around the pile), against the true surface's
+        measured, true, error = volume_against_truth(xyz, *surface, truth["roi_m"])
+        result.update(volume_m3=measured.volume_m3, true_volume_m3=true, volume_error_pct=error)
+    except ValueError:
+        pass                                              # too few points in the square: no volume
     if visible is not None and len(visible):
         nearest, _ = cKDTree(xyz).query(visible, distance_upper_bound=max(completeness_m))
         for tolerance in completeness_m:

@@ -5,15 +5,23 @@ cloud, by casting rays down onto it (Open3D), so both volumes are of the same re
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 
-__all__ = ["true_volume_in_polygon"]
+__all__ = ["ROI_MARGIN_M", "square", "true_volume_in_polygon", "volume_against_truth"]
+
+#: the region a pile's bulk volume is scored in: the truth's ROI square grown by this on each side
+ROI_MARGIN_M = 0.2
+
+
+def square(half: float) -> list[tuple[float, float]]:
+    """The square of half-side `half` (m) around the world origin, as polygon vertices."""
+    return [(-half, -half), (half, -half), (half, half), (-half, half)]
 
 
 def true_volume_in_polygon(vertices: np.ndarray, faces: np.ndarray, polygon_xy, cell_m: float,
                            ground_z: float = 0.0) -> float:
     """The volume between the true surface and the ground plane z = ground_z inside the
     polygon (world x, y), on `cell_m` cells (each cell the surface's height at its centre)."""
+    import open3d as o3d
     from matplotlib.path import Path as PolygonPath
 
     polygon = np.asarray(polygon_xy, float)
@@ -29,3 +37,16 @@ def true_volume_in_polygon(vertices: np.ndarray, faces: np.ndarray, polygon_xy, 
     hits = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
     heights = np.where(np.isfinite(hits), top - hits - ground_z, 0.0)
     return float(heights.sum() * cell_m**2)
+
+
+def volume_against_truth(xyz_world: np.ndarray, vertices: np.ndarray, faces: np.ndarray, roi_m: float, *,
+                         margin_m: float = ROI_MARGIN_M, cell_m: float = 0.01, cell_height: str = "mean"):
+    """A reconstructed cloud's bulk volume (world frame, agg_core.volume with the base through
+    the square's edge) inside the truth's ROI square grown by `margin_m`, against the true
+    surface's on the same grid: (PileVolume, true m^3, error %)."""
+    from agg_core.volume import pile_volume
+
+    polygon = square(roi_m / 2 + margin_m)
+    measured = pile_volume(xyz_world, base="polygon", polygon_xy=polygon, cell_m=cell_m, cell_height=cell_height)
+    true = true_volume_in_polygon(vertices, faces, polygon, cell_m)
+    return measured, true, 100.0 * (measured.volume_m3 / true - 1)

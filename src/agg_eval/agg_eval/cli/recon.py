@@ -30,7 +30,7 @@ COLUMNS = (("registered_pct", "reg %", "6.1f"), ("reprojection_error_px", "repro
            ("surface_error_median_mm", "med mm", "7.2f"), ("surface_error_p95_mm", "p95 mm", "7.2f"),
            ("pile_error_median_mm", "pile med", "8.2f"), ("pile_error_p95_mm", "pile p95", "8.2f"),
            ("completeness_5mm_pct", "compl5 %", "8.1f"), ("completeness_10mm_pct", "compl10 %", "9.1f"),
-           ("seconds", "s", "6.0f"))
+           ("volume_error_pct", "volume %", "8.2f"), ("seconds", "s", "6.0f"))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from agg_recon3d.core.sfm import SfmConfig
 
     from agg_eval.recon import evaluate_reconstruction, load_orbit, marker_config_from_truth
+    from agg_eval.volume import ROI_MARGIN_M
 
     if args.results is not None:
         return _run_recorded(args)
@@ -100,7 +101,9 @@ def run(args: argparse.Namespace) -> int:
           f"{args.dense_scale}, fusion {'averaged' if args.dense_average else 'single views'}, "
           f"{args.min_consistent_views} consistent views; surface error = distance of every reconstructed point to "
           "the true surface, "
-          "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm")
+          "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm; "
+          "volume = bulk volume (agg volume, mean cell height, 10 mm cells, base through the edge of the ROI square "
+          f"grown by {ROI_MARGIN_M} m) against the true surface's")
     if args.json:
         dump_json(args.json, {"orbits": rows, "mean": mean, "dense_scale": args.dense_scale,
                               "config": repr(config)})

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 from agg_core.errors import ExitCode, UsageError
 
+from agg_eval.volume import ROI_MARGIN_M, square
+
 HELP = "bulk volume of a recorded cloud against the simulated pile's true surface"
 
 
@@ -33,12 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "scan's edge), the last two counted inside the square the LiDAR rig scans")
     parser.add_argument("--topic", help="the cloud topic (default: as agg volume chooses)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell in m (default 0.01)")
-    parser.add_argument("--margin", type=float, default=0.2, metavar="M",
-                        help="the region: the truth's ROI square grown by this much on each side (default 0.2 m)")
-
-
-def _square(half: float) -> list[tuple[float, float]]:
-    return [(-half, -half), (half, -half), (half, half), (-half, half)]
+    parser.add_argument("--margin", type=float, default=ROI_MARGIN_M, metavar="M",
+                        help=f"the region: the truth's ROI square grown by this much on each side (default {ROI_MARGIN_M} m)")
 
 
 def _run_dataset(args: argparse.Namespace) -> int:
@@ -75,11 +73,11 @@ def _run_dataset(args: argparse.Namespace) -> int:
             stats = truth.get("stats", {})
             settled.append(stats.get("at_rest", True) is not False)
             if args.base == "polygon":
-                polygon = _square(truth.get("roi_m", 2.0) / 2 + args.margin)
+                polygon = square(truth.get("roi_m", 2.0) / 2 + args.margin)
             else:
                 # the ground plane: the volume inside the square the rig scans (its rays' ground
                 # grid); beyond it the scan holds only the sides of rocks that rolled out
-                polygon = _square(scanned_half)
+                polygon = square(scanned_half)
             try:
                 measured = pile_volume(xyz, base=args.base, polygon_xy=polygon, cell_m=args.cell,
                                        cell_height=args.cell_height)
@@ -121,11 +119,10 @@ def run(args: argparse.Namespace) -> int:
     if args.results is None or args.truth is None:
         raise UsageError("give --results BAG with --truth SIM_BAG, or --dataset PILES")
     from agg_core.truth import TruthError, read_stored_surfaces
-    from agg_core.volume import pile_volume
     from agg_tools.cli.volume import read_cloud
 
     from agg_eval.recon import marker_to_world
-    from agg_eval.volume import true_volume_in_polygon
+    from agg_eval.volume import volume_against_truth
 
     document = args.truth / "ground_truth.json"
     if not document.is_file():
@@ -139,10 +136,8 @@ def run(args: argparse.Namespace) -> int:
     if "(frame marker_ground)" in origin:
         xyz = marker_to_world(xyz, truth)                 # the marker ground frame placed where the truth is
     half = truth.get("roi_m", 2.0) / 2 + args.margin
-    polygon = _square(half)
-    measured = pile_volume(xyz, base="polygon", polygon_xy=polygon, cell_m=args.cell, cell_height=args.cell_height)
-    true = true_volume_in_polygon(*surfaces.surface(), polygon, args.cell)
-    error = 100.0 * (measured.volume_m3 / true - 1)
+    measured, true, error = volume_against_truth(xyz, *surfaces.surface(), truth.get("roi_m", 2.0), margin_m=args.margin,
+                                                 cell_m=args.cell, cell_height=args.cell_height)
     print(f"{origin}: {measured.points:,} points in the {2 * half:g} m square around the pile")
     print(f"volume {measured.volume_m3:.5f} m^3 (base through the square's edge, cell {args.cell * 1000:g} mm); "
           f"true {true:.5f} m^3: error {error:+.2f}%")
