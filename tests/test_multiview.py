@@ -79,6 +79,24 @@ def test_averaged_fusion_gives_one_thinner_surface_layer(orbit, views, reconstru
     assert errors[True]["surface_error_p95_mm"] < errors[False]["surface_error_p95_mm"]
 
 
+def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_to_the_truth(orbit, views,
+                                                                                           reconstruction):
+    """A block matcher fattens each rock into the ground beside it; another view that sees that
+    ground sees past the fattened points (they lie in its free space), and the fusion drops them:
+    the cloud's bulk volume comes closer to the truth and its far errors shrink."""
+    metric = transform_sfm(reconstruction.sfm, reconstruction.markers.transform)
+    results = {}
+    for violations in (-1, 0):
+        dense = dense_cpu(views, metric, DenseConfig(max_free_space_violations=violations, voxel=0.002))
+        results[violations] = evaluate_metric_cloud(dense.xyz, {}, orbit.truth(), orbit.surface_mesh())
+    assert results[-1]["volume_error_pct"] > 5, results                 # the fattened cloud: too much volume
+    # +7.5% -> -4.6% when written (16 images on one orbit: fewer views see the ground)
+    assert abs(results[0]["volume_error_pct"]) < 0.7 * results[-1]["volume_error_pct"], results
+    assert results[0]["surface_error_p95_mm"] <= results[-1]["surface_error_p95_mm"], results
+    with pytest.raises(ValueError, match="max_free_space_violations"):
+        DenseConfig(max_free_space_violations=-2)
+
+
 def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):
     # points on a rock's true surface (and 5 mm off it) take its id, points on the ground 0:
     # the per-point truth `agg eval stockpile --orbits` and the demo's report match by

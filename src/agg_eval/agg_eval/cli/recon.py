@@ -43,6 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dense fusion: other views whose depth must agree before a point is kept")
     parser.add_argument("--dense-average", action="store_true",
                         help="dense fusion: each kept point is the mean of the agreeing views' points")
+    parser.add_argument("--max-free-space-violations", type=int, default=-1, metavar="N",
+                        help="dense fusion: drop a point more than N other views see past (-1: never)")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     folders = folders[: args.limit] if args.limit else folders
     try:
         dense = DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
-                            average_consistent=args.dense_average)
+                            average_consistent=args.dense_average,
+                            max_free_space_violations=args.max_free_space_violations)
     except ValueError as error:
         raise UsageError(f"dense stereo options: {error}") from None
     rows = []
@@ -99,7 +102,10 @@ def run(args: argparse.Namespace) -> int:
     print(_format(mean) + "   (scale error: mean of absolute values)")
     print(f"{len(rows)} orbits of {rows[0]['images']} images {rows[0]['width']}x{rows[0]['height']}; dense scale "
           f"{args.dense_scale}, fusion {'averaged' if args.dense_average else 'single views'}, "
-          f"{args.min_consistent_views} consistent views; surface error = distance of every reconstructed point to "
+          f"{args.min_consistent_views} consistent views"
+          + (f", at most {args.max_free_space_violations} views seeing past a point"
+             if args.max_free_space_violations >= 0 else "")
+          + "; surface error = distance of every reconstructed point to "
           "the true surface, "
           "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm; "
           "volume = bulk volume (agg volume, mean cell height, 10 mm cells, base through the edge of the ROI square "

@@ -47,6 +47,11 @@ class DenseConfig:
     # view's scatter also reaches true surface that the mean misses); through the stockpile
     # chain the thinner rock surfaces give better sizes (graphs/uav_stockpile.yaml turns it on)
     average_consistent: bool = False
+    # a fused point is dropped when more than this many other views see past it (their depth
+    # at its pixel beyond it by over 2 x depth_tolerance): it lies in their free space, as the
+    # points a block matcher fattens a rock with over the ground beside it do (visibility-based
+    # fusion, Merrell et al. 2007); -1: never
+    max_free_space_violations: int = -1
     voxel: float = 0.0                   # output thinning edge in pose units (0: none)
 
     def __post_init__(self):
@@ -58,6 +63,8 @@ class DenseConfig:
             raise ValueError(f"min_consistent_views={self.min_consistent_views}: at least 1")
         if not 0 < self.depth_tolerance < 0.1:
             raise ValueError(f"depth_tolerance={self.depth_tolerance}: relative, in (0, 0.1)")
+        if self.max_free_space_violations < -1:
+            raise ValueError(f"max_free_space_violations={self.max_free_space_violations}: -1 (never) or more")
 
 
 @dataclass
@@ -225,6 +232,7 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
         cam = np.stack([(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z], axis=1)
         world = (cam - sfm.translations[name]) @ sfm.rotations[name]      # R^T (x - t)
         support = np.zeros(len(world), int)
+        violations = np.zeros(len(world), int)
         # the agreeing views' own points are averaged into the fused one (COLMAP's fusion does
         # the same): depth noise shrinks by the square root of the support instead of every
         # view adding its own noisy copy of the surface (a thick shell)
@@ -244,6 +252,7 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
             seen = other_depth[vo[index].astype(int), uo[index].astype(int)]
             agree = np.abs(seen - zo[index]) <= config.depth_tolerance * zo[index]
             support[index[agree]] += 1
+            violations[index[seen - zo[index] > 2 * config.depth_tolerance * zo[index]]] += 1
             if config.average_consistent:
                 hit = index[agree]
                 pixel_x, pixel_y, other_z = uo[hit], vo[hit], seen[agree]
@@ -251,6 +260,8 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
                                       (pixel_y - k2[1, 2]) * other_z / k2[1, 1], other_z], axis=1)
                 fused_sum[hit] += (other_cam - sfm.translations[other]) @ sfm.rotations[other]
         keep = support >= config.min_consistent_views
+        if config.max_free_space_violations >= 0:
+            keep &= violations <= config.max_free_space_violations
         if config.average_consistent:
             world = fused_sum / (support[:, None] + 1)
         xyz_all.append(world[keep])

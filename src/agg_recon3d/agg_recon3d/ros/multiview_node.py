@@ -109,6 +109,9 @@ _DESCRIPTIONS = {
     "dense_depth_tolerance": "CPU dense stereo: relative depth agreement between views (0.005: 5 mm at 1 m)",
     "dense_average": "CPU dense stereo: each kept point is the mean of the agreeing views' points (one surface "
                      "layer: more accurate, less complete)",
+    "dense_max_free_space_violations": "CPU dense stereo: drop a fused point more than this many other views see "
+                                       "past (it lies in their free space: a rock fattened over the ground beside "
+                                       "it); -1: never",
     "voxel_m": "fused points merged per voxel of this edge (m)",
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
