@@ -21,7 +21,12 @@ from agg_eval.recon import (
 from agg_recon3d.core.dense import DenseConfig, dense_cpu
 from agg_recon3d.core.keyframes import KeyframeSelector
 from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame, triangulate
-from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct, transform_sfm
+from agg_recon3d.core.reconstruction import (
+    ReconstructionConfig,
+    reconstruct,
+    reconstruct_fusion_variants,
+    transform_sfm,
+)
 from agg_recon3d.core.sfm import SfmResult, SfmView, run_sfm
 
 
@@ -95,6 +100,22 @@ def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_
     assert results[0]["surface_error_p95_mm"] <= results[-1]["surface_error_p95_mm"], results
     with pytest.raises(ValueError, match="max_free_space_violations"):
         DenseConfig(max_free_space_violations=-2)
+
+
+def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(orbit, views):
+    """`agg eval recon --max-free-space-violations -1,0` sweeps the fusion from one SfM and one
+    set of depth maps: each variant's cloud is the one its own fusion of those poses gives."""
+    config = ReconstructionConfig(markers=marker_config_from_truth(orbit.truth()), dense_method="cpu")
+    variants = [DenseConfig(), DenseConfig(max_free_space_violations=0)]
+    unfiltered, filtered = reconstruct_fusion_variants(views, config, variants)
+    assert unfiltered.ok and filtered.ok, (unfiltered.message, filtered.message)
+    assert unfiltered.sfm is filtered.sfm and 0 < len(filtered.xyz) < len(unfiltered.xyz)
+    metric = transform_sfm(filtered.sfm, filtered.markers.transform)
+    for variant, result in zip(variants, (unfiltered, filtered)):
+        alone = dense_cpu(views, metric, replace(variant, voxel=config.voxel_m))
+        assert np.array_equal(result.xyz, alone.xyz) and result.report["fused_points"] == len(alone.xyz)
+    with pytest.raises(ValueError, match="scale"):
+        reconstruct_fusion_variants(views, config, [DenseConfig(scale=0.25)])
 
 
 def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):

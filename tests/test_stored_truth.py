@@ -140,3 +140,6 @@ def test_an_orbit_dataset_stores_the_rock_surfaces_it_is_evaluated_against(harne
     (folder / "truth.json").write_text(json.dumps(truth))
     code, output = harness.run_agg("eval", "recon", "--dataset", str(tmp_path / "orbits"))
     assert code == 2 and "stores no surfaces" in output and "agg sim" in output, output
+    code, output = harness.run_agg("eval", "recon", "--dataset", str(tmp_path / "orbits"),
+                                   "--max-free-space-violations", "0,1,0")
+    assert code == 2 and "given twice" in output, output

@@ -4,6 +4,7 @@ orbit and averaged.
 
     agg sim orbits --out data/orbits --count 3 --images 40 --width 1600 --height 1200 --seed 1
     agg eval recon --dataset data/orbits
+    agg eval recon --dataset data/orbits_val --max-free-space-violations -1,0,1,2   # a fusion sweep
 
 A recorded run of the node on the bundled orbit (graphs/uav_reconstruction.yaml) is
 evaluated against the bag's truth (its ground_truth.json and the true surfaces stored beside
@@ -43,8 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dense fusion: other views whose depth must agree before a point is kept")
     parser.add_argument("--dense-average", action="store_true",
                         help="dense fusion: each kept point is the mean of the agreeing views' points")
-    parser.add_argument("--max-free-space-violations", type=int, default=-1, metavar="N",
-                        help="dense fusion: drop a point more than N other views see past (-1: never)")
+    parser.add_argument("--max-free-space-violations", type=_int_list, default=[-1], metavar="N[,N...]",
+                        help="dense fusion: drop a point more than N other views see past (-1: never); several: "
+                             "each orbit reconstructed once and fused with each (a sweep to choose N on)")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
@@ -53,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from agg_core.truth import TruthError, read_stored_surfaces
     from agg_recon3d.core.dense import DenseConfig
-    from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct
+    from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct_fusion_variants
     from agg_recon3d.core.sfm import SfmConfig
 
     from agg_eval.recon import evaluate_reconstruction, load_orbit, marker_config_from_truth
@@ -67,10 +69,11 @@ def run(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: no orbit_*/truth.json (make one with `agg sim orbits`)")
     folders = folders[: args.limit] if args.limit else folders
+    sweep = args.max_free_space_violations
     try:
-        dense = DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
-                            average_consistent=args.dense_average,
-                            max_free_space_violations=args.max_free_space_violations)
+        variants = [DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
+                                average_consistent=args.dense_average, max_free_space_violations=violations)
+                    for violations in sweep]
     except ValueError as error:
         raise UsageError(f"dense stereo options: {error}") from None
     rows = []
@@ -81,41 +84,62 @@ def run(args: argparse.Namespace) -> int:
             surfaces = read_stored_surfaces(folder, truth)
         except TruthError as error:
             raise UsageError(str(error)) from None
-        config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=dense,
+        config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=variants[0],
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
-        reconstruction = reconstruct(views, config)
+        reconstructions = reconstruct_fusion_variants(views, config, variants)
         seconds = time.perf_counter() - started
         visible = np.load(folder / "visible_surface.npy")
-        row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible)
-        row.update(orbit=folder.name, seconds=seconds, width=views[0].rgb.shape[1], height=views[0].rgb.shape[0],
-                   timings=reconstruction.report.get("timings", {}))
-        rows.append(row)
-        print(_format(row), flush=True)
-        if not reconstruction.ok:
-            print(f"{'':14} failed: {reconstruction.message}", file=sys.stderr)
-    mean = {key: float(np.mean([r[key] for r in rows if key in r])) for key, _, _ in COLUMNS
-            if any(key in r for r in rows)}
-    mean.update(orbit="mean", images=int(np.mean([r["images"] for r in rows])))
-    if "scale_error_pct" in mean:
-        mean["scale_error_pct"] = float(np.mean([abs(r["scale_error_pct"]) for r in rows if "scale_error_pct" in r]))
-    print(_format(mean) + "   (scale error: mean of absolute values)")
-    print(f"{len(rows)} orbits of {rows[0]['images']} images {rows[0]['width']}x{rows[0]['height']}; dense scale "
+        for violations, reconstruction in zip(sweep, reconstructions):
+            row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible)
+            row.update(orbit=folder.name if len(sweep) == 1 else f"{folder.name} N={violations}",
+                       max_free_space_violations=violations, seconds=seconds, width=views[0].rgb.shape[1],
+                       height=views[0].rgb.shape[0], timings=reconstruction.report.get("timings", {}))
+            rows.append(row)
+            print(_format(row), flush=True)
+        if not reconstructions[0].ok:
+            print(f"{'':14} failed: {reconstructions[0].message}", file=sys.stderr)
+    means = {violations: _mean([r for r in rows if r["max_free_space_violations"] == violations],
+                               "mean" if len(sweep) == 1 else f"mean N={violations}") for violations in sweep}
+    for mean in means.values():
+        print(_format(mean) + "   (scale error: mean of absolute values)")
+    print(f"{len(folders)} orbits of {rows[0]['images']} images {rows[0]['width']}x{rows[0]['height']}; dense scale "
           f"{args.dense_scale}, fusion {'averaged' if args.dense_average else 'single views'}, "
           f"{args.min_consistent_views} consistent views"
-          + (f", at most {args.max_free_space_violations} views seeing past a point"
-             if args.max_free_space_violations >= 0 else "")
+          + ("" if sweep == [-1] else "; N: at most N views seeing past a point (-1: no limit)")
+          + (f"; seconds: the reconstruction shared by the {len(sweep)} fusions" if len(sweep) > 1 else "")
           + "; surface error = distance of every reconstructed point to "
           "the true surface, "
           "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm; "
           "volume = bulk volume (agg volume, mean cell height, 10 mm cells, base through the edge of the ROI square "
           f"grown by {ROI_MARGIN_M} m) against the true surface's")
     if args.json:
-        dump_json(args.json, {"orbits": rows, "mean": mean, "dense_scale": args.dense_scale,
-                              "config": repr(config)})
+        summary = {"orbits": rows, "dense_scale": args.dense_scale, "config": repr(config)}
+        if len(sweep) == 1:
+            summary["mean"] = means[sweep[0]]
+        else:
+            summary["means"] = {str(violations): mean for violations, mean in means.items()}
+        dump_json(args.json, summary)
     return 0
 
 
+def _int_list(text: str) -> list[int]:
+    try:
+        values = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: integers separated by commas") from None
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"{text!r}: a value given twice")
+    return values
+
+
+def _mean(rows: list[dict], label: str) -> dict:
+    mean = {key: float(np.mean([r[key] for r in rows if key in r])) for key, _, _ in COLUMNS
+            if any(key in r for r in rows)}
+    mean.update(orbit=label, images=int(np.mean([r["images"] for r in rows])))
+    if "scale_error_pct" in mean:
+        mean["scale_error_pct"] = float(np.mean([abs(r["scale_error_pct"]) for r in rows if "scale_error_pct" in r]))
+    return mean
 def _header() -> str:
     return f"{'orbit':14} {'images':>6} " + " ".join(f"{label:>{max(len(label), 6)}}" for _, label, _ in COLUMNS)
 

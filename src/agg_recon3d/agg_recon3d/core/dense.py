@@ -28,7 +28,8 @@ import numpy as np
 
 from agg_recon3d.core.sfm import SfmResult, SfmView
 
-__all__ = ["DenseCloud", "DenseConfig", "choose_neighbours", "colmap_has_cuda", "dense_colmap", "dense_cpu"]
+__all__ = ["FUSION_FIELDS", "DenseCloud", "DenseConfig", "StereoDepths", "choose_neighbours", "colmap_has_cuda",
+           "dense_colmap", "dense_cpu", "fuse_depth_maps", "stereo_depth_maps"]
 
 
 @dataclass(frozen=True)
@@ -201,9 +202,22 @@ def _merge_pair_depths(maps: list[np.ndarray], tolerance: float) -> np.ndarray:
     return merged.astype(np.float32)
 
 
-def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseConfig(),
-              keep_depth_maps: bool = False) -> DenseCloud:
-    """Fused coloured cloud of the registered views, in the frame of `sfm`'s poses."""
+#: the DenseConfig fields that only the fusion reads: variants differing in nothing else share
+#: one set of depth maps (fuse_depth_maps)
+FUSION_FIELDS = ("min_consistent_views", "average_consistent", "max_free_space_violations", "voxel")
+
+
+@dataclass
+class StereoDepths:
+    """Every registered view's merged pair depth map (reference camera z, pose units; NaN
+    where unmatched) with the downscaled image and intrinsics it was matched at."""
+    images: dict[str, tuple]
+    depths: dict[str, np.ndarray]
+    pairs_matched: int
+
+
+def stereo_depth_maps(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseConfig()) -> StereoDepths:
+    """Steps 1-3: the depth map of every registered view from its stereo partners."""
     import warnings
 
     by_name = {v.name: v for v in views}
@@ -223,6 +237,20 @@ def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseC
                     pairs += 1
             if maps:
                 depths[name] = _merge_pair_depths(maps, config.depth_tolerance * 2)
+    return StereoDepths(images, depths, pairs)
+
+
+def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseConfig(),
+              keep_depth_maps: bool = False) -> DenseCloud:
+    """Fused coloured cloud of the registered views, in the frame of `sfm`'s poses."""
+    return fuse_depth_maps(stereo_depth_maps(views, sfm, config), sfm, config, keep_depth_maps)
+
+
+def fuse_depth_maps(stereo: StereoDepths, sfm: SfmResult, config: DenseConfig = DenseConfig(),
+                    keep_depth_maps: bool = False) -> DenseCloud:
+    """Step 4: the depth maps fused into one cloud under `config`'s fusion settings
+    (FUSION_FIELDS); the rest of `config` must be what the maps were matched with."""
+    images, depths, pairs = stereo.images, stereo.depths, stereo.pairs_matched
     xyz_all, rgb_all, support_all = [], [], []
     for name, depth in depths.items():
         rgb, k, _ = images[name]

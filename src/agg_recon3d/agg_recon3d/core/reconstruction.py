@@ -19,7 +19,14 @@ import numpy as np
 from agg_core.cloudprep import remove_ground, thin_to_density
 from agg_core.rig import MARKER_BLUE_RED_M, MARKER_HEIGHT_M, STOCKPILE_BALL_DIAMETER_M
 
-from agg_recon3d.core.dense import DenseConfig, colmap_has_cuda, dense_colmap, dense_cpu
+from agg_recon3d.core.dense import (
+    FUSION_FIELDS,
+    DenseConfig,
+    colmap_has_cuda,
+    dense_colmap,
+    fuse_depth_maps,
+    stereo_depth_maps,
+)
 from agg_recon3d.core.markers import (
     MarkerConfig,
     MarkerFrame,
@@ -31,7 +38,7 @@ from agg_recon3d.core.markers import (
 from agg_recon3d.core.sfm import SfmConfig, SfmResult, SfmView, run_sfm
 
 __all__ = ["SCALE_REFERENCES", "Reconstruction", "ReconstructionConfig", "ReconstructionParameters", "reconstruct",
-           "transform_sfm"]
+           "reconstruct_fusion_variants", "transform_sfm"]
 
 SCALE_REFERENCES = ("markers", "ball", "poses", "none")
 
@@ -169,16 +176,63 @@ def _camera_poses(sfm: SfmResult) -> dict[str, np.ndarray]:
 
 
 def reconstruct(views: list[SfmView], config: ReconstructionConfig = ReconstructionConfig()) -> Reconstruction:
+    return reconstruct_fusion_variants(views, config, [config.dense])[0]
+
+
+def reconstruct_fusion_variants(views: list[SfmView], config: ReconstructionConfig,
+                                variants: list[DenseConfig]) -> list[Reconstruction]:
+    """What `reconstruct` gives under each of `variants` (dense settings that differ from
+    `config.dense` only in the fusion's, dense.FUSION_FIELDS), for the cost of one: the SfM,
+    the metric frame and, on the CPU path, the depth maps are shared; only the fusion is run
+    per variant (a fusion setting chosen on validation data from one reconstruction)."""
+    if not variants:
+        raise ValueError("no fusion variants")
+    for variant in variants:
+        differing = [name for name in vars(variant) if name not in FUSION_FIELDS
+                     and getattr(variant, name) != getattr(config.dense, name)]
+        if differing:
+            raise ValueError(f"fusion variant differs from the reconstruction's dense settings in {differing}: "
+                             f"only {', '.join(FUSION_FIELDS)} may vary")
     method = config.dense_method
     if method == "auto":
         method = "colmap" if colmap_has_cuda() else "cpu"
     if method == "colmap":      # COLMAP's MVS reads the SfM workspace from disk
         with tempfile.TemporaryDirectory(prefix="agg_mvs_") as workspace:
-            return _reconstruct(views, config, method, Path(workspace))
-    return _reconstruct(views, config, method, None)
+            return _reconstruct(views, config, method, Path(workspace), variants)
+    return _reconstruct(views, config, method, None, variants)
 
 
-def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str, workspace: Path | None) -> Reconstruction:
+def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str, workspace: Path | None,
+                 variants: list[DenseConfig]) -> list[Reconstruction]:
+    registered = _register(views, config, workspace)
+    if registered.transform is None:
+        return [registered.result for _ in variants]
+    stereo = None
+    results = []
+    for variant in variants:
+        result = replace(registered.result, report=dict(registered.result.report))
+        timings = result.report["timings"] = dict(result.report["timings"])
+        started = time.perf_counter()
+        voxel = config.voxel_m if result.frame != "sfm_unscaled" else 0.0
+        if method == "colmap":
+            dense = dense_colmap(result.sfm, registered.transform, replace(variant, voxel=voxel))
+        else:
+            if stereo is None:
+                stereo = stereo_depth_maps(views, registered.metric, variant)
+            dense = fuse_depth_maps(stereo, registered.metric, replace(variant, voxel=voxel))
+        timings["dense_s"] = time.perf_counter() - started
+        results.append(_finish(result, dense, config, method, len(views)))
+    return results
+
+
+@dataclass
+class _Registered:
+    result: Reconstruction               # registered and in its frame, no cloud yet
+    transform: np.ndarray | None = None  # SfM -> frame; None: failed before the dense stage
+    metric: SfmResult | None = None      # the SfM result in the frame
+
+
+def _register(views: list[SfmView], config: ReconstructionConfig, workspace: Path | None) -> _Registered:
     timings = {}
     started = time.perf_counter()
     sfm = run_sfm(views, config.sfm, workdir=workspace)
@@ -188,7 +242,7 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
               "matching": sfm.matching, "scale_reference": config.scale_reference, "timings": timings}
     result = Reconstruction(False, sfm.message, "sfm_unscaled", sfm, report=report)
     if not sfm.ok:
-        return result
+        return _Registered(result)
     by_name = {v.name: v for v in views}
     transform = np.eye(4)
     if config.scale_reference == "markers":
@@ -201,7 +255,7 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
                                                      if any(m.candidates > 1 for m in d.values())))
         if not frame.ok:
             result.message = frame.message
-            return result
+            return _Registered(result)
         transform, result.frame = frame.transform, "markers"
         result.scale, result.scale_residual = frame.scale, frame.scale_residual
     elif config.scale_reference == "ball":
@@ -209,7 +263,7 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
         solved = ball_scale(sfm, balls, config.ball_diameter_m) if len(balls) >= 2 else None
         if solved is None:
             result.message = f"calibration ball found in {len(balls)} registered images and not triangulated: no metric scale"
-            return result
+            return _Registered(result)
         result.scale, result.scale_residual, used = solved
         report.update(scale_m_per_unit=result.scale, scale_residual=result.scale_residual, ball_views=used)
         transform = np.diag([result.scale] * 3 + [1.0])
@@ -221,20 +275,19 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
         if solved is None:
             result.message = (f"{len(known)} registered images have a known camera centre, spread too little: no "
                               "metric frame from the poses (3 or more, not in a line, are needed)")
-            return result
+            return _Registered(result)
         transform, result.scale_residual = solved
         result.scale = float(np.cbrt(np.linalg.det(transform[:3, :3])))
         report.update(scale_m_per_unit=result.scale, scale_residual=result.scale_residual)
         result.frame = "poses"
     metric = transform_sfm(sfm, transform)
     result.cameras = _camera_poses(metric)
-    started = time.perf_counter()
-    voxel = config.voxel_m if result.frame != "sfm_unscaled" else 0.0
-    if method == "colmap":
-        dense = dense_colmap(sfm, transform, replace(config.dense, voxel=voxel))
-    else:
-        dense = dense_cpu(views, metric, replace(config.dense, voxel=voxel))
-    timings["dense_s"] = time.perf_counter() - started
+    return _Registered(result, transform, metric)
+
+
+def _finish(result: Reconstruction, dense, config: ReconstructionConfig, method: str, images: int) -> Reconstruction:
+    """The fused cloud cropped, its ground removed and thinned as configured."""
+    report, timings, sfm = result.report, result.report["timings"], result.sfm
     xyz, rgb = dense.xyz, dense.rgb
     report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)), dense_method=method)
     if config.crop_radius_m > 0 and len(xyz):
@@ -261,6 +314,6 @@ def _reconstruct(views: list[SfmView], config: ReconstructionConfig, method: str
         result.message = "dense stereo matched no points (no stereo partners within 5-40 degrees, or no texture)"
         return result
     result.ok = True
-    result.message = (f"{len(sfm.registered)}/{len(views)} images registered, {len(xyz)} points in frame "
+    result.message = (f"{len(sfm.registered)}/{images} images registered, {len(xyz)} points in frame "
                       f"{result.frame}")
     return result
