@@ -103,19 +103,24 @@ def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_
 
 
 def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(orbit, views):
-    """`agg eval recon --max-free-space-violations -1,0` sweeps the fusion from one SfM and one
+    """`agg eval recon --max-free-space-violations=-1,0` sweeps the fusion from one SfM and one
     set of depth maps: each variant's cloud is the one its own fusion of those poses gives."""
     config = ReconstructionConfig(markers=marker_config_from_truth(orbit.truth()), dense_method="cpu")
-    variants = [DenseConfig(), DenseConfig(max_free_space_violations=0)]
-    unfiltered, filtered = reconstruct_fusion_variants(views, config, variants)
-    assert unfiltered.ok and filtered.ok, (unfiltered.message, filtered.message)
-    assert unfiltered.sfm is filtered.sfm and 0 < len(filtered.xyz) < len(unfiltered.xyz)
-    metric = transform_sfm(filtered.sfm, filtered.markers.transform)
-    for variant, result in zip(variants, (unfiltered, filtered)):
+    variants = [DenseConfig(), DenseConfig(max_free_space_violations=0),
+                DenseConfig(max_free_space_violations=0, free_space_support_ratio=0.3)]
+    unfiltered, strict, lenient = reconstruct_fusion_variants(views, config, variants)
+    assert unfiltered.ok and strict.ok and lenient.ok, (unfiltered.message, strict.message, lenient.message)
+    assert unfiltered.sfm is strict.sfm is lenient.sfm
+    # a point many views agree on may be seen past by a few more: between none and all kept
+    assert 0 < len(strict.xyz) < len(lenient.xyz) < len(unfiltered.xyz)
+    metric = transform_sfm(strict.sfm, strict.markers.transform)
+    for variant, result in zip(variants, (unfiltered, strict, lenient)):
         alone = dense_cpu(views, metric, replace(variant, voxel=config.voxel_m))
         assert np.array_equal(result.xyz, alone.xyz) and result.report["fused_points"] == len(alone.xyz)
     with pytest.raises(ValueError, match="scale"):
         reconstruct_fusion_variants(views, config, [DenseConfig(scale=0.25)])
+    with pytest.raises(ValueError, match="free_space_support_ratio"):
+        DenseConfig(free_space_support_ratio=-0.1)
 
 
 def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):

@@ -4,7 +4,7 @@ orbit and averaged.
 
     agg sim orbits --out data/orbits --count 3 --images 40 --width 1600 --height 1200 --seed 1
     agg eval recon --dataset data/orbits
-    agg eval recon --dataset data/orbits_val --max-free-space-violations -1,0,1,2   # a fusion sweep
+    agg eval recon --dataset data/orbits_val --max-free-space-violations=-1,0,1,2   # a fusion sweep
 
 A recorded run of the node on the bundled orbit (graphs/uav_reconstruction.yaml) is
 evaluated against the bag's truth (its ground_truth.json and the true surfaces stored beside
@@ -44,9 +44,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dense fusion: other views whose depth must agree before a point is kept")
     parser.add_argument("--dense-average", action="store_true",
                         help="dense fusion: each kept point is the mean of the agreeing views' points")
-    parser.add_argument("--max-free-space-violations", type=_int_list, default=[-1], metavar="N[,N...]",
+    parser.add_argument("--max-free-space-violations", type=_number_list(int), default=[-1], metavar="N[,N...]",
                         help="dense fusion: drop a point more than N other views see past (-1: never); several: "
                              "each orbit reconstructed once and fused with each (a sweep to choose N on)")
+    parser.add_argument("--free-space-support-ratio", type=_number_list(float), default=[0.0], metavar="R[,R...]",
+                        help="dense fusion: ... more than N + R x the views agreeing with it (default 0); several: "
+                             "swept with N")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
@@ -69,11 +72,13 @@ def run(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: no orbit_*/truth.json (make one with `agg sim orbits`)")
     folders = folders[: args.limit] if args.limit else folders
-    sweep = args.max_free_space_violations
+    sweep = [(violations, ratio) for violations in args.max_free_space_violations
+             for ratio in args.free_space_support_ratio]
     try:
         variants = [DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
-                                average_consistent=args.dense_average, max_free_space_violations=violations)
-                    for violations in sweep]
+                                average_consistent=args.dense_average, max_free_space_violations=violations,
+                                free_space_support_ratio=ratio)
+                    for violations, ratio in sweep]
     except ValueError as error:
         raise UsageError(f"dense stereo options: {error}") from None
     rows = []
@@ -90,23 +95,25 @@ def run(args: argparse.Namespace) -> int:
         reconstructions = reconstruct_fusion_variants(views, config, variants)
         seconds = time.perf_counter() - started
         visible = np.load(folder / "visible_surface.npy")
-        for violations, reconstruction in zip(sweep, reconstructions):
+        for (violations, ratio), reconstruction in zip(sweep, reconstructions):
             row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible)
-            row.update(orbit=folder.name if len(sweep) == 1 else f"{folder.name} N={violations}",
-                       max_free_space_violations=violations, seconds=seconds, width=views[0].rgb.shape[1],
+            row.update(orbit=f"{folder.name}{_variant_label(sweep, violations, ratio)}",
+                       max_free_space_violations=violations, free_space_support_ratio=ratio, seconds=seconds,
+                       width=views[0].rgb.shape[1],
                        height=views[0].rgb.shape[0], timings=reconstruction.report.get("timings", {}))
             rows.append(row)
             print(_format(row), flush=True)
         if not reconstructions[0].ok:
-            print(f"{'':14} failed: {reconstructions[0].message}", file=sys.stderr)
-    means = {violations: _mean([r for r in rows if r["max_free_space_violations"] == violations],
-                               "mean" if len(sweep) == 1 else f"mean N={violations}") for violations in sweep}
+            print(f"{'':22} failed: {reconstructions[0].message}", file=sys.stderr)
+    means = {variant: _mean([r for r in rows if (r["max_free_space_violations"], r["free_space_support_ratio"])
+                             == variant], f"mean{_variant_label(sweep, *variant)}") for variant in sweep}
     for mean in means.values():
-        print(_format(mean) + "   (scale error: mean of absolute values)")
+        print(_format(mean) + "   (scale and volume error: mean of absolute values)")
     print(f"{len(folders)} orbits of {rows[0]['images']} images {rows[0]['width']}x{rows[0]['height']}; dense scale "
           f"{args.dense_scale}, fusion {'averaged' if args.dense_average else 'single views'}, "
           f"{args.min_consistent_views} consistent views"
-          + ("" if sweep == [-1] else "; N: at most N views seeing past a point (-1: no limit)")
+          + ("" if sweep == [(-1, 0.0)] else "; N, r: at most N + r x its agreeing views may see past a point "
+             "(N -1: no limit)")
           + (f"; seconds: the reconstruction shared by the {len(sweep)} fusions" if len(sweep) > 1 else "")
           + "; surface error = distance of every reconstructed point to "
           "the true surface, "
@@ -118,30 +125,45 @@ def run(args: argparse.Namespace) -> int:
         if len(sweep) == 1:
             summary["mean"] = means[sweep[0]]
         else:
-            summary["means"] = {str(violations): mean for violations, mean in means.items()}
+            summary["means"] = [dict(mean, max_free_space_violations=violations, free_space_support_ratio=ratio)
+                                for (violations, ratio), mean in means.items()]
         dump_json(args.json, summary)
     return 0
 
 
-def _int_list(text: str) -> list[int]:
-    try:
-        values = [int(part) for part in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: integers separated by commas") from None
-    if len(set(values)) != len(values):
-        raise argparse.ArgumentTypeError(f"{text!r}: a value given twice")
-    return values
+def _number_list(kind: type):
+    """An argparse type: numbers of `kind` separated by commas, none twice."""
+    def parse(text: str) -> list:
+        try:
+            values = [kind(part) for part in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: {kind.__name__} values separated by commas") from None
+        if len(set(values)) != len(values):
+            raise argparse.ArgumentTypeError(f"{text!r}: a value given twice")
+        return values
+    return parse
+
+
+def _variant_label(sweep: list[tuple[int, float]], violations: int, ratio: float) -> str:
+    """' N=0 r=0.25': which fusion of a sweep a row is (nothing without a sweep)."""
+    label = ""
+    if len({v for v, _ in sweep}) > 1:
+        label += f" N={violations}"
+    if len({r for _, r in sweep}) > 1:
+        label += f" r={ratio:g}"
+    return label
 
 
 def _mean(rows: list[dict], label: str) -> dict:
     mean = {key: float(np.mean([r[key] for r in rows if key in r])) for key, _, _ in COLUMNS
             if any(key in r for r in rows)}
     mean.update(orbit=label, images=int(np.mean([r["images"] for r in rows])))
-    if "scale_error_pct" in mean:
-        mean["scale_error_pct"] = float(np.mean([abs(r["scale_error_pct"]) for r in rows if "scale_error_pct" in r]))
+    for signed in ("scale_error_pct", "volume_error_pct"):          # errors of either sign: their mean size
+        if signed in mean:
+            mean[signed] = float(np.mean([abs(r[signed]) for r in rows if signed in r]))
     return mean
 def _header() -> str:
-    return f"{'orbit':14} {'images':>6} " + " ".join(f"{label:>{max(len(label), 6)}}" for _, label, _ in COLUMNS)
+    return f"{'orbit':22} {'images':>6} " + " ".join(f"{label:>{max(len(label), 6)}}" for _, label, _ in COLUMNS)
 
 
 def _format(row: dict) -> str:
@@ -149,7 +171,7 @@ def _format(row: dict) -> str:
     for key, label, spec in COLUMNS:
         width = max(len(label), 6)
         cells.append(f"{row[key]:{width}{spec[spec.index('.'):]}}" if key in row else f"{'-':>{width}}")
-    return f"{row['orbit']:14} {row['images']:6d} " + " ".join(cells)
+    return f"{row['orbit']:22} {row['images']:6d} " + " ".join(cells)
 
 
 def _run_recorded(args: argparse.Namespace) -> int:

@@ -53,6 +53,9 @@ class DenseConfig:
     # points a block matcher fattens a rock with over the ground beside it do (visibility-based
     # fusion, Merrell et al. 2007); -1: never
     max_free_space_violations: int = -1
+    # ... plus this fraction of the views that agree with it: a point seen by many views
+    # survives a stray wrong depth in one more of them (0: the strict count above)
+    free_space_support_ratio: float = 0.0
     voxel: float = 0.0                   # output thinning edge in pose units (0: none)
 
     def __post_init__(self):
@@ -66,6 +69,8 @@ class DenseConfig:
             raise ValueError(f"depth_tolerance={self.depth_tolerance}: relative, in (0, 0.1)")
         if self.max_free_space_violations < -1:
             raise ValueError(f"max_free_space_violations={self.max_free_space_violations}: -1 (never) or more")
+        if not 0 <= self.free_space_support_ratio <= 10:
+            raise ValueError(f"free_space_support_ratio={self.free_space_support_ratio}: 0-10")
 
 
 @dataclass
@@ -204,7 +209,8 @@ def _merge_pair_depths(maps: list[np.ndarray], tolerance: float) -> np.ndarray:
 
 #: the DenseConfig fields that only the fusion reads: variants differing in nothing else share
 #: one set of depth maps (fuse_depth_maps)
-FUSION_FIELDS = ("min_consistent_views", "average_consistent", "max_free_space_violations", "voxel")
+FUSION_FIELDS = ("min_consistent_views", "average_consistent", "max_free_space_violations",
+                 "free_space_support_ratio", "voxel")
 
 
 @dataclass
@@ -289,7 +295,7 @@ def fuse_depth_maps(stereo: StereoDepths, sfm: SfmResult, config: DenseConfig = 
                 fused_sum[hit] += (other_cam - sfm.translations[other]) @ sfm.rotations[other]
         keep = support >= config.min_consistent_views
         if config.max_free_space_violations >= 0:
-            keep &= violations <= config.max_free_space_violations
+            keep &= violations <= config.max_free_space_violations + config.free_space_support_ratio * support
         if config.average_consistent:
             world = fused_sum / (support[:, None] + 1)
         xyz_all.append(world[keep])

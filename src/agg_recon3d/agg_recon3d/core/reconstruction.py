@@ -88,6 +88,7 @@ class ReconstructionParameters:
     dense_depth_tolerance: float = 0.005
     dense_average: bool = False
     dense_max_free_space_violations: int = -1
+    dense_free_space_support_ratio: float = 0.0
     voxel_m: float = 0.002
     remove_ground: bool = False
     ground_height_m: float = 0.01
@@ -100,7 +101,8 @@ class ReconstructionParameters:
             sfm=SfmConfig(matching=self.matching, max_image_size=self.max_image_size, threads=self.sfm_threads),
             dense=DenseConfig(scale=self.dense_scale, min_consistent_views=self.dense_min_consistent_views,
                               depth_tolerance=self.dense_depth_tolerance, average_consistent=self.dense_average,
-                              max_free_space_violations=self.dense_max_free_space_violations),
+                              max_free_space_violations=self.dense_max_free_space_violations,
+                              free_space_support_ratio=self.dense_free_space_support_ratio),
             scale_reference=self.scale_reference, dense_method=self.dense_method,
             markers=MarkerConfig(layout=self.marker_layout, blue_red_m=self.blue_red_m, blue_yellow_m=self.blue_yellow_m,
                                  marker_height_m=self.marker_height_m, turntable_side_m=self.turntable_side_m),

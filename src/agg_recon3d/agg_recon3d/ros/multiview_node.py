@@ -112,6 +112,8 @@ _DESCRIPTIONS = {
     "dense_max_free_space_violations": "CPU dense stereo: drop a fused point more than this many other views see "
                                        "past (it lies in their free space: a rock fattened over the ground beside "
                                        "it); -1: never",
+    "dense_free_space_support_ratio": "CPU dense stereo: with dense_max_free_space_violations, this fraction of a "
+                                      "point's agreeing views may also see past it (0: the strict count)",
     "voxel_m": "fused points merged per voxel of this edge (m)",
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
