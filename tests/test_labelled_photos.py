@@ -193,6 +193,14 @@ def test_train_seg2d_cli_takes_coco_photos(tmp_path):
                                   "--category", "roca", "--out", str(tmp_path / "x.pt"), "--real-share", "0.5"],
                                  capture_output=True, text=True, timeout=120)
     assert share_alone.returncode == 2 and "--real-share" in share_alone.stderr
+    # the decoding stored with the weights is checked as a loaded model's options are (UNetOptions)
+    for flags, message in ((["--grow-px", "25"], "--grow-px 25: 0 (as decoded) to 20"),
+                           (["--seed-h", "1.5"], "--seed-h 1.5: between 0 and 1"),
+                           (["--architecture", "maskrcnn", "--smooth-px", "1"], "--smooth-px: unet settings")):
+        refused = subprocess.run([sys.executable, "-m", "agg_tools.cli.main", "train", "seg2d", "--coco", str(path),
+                                  "--category", "roca", "--out", str(tmp_path / "x.pt"), *flags],
+                                 capture_output=True, text=True, timeout=120)
+        assert refused.returncode == 2 and message in refused.stderr, refused.stderr
 
 
 @pytest.mark.skipif(not (REAL_ROCKS / "annotations.json").is_file(), reason="no ../shared/data/real-rocks here")

@@ -86,6 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from agg_segment2d.models.maskrcnn import MaskRCNNConfig
+    from agg_segment2d.models.registry import UNetOptions
     from agg_segment2d.models.training import TrainConfig, train
     from agg_segment2d.models.unet import UNetConfig
 
@@ -98,24 +99,21 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--inference-scale: a unet setting")
     if args.init is not None and not args.init.is_file():
         raise UsageError(f"--init {args.init}: no such file")
-    if args.seed_h is not None and (args.architecture != "unet" or not 0 < args.seed_h < 1):
-        raise UsageError(f"--seed-h {args.seed_h}: a unet setting between 0 and 1 (the distance is normalised to 1)")
-    if args.min_side_px is not None and (args.architecture != "unet" or args.min_side_px < 0):
-        raise UsageError(f"--min-side-px {args.min_side_px}: a unet setting, 0 (never enlarge) or a pixel count")
-    if args.min_score is not None and (args.architecture != "unet" or not 0 <= args.min_score <= 1):
-        raise UsageError(f"--min-score {args.min_score}: a unet setting, a probability from 0 to 1")
-    if args.grow_px is not None and (args.architecture != "unet" or not 0 <= args.grow_px <= 20):
-        raise UsageError(f"--grow-px {args.grow_px}: a unet setting, 0 to 20 photo pixels")
-    if args.convex_fill is not None and args.architecture != "unet":
-        raise UsageError("--convex-fill: a unet setting")
-    if args.boundary_weight is not None and (args.architecture != "unet" or not 0 <= args.boundary_weight <= 10):
-        raise UsageError(f"--boundary-weight {args.boundary_weight}: a unet setting, 0 to 10")
-    if args.merge_below_boundary is not None and (args.architecture != "unet"
-                                                  or not 0 <= args.merge_below_boundary < 1):
-        raise UsageError(f"--merge-below-boundary {args.merge_below_boundary}: a unet setting, a probability from 0 "
-                         "(never) to below 1")
-    if args.smooth_px is not None and (args.architecture != "unet" or not 0 <= args.smooth_px <= 10):
-        raise UsageError(f"--smooth-px {args.smooth_px}: a unet setting, 0 to 10 photo pixels")
+    # the decoding settings stored with the weights: checked by the options a user sets on a
+    # loaded model (UNetOptions), so the ranges have one source
+    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
+                                              ("min_score", args.min_score), ("grow_px", args.grow_px),
+                                              ("convex_fill", args.convex_fill),
+                                              ("boundary_weight", args.boundary_weight),
+                                              ("merge_below_boundary", args.merge_below_boundary),
+                                              ("smooth_px", args.smooth_px))
+                if value is not None}
+    if decoding and args.architecture != "unet":
+        raise UsageError(f"{', '.join('--' + key.replace('_', '-') for key in decoding)}: unet settings")
+    try:
+        UNetOptions(**decoding)
+    except ValueError as error:
+        raise UsageError(f"--{str(error).replace('_', '-')}") from None
     if args.dice_weight and (args.architecture != "unet" or args.dice_weight < 0):
         raise UsageError(f"--dice-weight {args.dice_weight}: a unet setting, 0 or more")
     if args.epochs is not None and (args.epochs < 0 or (args.epochs == 0 and args.init is None)):
@@ -138,13 +136,6 @@ def run(args: argparse.Namespace) -> int:
         model = MaskRCNNConfig(min_size=args.min_size, max_size=max(args.min_size, int(args.min_size * 1.5)))
     else:
         model = UNetConfig()
-    decoding = {key: value for key, value in (("seed_h", args.seed_h), ("min_side_px", args.min_side_px),
-                                              ("min_score", args.min_score), ("grow_px", args.grow_px),
-                                              ("convex_fill", args.convex_fill),
-                                              ("boundary_weight", args.boundary_weight),
-                                              ("merge_below_boundary", args.merge_below_boundary),
-                                              ("smooth_px", args.smooth_px))
-                if value is not None}
     metadata = train(sources, args.out, config, model, init=args.init, decoding=decoding,
                      widen_to=tuple(args.widen) if args.widen else None, progress=not args.quiet)
     if not metadata["history"]:

@@ -68,8 +68,8 @@ class UNetOptions:
             raise ValueError(f"merge_below_boundary {self.merge_below_boundary}: a probability, 0 (never) to below 1")
         if self.smooth_px is not None and not 0.0 <= self.smooth_px <= 10.0:
             raise ValueError(f"smooth_px {self.smooth_px}: 0 (as decoded) to 10 photo pixels")
-        if self.seed_h is not None and not self.seed_h > 0:
-            raise ValueError(f"seed_h {self.seed_h}: must be positive")
+        if self.seed_h is not None and not 0 < self.seed_h < 1:
+            raise ValueError(f"seed_h {self.seed_h}: between 0 and 1 (the distance is normalised to 1)")
         if self.runtime not in RUNTIMES:
             raise ValueError(f"runtime {self.runtime!r}: choose {', '.join(RUNTIMES)}")
 
