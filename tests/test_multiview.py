@@ -27,7 +27,7 @@ from agg_recon3d.core.reconstruction import (
     reconstruct_fusion_variants,
     transform_sfm,
 )
-from agg_recon3d.core.sfm import SfmResult, SfmView, run_sfm
+from agg_recon3d.core.sfm import SfmConfig, SfmResult, SfmView, run_sfm
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,9 @@ def views(orbit):
 
 @pytest.fixture(scope="module")
 def reconstruction(orbit, views):
-    return reconstruct(views, ReconstructionConfig(markers=marker_config_from_truth(orbit.truth())))
+    # one SfM thread: the same poses on every run (COLMAP's threads race), so the figures the
+    # tests below compare do not move from run to run
+    return reconstruct(views, ReconstructionConfig(sfm=SfmConfig(threads=1), markers=marker_config_from_truth(orbit.truth())))
 
 
 def test_an_orbit_reconstructs_to_a_metric_cloud_on_the_true_surface(orbit, reconstruction):
@@ -105,7 +107,8 @@ def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_
 def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(orbit, views):
     """`agg eval recon --max-free-space-violations=-1,0` sweeps the fusion from one SfM and one
     set of depth maps: each variant's cloud is the one its own fusion of those poses gives."""
-    config = ReconstructionConfig(markers=marker_config_from_truth(orbit.truth()), dense_method="cpu")
+    config = ReconstructionConfig(sfm=SfmConfig(threads=1), markers=marker_config_from_truth(orbit.truth()),
+                                  dense_method="cpu")
     variants = [DenseConfig(), DenseConfig(max_free_space_violations=0),
                 DenseConfig(max_free_space_violations=0, free_space_support_ratio=0.3)]
     unfiltered, strict, lenient = reconstruct_fusion_variants(views, config, variants)
@@ -119,6 +122,8 @@ def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(o
         assert np.array_equal(result.xyz, alone.xyz) and result.report["fused_points"] == len(alone.xyz)
     with pytest.raises(ValueError, match="scale"):
         reconstruct_fusion_variants(views, config, [DenseConfig(scale=0.25)])
+    with pytest.raises(ValueError, match="CPU dense stereo"):      # COLMAP's fusion ignores them all alike
+        reconstruct_fusion_variants(views, replace(config, dense_method="colmap"), variants)
     with pytest.raises(ValueError, match="free_space_support_ratio"):
         DenseConfig(free_space_support_ratio=-0.1)
 

@@ -89,7 +89,9 @@ def run(args: argparse.Namespace) -> int:
             surfaces = read_stored_surfaces(folder, truth)
         except TruthError as error:
             raise UsageError(str(error)) from None
+        # the free-space filter is the CPU fusion's (COLMAP's patch-match fusion does not read it)
         config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=variants[0],
+                                      dense_method="auto" if sweep == [(-1, 0.0)] else "cpu",
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
         reconstructions = reconstruct_fusion_variants(views, config, variants)

@@ -198,6 +198,10 @@ def reconstruct_fusion_variants(views: list[SfmView], config: ReconstructionConf
     method = config.dense_method
     if method == "auto":
         method = "colmap" if colmap_has_cuda() else "cpu"
+    if method == "colmap" and len(variants) > 1:
+        # COLMAP's stereo fusion has its own settings: every variant would be the same cloud
+        raise ValueError("fusion variants need the CPU dense stereo (dense_method cpu): COLMAP's fusion does not "
+                         f"read {', '.join(FUSION_FIELDS[:-1])}")
     if method == "colmap":      # COLMAP's MVS reads the SfM workspace from disk
         with tempfile.TemporaryDirectory(prefix="agg_mvs_") as workspace:
             return _reconstruct(views, config, method, Path(workspace), variants)
