@@ -51,7 +51,8 @@ nodes:
       cloud_topic: /lidar/map/points
       base: plane                    # the ground around the pile
       cell_m: 0.01
-      cell_height: median            # chosen on the validation piles (`agg eval volume --dataset data/piles_val`)
+      cell_height: surface           # each scanner's surface (the merged cloud's vp_x, vp_y, vp_z); chosen on the
+                                     # validation piles at rest (`agg eval volume --dataset data/piles_val_clear`)
       specific_gravity: 2.65         # the tonnage: Gs and the pile's porosity (set your pile's), or a
       porosity: 0.4                  # bulk_density_kg_m3
       sample_id: lidar_stockpile

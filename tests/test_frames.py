@@ -74,6 +74,10 @@ def test_merge_keeps_common_fields_numbers_the_sensors_and_moves_the_points():
     assert merged.dtype.names == ("x", "y", "z", "intensity", "sensor")
     assert merged["sensor"].tolist() == [0, 0, 1, 1, 1]
     assert merged["x"].tolist() == [1, 1, 0, 0, 0] and merged["z"].tolist() == [0, 0, 2, 2, 2]
+    # with each point's scanner origin in the common frame (PCL's viewpoint fields)
+    seen_from = merge_point_sets([a, b], [None, shift], viewpoints=True)
+    assert seen_from.dtype.names == ("x", "y", "z", "intensity", "sensor", "vp_x", "vp_y", "vp_z")
+    assert seen_from["vp_z"].tolist() == [0, 0, 2, 2, 2] and not seen_from["vp_x"].any()
     with pytest.raises(ValueError, match="x, y, z"):
         merge_point_sets([np.zeros(1, [("x", "f4")])], [None])
 

@@ -69,3 +69,39 @@ def test_pile_volume_measures_each_cloud_and_answers_the_ones_it_cannot(harness,
     code, output = harness.run_agg("report", str(recorded.path), "--out", str(tmp_path / "spec"), "--spec", "FP14-3")
     assert code == ExitCode.USAGE and "--spec needs measured rocks" in output, output
     assert not (tmp_path / "spec" / "index.html").exists()
+
+
+def test_pile_volume_of_each_scanners_surface_needs_the_merged_clouds_viewpoints(harness, tmp_path):
+    """cell_height surface: a merged LiDAR cloud with its points' scanner origins (vp_x, vp_y,
+    vp_z, as cloud_merge publishes them) is measured within 2% of the true 2.5D volume; one
+    without them is refused with the reason, and the node serves the next."""
+    from agg_ros.convert import make_header, structured_to_pointcloud2, xyz_to_pointcloud2
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from rclpy.serialization import serialize_message
+    from test_volume import _scanned_ball_and_block
+
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    points = np.zeros(len(xyz), [(n, np.float32) for n in ("x", "y", "z", "vp_x", "vp_y", "vp_z")])
+    for column, name in enumerate("xyz"):
+        points[name], points[f"vp_{name}"] = xyz[:, column], viewpoints[:, column]
+    start = 1_000_000_000
+    clouds = [xyz_to_pointcloud2(xyz.astype(np.float32), make_header("map", start)),           # no viewpoints
+              structured_to_pointcloud2(points, make_header("map", start + 10**9))]
+    bag = tmp_path / "scans"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/lidar/map/points", "sensor_msgs/msg/PointCloud2",
+                         message_definition("sensor_msgs/msg/PointCloud2"), [RELIABLE_VOLATILE])
+        for cloud in clouds:
+            writer.write("/lidar/map/points", cloud.header.stamp.sec * 10**9, serialize_message(cloud))
+    graph = {"nodes": [{"name": "pile_volume", "package": "agg_complete", "executable": "pile_volume",
+                        "namespace": "pile", "parameters": {"cloud_topic": "/lidar/map/points", "cell_height": "surface",
+                                                            "polygon_xy": [-0.6, -0.6, 0.6, -0.6, 0.6, 0.6, -0.6, 0.6]}}]}
+    recorded = harness.replay(bag, ["/pile/volume", "/diagnostics"], graph=graph, ready_line="pile volume of",
+                              settle_s=120.0, answered=(re.compile(r"cloud at \d+ ns: \d"), 1))
+    volumes = recorded.of("/pile/volume")
+    assert len(volumes) == 1 and volumes[0].ok, volumes
+    assert volumes[0].volume_m3 == pytest.approx(true_m3, rel=0.02)
+    assert volumes[0].cell_height == "surface"
+    messages = [s.message for s in recorded.statuses()]
+    assert any("refused" in m and "vp_x, vp_y, vp_z" in m for m in messages), messages

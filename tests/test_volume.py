@@ -76,6 +76,70 @@ def test_a_tilted_scan_and_the_cell_height_choices():
     assert bulk_density(specific_gravity=2.65, porosity=0.4) == pytest.approx(1590.0)
 
 
+def _scanned_ball_and_block(rng):
+    """A ball (r 0.1 m) resting on the ground and a block (0.3 x 0.2 x 0.08 m), scanned by six
+    LiDARs around them and one above (rays to a 1 cm ground grid, 2 mm range noise, Open3D
+    raycasting as agg_capture's rig): (points, each point's scanner position, true 2.5D volume)."""
+    import open3d as o3d
+
+    ground = o3d.geometry.TriangleMesh.create_box(1.6, 1.6, 0.01).translate((-0.8, -0.8, -0.01))
+    block = o3d.geometry.TriangleMesh.create_box(0.3, 0.2, 0.08).translate((0.1, -0.25, 0.0))
+    ball = o3d.geometry.TriangleMesh.create_sphere(0.1, resolution=60).translate((-0.2, 0.15, 0.1))
+    scene = o3d.t.geometry.RaycastingScene()
+    for mesh in (ground, block, ball):
+        scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(mesh))
+    angles = np.arange(6) * np.pi / 3
+    scanners = np.vstack([np.column_stack([np.cos(angles), np.sin(angles), np.ones(6)]), [[0.0, 0.0, 1.5]]])
+    axis = np.arange(-0.6, 0.6 + 1e-9, 0.01)
+    targets = np.stack(np.meshgrid(axis, axis), axis=-1).reshape(-1, 2)
+    points, viewpoints = [], []
+    for scanner in scanners:
+        directions = np.column_stack([targets, np.zeros(len(targets))]) - scanner
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        rays = np.column_stack([np.broadcast_to(scanner, directions.shape), directions]).astype(np.float32)
+        t = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+        hit = np.isfinite(t)
+        t = t[hit] + rng.normal(0, 0.002, hit.sum())
+        points.append(scanner + directions[hit] * t[:, None])
+        viewpoints.append(np.broadcast_to(scanner, (hit.sum(), 3)))
+    # the ball's upper half and the column under it: r^2 pi r + 2/3 pi r^3
+    true_m3 = 0.3 * 0.2 * 0.08 + 5 / 3 * np.pi * 0.1**3
+    return np.concatenate(points), np.concatenate(viewpoints), true_m3
+
+
+def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_down():
+    """A side scanner's returns from the ball's flank lie under its top in the same cells: the
+    cells' median and mean come out low; the scanners' own surfaces, the triangles another
+    scanner saw through dropped and the agreeing ones averaged, do not (and the ground's range
+    noise does not lift them)."""
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    square = [(-0.6, -0.6), (0.6, -0.6), (0.6, 0.6), (-0.6, 0.6)]
+    surface = pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints)
+    assert surface.volume_m3 == pytest.approx(true_m3, rel=0.02)
+    assert surface.max_height_m == pytest.approx(0.2, abs=0.005)
+    median = pile_volume(xyz, polygon_xy=square, cell_height="median")
+    assert abs(surface.volume_m3 / true_m3 - 1) < abs(median.volume_m3 / true_m3 - 1)
+    with pytest.raises(ValueError, match="needs each point's scanner position"):
+        pile_volume(xyz, polygon_xy=square, cell_height="surface")
+    with pytest.raises(ValueError, match="one .x, y, z. per point"):
+        pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints[:10])
+
+
+def test_a_scanner_that_sees_all_around_is_triangulated_by_azimuth_and_elevation():
+    from agg_core.volume import _view_triangles
+
+    rng = np.random.default_rng(4)
+    directions = rng.normal(size=(4000, 3))
+    directions = directions[directions[:, 2] < 0.5]             # all around, below the horizon and above it
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    points = 2.0 * directions
+    triangles = _view_triangles(points, np.zeros(3), max_edge_m=0.3)
+    assert len(triangles) > len(points)                         # a surface, not a few slivers
+    corners = points[triangles]
+    assert np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max() <= 0.3
+    assert len(_view_triangles(points[:2], np.zeros(3), max_edge_m=0.3)) == 0
+
+
 @pytest.mark.parametrize("kwargs, reason", [
     ({"xyz": np.zeros((10, 3))}, "at least 100"),
     ({"base": "polygon", "polygon_xy": [(0, 0), (1, 0)]}, "three or more"),
@@ -182,6 +246,10 @@ def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(har
     error = float(output.split("error ")[1].split("%")[0])
     assert abs(error) < 10, output
     assert "not at rest" not in output, output
+    code, output = harness.run_agg("eval", "volume", "--dataset", str(piles), "--base", "plane",
+                                   "--cell-height", "surface")
+    assert code == 0 and "surface height per cell" in output, output
+    assert abs(float(output.split("error ")[1].split("%")[0])) < 5, output
     # a pile the simulator stopped while rocks still moved is named, and left out of the mean
     # of the piles at rest
     moving = {**document, "stats": {**document["stats"], "at_rest": False, "max_speed_m_s": 3.2}}

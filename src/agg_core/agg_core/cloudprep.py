@@ -10,7 +10,8 @@ import open3d as o3d
 
 from agg_core.frames import transform_points
 
-__all__ = ["density_voxel_m", "ground_plane", "merge_point_sets", "remove_ground", "thin_to_count", "thin_to_density"]
+__all__ = ["VIEWPOINT_FIELDS", "density_voxel_m", "ground_plane", "merge_point_sets", "remove_ground", "thin_to_count",
+           "thin_to_density"]
 
 
 def ground_plane(xyz: np.ndarray, distance_m: float, *, seed: int = 0):
@@ -82,23 +83,30 @@ def thin_to_count(xyz: np.ndarray, max_points: int) -> tuple[np.ndarray, float]:
         voxel *= 1.2
 
 
+VIEWPOINT_FIELDS = ("vp_x", "vp_y", "vp_z")
+
+
 def merge_point_sets(point_sets: list[np.ndarray], matrices: list[np.ndarray | None], *,
-                     source_field: str = "sensor") -> np.ndarray:
+                     source_field: str = "sensor", viewpoints: bool = False) -> np.ndarray:
     """One cloud of several sensors' structured point arrays (fields x, y, z and any
     others), each mapped into the common frame by its 4 x 4 matrix (None: already there).
     Fields every set has with the same type are kept; `source_field` (uint16) numbers the
-    set each point came from, in the order given. Points keep their order within a set."""
+    set each point came from, in the order given. Points keep their order within a set.
+    `viewpoints`: also each point's sensor origin in the common frame, float32 vp_x, vp_y,
+    vp_z (PCL's PointWithViewpoint), what a ray-based measure needs of a merged cloud."""
     if not point_sets:
         raise ValueError("nothing to merge")
     if len(point_sets) != len(matrices):
         raise ValueError(f"{len(point_sets)} point sets but {len(matrices)} transforms")
+    produced = {source_field, *(VIEWPOINT_FIELDS if viewpoints else ())}
     common = [n for n in point_sets[0].dtype.names
-              if n != source_field and all(n in (p.dtype.names or ()) and p.dtype[n] == point_sets[0].dtype[n]
+              if n not in produced and all(n in (p.dtype.names or ()) and p.dtype[n] == point_sets[0].dtype[n]
                                            for p in point_sets[1:])]
     missing = [axis for axis in "xyz" if axis not in common]
     if missing:
         raise ValueError(f"every set needs float fields x, y, z of one type (not common: {', '.join(missing)})")
-    dtype = np.dtype([(n, point_sets[0].dtype[n]) for n in common] + [(source_field, np.uint16)])
+    extra = [(n, np.float32) for n in VIEWPOINT_FIELDS] if viewpoints else []
+    dtype = np.dtype([(n, point_sets[0].dtype[n]) for n in common] + [(source_field, np.uint16)] + extra)
     merged = np.zeros(sum(len(p) for p in point_sets), dtype=dtype)
     start = 0
     for index, (points, matrix) in enumerate(zip(point_sets, matrices)):
@@ -110,5 +118,9 @@ def merge_point_sets(point_sets: list[np.ndarray], matrices: list[np.ndarray | N
             for column, axis in enumerate("xyz"):
                 block[axis] = moved[:, column]
         block[source_field] = index
+        if viewpoints:
+            origin = np.zeros(3) if matrix is None else np.asarray(matrix, float)[:3, 3]
+            for name, value in zip(VIEWPOINT_FIELDS, origin):
+                block[name] = value
         start += len(points)
     return merged

@@ -1,7 +1,8 @@
 """Bulk volume and tonnage of a stockpile from its cloud, as WebODM, Pix4D and CloudCompare
 give them: a base surface (a plane fitted to the ground around the pile, to its lowest
 points, or through a user's polygon), the pile's top surface as a 2.5D height map of
-`cell_m` cells over that base (each cell the mean, median or highest of its points; cells
+`cell_m` cells over that base (each cell the mean, median or highest of its points, or, for
+scans whose scanner positions are known, the height of the scanned surface itself; cells
 without points inside the pile, or inside the polygon, interpolated from the cells around
 them), and the volume above the base; tonnage from a bulk density, or from the rock's
 specific gravity and the pile's porosity.
@@ -24,7 +25,21 @@ from agg_core.units import CUBIC_YARD_M3, INCH_M, SQUARE_FOOT_M2, US_SHORT_TON_K
 __all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "bulk_density", "describe_volume", "pile_volume"]
 
 BASES = ("plane", "lowest", "polygon")
-CELL_HEIGHTS = ("median", "mean", "max")
+CELL_HEIGHTS = ("median", "mean", "max", "surface")
+
+#: cell_height "surface": each scanner's points are triangulated as it saw them, neighbours in
+#: its view; a triangle with an edge longer than this spans a jump in range (chosen on the
+#: validation piles at rest, `agg eval volume --dataset data/piles_val_clear`, with the two below)
+SURFACE_MAX_EDGE_M = 0.10
+#: a triangle another scanner's ray passes through, more than this short of that ray's own
+#: return, is not surface (the ray saw past it): visibility-based fusion (Merrell et al. 2007)
+SURFACE_FREE_SPACE_MARGIN_M = 0.01
+#: the scanners' surfaces under a point of the grid, highest first: those following each other
+#: within this gap are one surface, seen through range noise, and are averaged (the highest
+#: alone is biased up by the noise: the top of 15 noisy copies of the ground)
+SURFACE_LAYER_GAP_M = 0.02
+#: vertical samples per cell side for cell_height "surface"
+SURFACE_SAMPLES_PER_CELL = 4
 
 
 @dataclass
@@ -123,7 +138,7 @@ def _frame(plane: np.ndarray) -> np.ndarray:
 
 def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, polygon_xy=None,
                 ground_distance_m: float = 0.01, lowest_fraction: float = 0.25, min_height_m: float | None = None,
-                cell_height: str = "mean", seed: int = 0) -> PileVolume:
+                cell_height: str = "mean", viewpoints: np.ndarray | None = None, seed: int = 0) -> PileVolume:
     """The bulk volume of the pile in `xyz` above its base.
 
     base "plane": the dominant plane (RANSAC, the ground the pile stands on must show around
@@ -138,12 +153,30 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     lying across it). A cell's height is the
     mean of its points (`cell_height` "mean": unbiased by range noise on a top surface; on the
     bundled orbit's stereo cloud it came closest to the truth), their median, or their highest
-    ("max": the top where a clean scan's cell also holds a rock's flank). Inside a polygon the volume
-    is net: cells below the base count negative, as a cut-and-fill survey counts them."""
+    ("max": the top where a clean scan's cell also holds a rock's flank), or ("surface", LiDAR
+    scans: `viewpoints` (N, 3) gives each point's scanner position in the cloud's frame) the
+    mean height of the scanned surface over the cell: each scanner's points triangulated as it
+    saw them, the triangles other scanners saw through dropped, the highest surface under each
+    of SURFACE_SAMPLES_PER_CELL^2 points of the cell averaged over the scanners that saw it (a
+    side scanner's points on a rock's flank lie under the rock's top in the same cell and pull
+    a cell's median or mean down; its highest point stands for the whole cell across an edge).
+    Inside a polygon the volume is net: cells below the base count negative, as a cut-and-fill
+    survey counts them."""
     if cell_height not in CELL_HEIGHTS:
         raise ValueError(f"cell height {cell_height!r}: one of {', '.join(CELL_HEIGHTS)}")
     xyz = np.asarray(xyz, float)
-    xyz = xyz[np.isfinite(xyz).all(axis=1)]
+    if cell_height == "surface":
+        if viewpoints is None:
+            raise ValueError("cell height surface needs each point's scanner position (viewpoints; the merged "
+                             "cloud's vp_x, vp_y, vp_z fields): use median for a cloud without them")
+        viewpoints = np.asarray(viewpoints, float)
+        if viewpoints.shape != xyz.shape:
+            raise ValueError(f"viewpoints {viewpoints.shape}: one (x, y, z) per point, {xyz.shape}")
+    finite = np.isfinite(xyz).all(axis=1)
+    if viewpoints is not None:
+        finite &= np.isfinite(viewpoints).all(axis=1)
+        viewpoints = viewpoints[finite]
+    xyz = xyz[finite]
     if base not in BASES:
         raise ValueError(f"base {base!r}: one of {', '.join(BASES)}")
     if not cell_m > 0:
@@ -181,7 +214,11 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     lo = local[:, :2].min(axis=0)
     cells = np.floor((local[:, :2] - lo) / cell_m).astype(np.int64)
     shape = tuple(cells.max(axis=0) + 1)
-    if cell_height == "max":
+    if cell_height == "surface":
+        local_viewpoints = viewpoints @ rotation.T
+        local_viewpoints[:, 2] += plane[3] / np.linalg.norm(plane[:3])
+        top = _scanned_surface_heights(local, local_viewpoints, lo, shape, cell_m)
+    elif cell_height == "max":
         top = np.full(shape, -np.inf)
         np.maximum.at(top, (cells[:, 0], cells[:, 1]), local[:, 2])
     elif cell_height == "median":
@@ -233,6 +270,104 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
                       max_height_m=float(np.nanmax(heights)) if np.isfinite(heights).any() else 0.0, cell_m=cell_m,
                       base=base, plane=plane, heights=heights, origin_xy=(float(lo[0]), float(lo[1])),
                       filled_cells=int(holes.sum()), points=int(inside.sum()))
+
+
+def _view_triangles(points: np.ndarray, origin: np.ndarray, max_edge_m: float) -> np.ndarray:
+    """(T, 3) triangles joining the points one scanner returned to their neighbours in its view:
+    a Delaunay triangulation of the rays' directions (a central projection about the scanner's
+    mean direction, or azimuth and elevation for a scanner that sees more than a hemisphere),
+    which is how the points lay on the surface the scanner saw. By hand: Open3D meshes
+    clouds without their viewpoint (ball pivoting, Poisson), which bridges what one scanner
+    could not see with what another did."""
+    from scipy.spatial import Delaunay, QhullError
+
+    rays = points - origin
+    ranges = np.linalg.norm(rays, axis=1)
+    directions = rays / np.maximum(ranges, 1e-12)[:, None]
+    forward = directions.mean(axis=0)
+    if np.linalg.norm(forward) > 1e-6:
+        forward /= np.linalg.norm(forward)
+    if np.linalg.norm(forward) > 1e-6 and float((directions @ forward).min()) > np.cos(np.radians(80)):
+        side = np.cross(forward, [0.0, 0.0, 1.0]) if abs(forward[2]) < 0.99 else np.cross(forward, [1.0, 0.0, 0.0])
+        side /= np.linalg.norm(side)
+        up = np.cross(forward, side)
+        depth = directions @ forward
+        view = np.column_stack([directions @ side / depth, directions @ up / depth])
+    else:
+        view = np.column_stack([np.arctan2(directions[:, 1], directions[:, 0]), np.arcsin(np.clip(directions[:, 2], -1, 1))])
+    try:
+        triangles = Delaunay(view).simplices
+    except QhullError:                                   # fewer than 3 rays, or all in a line
+        return np.zeros((0, 3), np.int64)
+    corners = points[triangles]
+    longest = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1)
+    return triangles[longest <= max_edge_m]
+
+
+def _scanned_surface_heights(local: np.ndarray, viewpoints: np.ndarray, lo: np.ndarray, shape: tuple[int, int],
+                             cell_m: float, *, samples: int = SURFACE_SAMPLES_PER_CELL,
+                             max_edge_m: float = SURFACE_MAX_EDGE_M,
+                             free_space_margin_m: float = SURFACE_FREE_SPACE_MARGIN_M,
+                             layer_gap_m: float = SURFACE_LAYER_GAP_M, carving_passes: int = 4) -> np.ndarray:
+    """(rows, cols) mean height over each cell of the surface the scanners saw (-inf where
+    none did); points and viewpoints in the base plane's frame (pile_volume's "surface")."""
+    import open3d as o3d
+
+    scanners, owner = np.unique(viewpoints, axis=0, return_inverse=True)
+    owner = owner.ravel()
+    order = np.argsort(owner, kind="stable")
+    vertices, vertex_owner = local[order], owner[order]
+    starts = np.searchsorted(vertex_owner, np.arange(len(scanners) + 1))
+    faces = [starts[k] + _view_triangles(vertices[starts[k]:starts[k + 1]], scanners[k], max_edge_m)
+             for k in range(len(scanners)) if starts[k + 1] - starts[k] >= 3]
+    faces = np.concatenate(faces) if faces else np.zeros((0, 3), np.int64)
+    vertices32 = o3d.core.Tensor(vertices.astype(np.float32))
+    # every return's ray, from its scanner to just short of the point: what it passes through is free
+    offsets = vertices - scanners[vertex_owner]
+    ranges = np.linalg.norm(offsets, axis=1)
+    rays = o3d.core.Tensor(np.column_stack([scanners[vertex_owner], offsets / ranges[:, None]]).astype(np.float32))
+    face_owner = vertex_owner[faces[:, 0]]
+    alive = np.ones(len(faces), bool)
+    for _ in range(carving_passes):                      # a ray's first hit only: drop it, look again
+        kept = np.flatnonzero(alive)
+        if not len(kept):
+            break
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(vertices32, o3d.core.Tensor(faces[kept].astype(np.uint32)))
+        hits = scene.cast_rays(rays)
+        distance, primitive = hits["t_hit"].numpy(), hits["primitive_ids"].numpy()
+        early = np.flatnonzero(np.isfinite(distance) & (distance < ranges - free_space_margin_m))
+        seen_through = kept[primitive[early]]
+        seen_through = seen_through[face_owner[seen_through] != vertex_owner[early]]
+        if not len(seen_through):
+            break
+        alive[seen_through] = False
+    faces, face_owner = faces[alive], face_owner[alive]
+    step = cell_m / samples
+    xs = lo[0] + (np.arange(shape[0] * samples) + 0.5) * step
+    ys = lo[1] + (np.arange(shape[1] * samples) + 0.5) * step
+    grid_x, grid_y = np.meshgrid(xs, ys, indexing="ij")
+    above = float(vertices[:, 2].max()) + 1.0
+    down = o3d.core.Tensor(np.column_stack([grid_x.ravel(), grid_y.ravel(), np.full(grid_x.size, above),
+                                            np.zeros((grid_x.size, 2)), -np.ones(grid_x.size)]).astype(np.float32))
+    layers = []
+    for scanner in np.unique(face_owner):                # each scanner's surface under every sample
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(vertices32, o3d.core.Tensor(faces[face_owner == scanner].astype(np.uint32)))
+        layers.append(above - scene.cast_rays(down)["t_hit"].numpy())
+    if not layers:
+        return np.full(shape, -np.inf)
+    layers = np.sort(np.stack(layers), axis=0)[::-1]      # highest first; -inf where a scanner saw nothing
+    seen = np.isfinite(layers)
+    with np.errstate(invalid="ignore"):                  # -inf below -inf: not joined
+        joined = np.cumprod(np.diff(-layers, axis=0) < layer_gap_m, axis=0).astype(bool) & seen[1:]
+    top_surface = np.vstack([seen[:1], joined]) & seen[:1]
+    counts = top_surface.sum(axis=0)
+    sample_heights = np.where(counts > 0, np.where(top_surface, layers, 0.0).sum(axis=0) / np.maximum(counts, 1), np.nan)
+    per_cell = sample_heights.reshape(shape[0], samples, shape[1], samples)
+    hit = np.isfinite(per_cell).sum(axis=(1, 3))
+    total = np.nansum(per_cell, axis=(1, 3))
+    return np.where(hit > 0, total / np.maximum(hit, 1), -np.inf)
 
 
 def _edge_ring(xyz: np.ndarray, tiles: int = 16, lowest_fraction: float = 0.05) -> np.ndarray:

@@ -9,7 +9,7 @@ float64 footprint_m2                 # area of the pile's cells
 float64 max_height_m                 # above the base
 float64 cell_m                       # grid cell edge
 string base                          # plane | lowest | polygon
-string cell_height                   # mean | median | max: a cell's height from its points
+string cell_height                   # mean | median | max | surface: a cell's height from its points (surface: of each scanner's surface)
 float64[4] base_plane                # a, b, c, d of a x + b y + c z + d = 0 (unit normal up), cloud frame
 uint32 points                        # points used
 uint32 filled_cells                  # cells inside the pile without points, given their neighbours' height

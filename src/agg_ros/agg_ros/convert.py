@@ -19,6 +19,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 __all__ = [
+    "pointcloud2_to_xyz_viewpoints",
     "IMAGE_ENCODINGS",
     "DEFAULT_MAX_ASPECT_RATIO",
     "input_oddities",
@@ -315,6 +316,23 @@ def pointcloud2_to_xyz(msg: PointCloud2, *, skip_nans: bool = True,
     if skip_nans:
         xyz = xyz[np.isfinite(xyz).all(axis=1)]
     return xyz
+
+
+def pointcloud2_to_xyz_viewpoints(msg: PointCloud2, *, max_points: int = DEFAULT_MAX_CLOUD_POINTS
+                                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The cloud's finite points (N, 3) float32 and, when it has float fields vp_x, vp_y,
+    vp_z (a merged LiDAR cloud's per-point scanner origin), the same points' viewpoints
+    (N, 3); None when it has not."""
+    from agg_core.cloudprep import VIEWPOINT_FIELDS
+
+    points = pointcloud2_to_structured(msg, max_points=max_points)
+    xyz = pointcloud2_to_xyz(msg, skip_nans=False, max_points=max_points)
+    finite = np.isfinite(xyz).all(axis=1)
+    names = points.dtype.names or ()
+    if not all(n in names and points.dtype[n].kind == "f" and not points.dtype[n].shape for n in VIEWPOINT_FIELDS):
+        return xyz[finite], None
+    viewpoints = np.stack([points[n] for n in VIEWPOINT_FIELDS], axis=-1).astype(np.float32, copy=False)
+    return xyz[finite], viewpoints[finite]
 
 
 def structured_to_pointcloud2(points: np.ndarray, header: Header | None = None, *,

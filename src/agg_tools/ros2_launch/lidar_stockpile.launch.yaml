@@ -51,7 +51,7 @@ launch:
     - {name: cloud_topic, value: /lidar/map/points}
     - {name: base, value: plane}
     - {name: cell_m, value: 0.01}
-    - {name: cell_height, value: median}
+    - {name: cell_height, value: surface}
     - {name: specific_gravity, value: 2.65}
     - {name: porosity, value: 0.4}
     - {name: sample_id, value: lidar_stockpile}

@@ -165,7 +165,9 @@ def write_piles(out: Path, count: int, seed: int, *, mix: str = "RR3", form: str
                   write_stored_surfaces(out, document, *pile_surface(scene), surface=f"truth/scene_{index:04d}.ply.gz"))
         progress(1)
     _write_manifest(out, {"kind": "piles", "seed": seed, "count": count, "mix": mix, "form": form, "rocks": rocks,
-                          "release": release, "max_sim_s": max_sim_s, "lidar_rig": LidarRig().__dict__})
+                          "release": release, "max_sim_s": max_sim_s, "lidar_rig": LidarRig().__dict__,
+                          # each scan's lidar_id indexes these (map frame, m): where each scanner's rays start
+                          "lidar_positions_m": LidarRig().positions().round(9).tolist()})
 
 
 def _coco_category(label: int) -> int:

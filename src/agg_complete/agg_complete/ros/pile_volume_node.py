@@ -2,7 +2,8 @@
 algorithm of `agg volume`, agg_core.volume, as WebODM, Pix4D and CloudCompare give it).
 
 Subscribes `cloud_topic` (sensor_msgs/PointCloud2, float x, y, z in m: the LiDAR rig's merged
-map cloud or the UAV graph's reconstructed one). Per cloud publishes
+map cloud or the UAV graph's reconstructed one; cell_height surface also needs float vp_x,
+vp_y, vp_z, each point's scanner origin, as cloud_merge publishes them). Per cloud publishes
   volume   agg_msgs/StockpileVolume: volume, footprint and height above the base (a plane
            fitted to the ground around the pile, to the lowest points of the cloud's edge, or
            through the points on a polygon), the grid cell, and the mass from a bulk density
@@ -21,7 +22,7 @@ import numpy as np
 from agg_core.errors import UsageError
 from agg_core.volume import BASES, CELL_HEIGHTS, bulk_density, pile_volume
 from agg_ros.agg_convert import pile_volume_to_msg
-from agg_ros.convert import DEFAULT_MAX_CLOUD_POINTS, ConversionError, pointcloud2_to_xyz, stamp_to_ns
+from agg_ros.convert import DEFAULT_MAX_CLOUD_POINTS, ConversionError, pointcloud2_to_xyz_viewpoints, stamp_to_ns
 from agg_ros.diagnostics import NodeDiagnostics
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
@@ -56,7 +57,9 @@ _DESCRIPTIONS = {
     "polygon_xy": "the surveyed area's vertices x0, y0, x1, y1, ... in m in the cloud's frame, the volume counted "
                   "inside it (empty: all the cloud; base polygon needs it, its edge the base's)",
     "cell_m": "grid cell edge of the 2.5D height map in m",
-    "cell_height": f"a cell's height from its points: {', '.join(CELL_HEIGHTS)}",
+    "cell_height": f"a cell's height from its points: {', '.join(CELL_HEIGHTS)} (surface: of each scanner's surface, "
+                   "for a merged LiDAR cloud with its points' scanner origins, vp_x, vp_y, vp_z, as cloud_merge "
+                   "publishes it)",
     "bulk_density_kg_m3": "the pile's bulk density for its mass (unset: from specific_gravity and porosity, or no "
                           "mass)",
     "specific_gravity": "Gs of the rock, with porosity, for the bulk density",
@@ -107,24 +110,28 @@ class PileVolumeNode(GuardedNode):
         self.diagnostics.count("received")
         stamp = stamp_to_ns(message.header.stamp)
         try:
-            xyz = pointcloud2_to_xyz(message, max_points=self.parameters.max_points).astype(np.float64)
+            xyz, viewpoints = pointcloud2_to_xyz_viewpoints(message, max_points=self.parameters.max_points)
             if len(xyz) == 0:
                 raise ConversionError("empty cloud (0 finite points)")
+            if self.parameters.cell_height == "surface" and viewpoints is None:
+                raise ConversionError("no fields vp_x, vp_y, vp_z (each point's scanner origin, as cloud_merge "
+                                      "publishes them): cell_height surface needs them")
         except ConversionError as error:
             self.diagnostics.diagnose("cloud", f"cloud at {stamp} ns refused: {error}", stamp_ns=stamp)
             return
         self.diagnostics.inspect("cloud", message)
-        self.worker.submit(WorkItem((xyz, message.header), stamp))
+        self.worker.submit(WorkItem((xyz.astype(np.float64), viewpoints, message.header), stamp))
 
     def destroy_node(self) -> None:
         self.worker.stop()
         super().destroy_node()
 
     def _measure(self, item: WorkItem) -> None:
-        xyz, header = item.payload
+        xyz, viewpoints, header = item.payload
         p = self.parameters
         try:
-            volume = pile_volume(xyz, base=p.base, cell_m=p.cell_m, polygon_xy=self.polygon, cell_height=p.cell_height)
+            volume = pile_volume(xyz, base=p.base, cell_m=p.cell_m, polygon_xy=self.polygon, cell_height=p.cell_height,
+                                 viewpoints=viewpoints if p.cell_height == "surface" else None)
         except ValueError as error:
             self.diagnostics.diagnose("cloud", f"cloud at {item.stamp_ns} ns: no volume: {error}", stamp_ns=item.stamp_ns)
             self.publisher.publish(pile_volume_to_msg(None, header, sample_id=p.sample_id, cell_height=p.cell_height,

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.errors import ExitCode, UsageError
+from agg_core.volume import CELL_HEIGHTS
 
 from agg_eval.volume import ROI_MARGIN_M, square
 
@@ -26,8 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth", type=Path, help="the simulated bag (ground_truth.json, stored surfaces)")
     parser.add_argument("--dataset", type=Path, help="or an `agg sim piles` dataset (or a folder of them): each "
                         "scene's LiDAR scan against its stored surface")
-    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
-                        help="a cell's height from its points, as agg volume's (default mean)")
+    parser.add_argument("--cell-height", choices=CELL_HEIGHTS, default="mean",
+                        help="a cell's height from its points, as agg volume's (default mean; surface: --dataset, "
+                             "from each scanner's surface, the dataset's lidar_positions_m)")
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
                         help="--dataset: polygon (the base through the square around the pile, volume inside it; "
@@ -52,10 +54,15 @@ def _run_dataset(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
-    errors, settled = [], []
+    errors, settled, folder_of = [], [], []
     for folder in folders:
         manifest = folder / "dataset.json"
-        rig = json.loads(manifest.read_text()).get("lidar_rig") if manifest.is_file() else None
+        document = json.loads(manifest.read_text()) if manifest.is_file() else {}
+        rig = document.get("lidar_rig")
+        positions = np.asarray(document.get("lidar_positions_m", []), float).reshape(-1, 3)
+        if args.cell_height == "surface" and not len(positions):
+            raise UsageError(f"{manifest}: no lidar_positions_m (each scanner's position, written by `agg sim piles` "
+                             "since 2026-12-24): make the dataset again, or use another --cell-height")
         if args.base != "polygon" and not (rig and "roi_m" in rig and "coverage" in rig):
             raise UsageError(f"{manifest}: no lidar_rig with roi_m and coverage (the square the rig scans, written "
                              "by `agg sim piles`): make the dataset again, or use --base polygon")
@@ -68,6 +75,13 @@ def _run_dataset(args: argparse.Namespace) -> int:
                 raise UsageError(f"{scene.with_suffix('.json')}: {error}") from None
             with np.load(scene) as data:
                 xyz = np.asarray(data["xyz"], np.float64)
+                scanner = np.asarray(data["lidar_id"], np.int64) if "lidar_id" in data.files else None
+            viewpoints = None
+            if args.cell_height == "surface":
+                if scanner is None or scanner.max(initial=0) >= len(positions):
+                    raise UsageError(f"{scene}: its lidar_id does not index the {len(positions)} lidar_positions_m "
+                                     f"of {manifest}")
+                viewpoints = positions[scanner]
             # a pile the simulator stopped before it came to rest may hold rocks in the air: the
             # true surface then counts the air under them (stats written by `agg sim piles`)
             stats = truth.get("stats", {})
@@ -80,13 +94,15 @@ def _run_dataset(args: argparse.Namespace) -> int:
                 polygon = square(scanned_half)
             try:
                 measured = pile_volume(xyz, base=args.base, polygon_xy=polygon, cell_m=args.cell,
-                                       cell_height=args.cell_height)
+                                       cell_height=args.cell_height, viewpoints=viewpoints)
             except ValueError as error:
                 print(f"{folder.name}/{scene.stem}: no volume: {error}")
                 errors.append(np.nan)
+                folder_of.append(folder.name)
                 continue
             true = true_volume_in_polygon(*surfaces.surface(), polygon, args.cell)
             errors.append(100.0 * (measured.volume_m3 / true - 1))
+            folder_of.append(folder.name)
             unsettled = "" if settled[-1] else (f" (not at rest when the simulator stopped, fastest rock "
                                                 f"{stats.get('max_speed_m_s', float('nan')):.2f} m/s: rocks "
                                                 "in the air count their column in the truth)")
@@ -98,6 +114,13 @@ def _run_dataset(args: argparse.Namespace) -> int:
     if not len(measured):
         print(f"{len(errors)} piles: none measured")
         return ExitCode.NO_RESULT
+    if len(folders) > 1:                                  # each mix of a folder of datasets on its own
+        names = np.array(folder_of)
+        for name in dict.fromkeys(folder_of):
+            own = errors[(names == name) & np.isfinite(errors)]
+            if len(own):
+                print(f"  {name}: {len(own)} piles, mean error {own.mean():+.2f}%, mean |error| "
+                      f"{np.abs(own).mean():.2f}%, largest |error| {np.abs(own).max():.2f}%")
     base = {"polygon": "base through the square's edge", "plane": "base the ground plane, inside the scanned square",
             "lowest": "base through the lowest edge points, inside the scanned square"}[args.base]
     print(f"{len(errors)} piles, {len(measured)} measured ({args.cell * 1000:g} mm cells, {args.cell_height} height per "
@@ -132,12 +155,16 @@ def run(args: argparse.Namespace) -> int:
         surfaces = read_stored_surfaces(args.truth, truth)
     except TruthError as error:
         raise UsageError(f"{args.truth}: {error} (the volume is checked against the stored true surface)") from None
-    xyz, origin = read_cloud(args.results, args.topic)
+    xyz, viewpoints, origin = read_cloud(args.results, args.topic, with_viewpoints=True)
+    if args.cell_height == "surface" and viewpoints is None:
+        raise UsageError(f"{origin}: --cell-height surface needs each point's scanner origin (fields vp_x, vp_y, vp_z)")
     if "(frame marker_ground)" in origin:
         xyz = marker_to_world(xyz, truth)                 # the marker ground frame placed where the truth is
+        viewpoints = None if viewpoints is None else marker_to_world(viewpoints, truth)
     half = truth.get("roi_m", 2.0) / 2 + args.margin
     measured, true, error = volume_against_truth(xyz, *surfaces.surface(), truth.get("roi_m", 2.0), margin_m=args.margin,
-                                                 cell_m=args.cell, cell_height=args.cell_height)
+                                                 cell_m=args.cell, cell_height=args.cell_height,
+                                                 viewpoints=viewpoints if args.cell_height == "surface" else None)
     print(f"{origin}: {measured.points:,} points in the {2 * half:g} m square around the pile")
     print(f"volume {measured.volume_m3:.5f} m^3 (base through the square's edge, cell {args.cell * 1000:g} mm); "
           f"true {true:.5f} m^3: error {error:+.2f}%")

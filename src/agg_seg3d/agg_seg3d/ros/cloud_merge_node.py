@@ -7,8 +7,10 @@ arrives, up to transform_timeout_s, as tf2's message filter does). Clouds whose 
 within sync_tolerance_s form one scan; a scan is published on `output_topic` once every
 input has a cloud in it, or, incomplete (diagnosed, naming the missing inputs), when
 max_wait_s passes without a new cloud or a newer scan starts. The merged cloud carries
-x, y, z in `target_frame`, the fields every input has, and `sensor` (uint16: the index in
-input_topics of the cloud each point came from); it is stamped with the scan's newest stamp.
+x, y, z in `target_frame`, the fields every input has, `sensor` (uint16: the index in
+input_topics of the cloud each point came from) and vp_x, vp_y, vp_z (float32: that scanner's
+origin in `target_frame`, PCL's viewpoint, for pile_volume's cell_height surface); it is
+stamped with the scan's newest stamp.
 """
 
 from __future__ import annotations
@@ -138,7 +140,7 @@ class CloudMergeNode(GuardedNode):
         sets = [group.frames[t][1][0] for t in topics]
         matrices = [group.frames[t][1][1] for t in topics]
         try:
-            merged = merge_point_sets(sets, matrices)
+            merged = merge_point_sets(sets, matrices, viewpoints=True)
         except ValueError as error:
             self.diagnostics.diagnose("scan", f"scan at {group.stamp_ns} ns not merged: {error}", inputs=len(sets))
             return

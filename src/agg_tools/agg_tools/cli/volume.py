@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 
 from agg_core.errors import ExitCode, UsageError
+from agg_core.volume import CELL_HEIGHTS
 
 HELP = "bulk volume and tonnage of a stockpile cloud above its base"
 
@@ -30,8 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the surveyed area's vertices (m, cloud frame): the volume counted inside it; with "
                              "--base polygon also the base's edge (required there)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell edge in m (default 0.01)")
-    parser.add_argument("--cell-height", choices=("mean", "median", "max"), default="mean",
-                        help="a cell's height: the mean of its points (default), their median, or the highest")
+    parser.add_argument("--cell-height", choices=CELL_HEIGHTS, default="mean",
+                        help="a cell's height: the mean of its points (default), their median, the highest, or "
+                             "surface: of each scanner's surface (a merged LiDAR cloud with its points' scanner "
+                             "origins, vp_x, vp_y, vp_z, as the LiDAR graph's /lidar/map/points)")
     parser.add_argument("--bulk-density", type=float, metavar="KG_M3", help="the pile's bulk density (kg/m^3)")
     parser.add_argument("--gs", type=float, help="or the rock's specific gravity ...")
     parser.add_argument("--porosity", type=float, help="... and the pile's porosity (0 to 1)")
@@ -39,16 +42,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--png", type=Path, help="write a picture of the height map")
 
 
-def read_cloud(source: Path, topic: str | None):
-    """(N, 3) points and where they came from: a cloud file, or a bag's last cloud on `topic`."""
+def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False):
+    """(N, 3) points and where they came from: a cloud file, or a bag's last cloud on `topic`;
+    `with_viewpoints`: (points, each point's scanner origin or None, where they came from)."""
     import numpy as np
     from agg_core.cloudio import CLOUD_SUFFIXES, read_cloud_file
 
     if source.is_file() and source.suffix.lower() in CLOUD_SUFFIXES:
-        return read_cloud_file(source).xyz, str(source)
+        xyz = read_cloud_file(source).xyz
+        return (xyz, None, str(source)) if with_viewpoints else (xyz, str(source))
     if not source.exists():
         raise UsageError(f"{source}: no such bag or cloud file")
-    from agg_ros.convert import pointcloud2_to_xyz
+    from agg_ros.convert import pointcloud2_to_xyz_viewpoints
 
     from agg_tools.bag import BagReader
     from agg_tools.ros.types import decoded_messages
@@ -62,7 +67,10 @@ def read_cloud(source: Path, topic: str | None):
     last = None
     for _, _, message in decoded_messages(source, [chosen]):
         last = message
-    return pointcloud2_to_xyz(last).astype(np.float64), f"{source} {chosen} (frame {last.header.frame_id})"
+    xyz, viewpoints = pointcloud2_to_xyz_viewpoints(last)
+    origin = f"{source} {chosen} (frame {last.header.frame_id})"
+    xyz = xyz.astype(np.float64)
+    return (xyz, viewpoints, origin) if with_viewpoints else (xyz, origin)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -82,9 +90,13 @@ def run(args: argparse.Namespace) -> int:
             polygon = [tuple(float(v) for v in vertex.split(",")) for vertex in args.polygon]
         except ValueError:
             raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m") from None
-    xyz, origin = read_cloud(args.source, args.topic)
+    xyz, viewpoints, origin = read_cloud(args.source, args.topic, with_viewpoints=True)
+    if args.cell_height == "surface" and viewpoints is None:
+        raise UsageError(f"{origin}: --cell-height surface needs each point's scanner origin (fields vp_x, vp_y, "
+                         "vp_z, as cloud_merge publishes them on /lidar/map/points); this cloud has none: use median")
     try:
-        result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height)
+        result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height,
+                             viewpoints=viewpoints if args.cell_height == "surface" else None)
     except ValueError as error:
         raise UsageError(f"{origin}: {error}") from None
     print(f"{origin}: {result.points:,} points")
