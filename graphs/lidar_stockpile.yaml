@@ -79,6 +79,9 @@ nodes:
                /lidar/l09/points, /lidar/l10/points, /lidar/l11/points, /lidar/l12/points, /lidar/l13/points,
                /lidar/l14/points]
       wait_for_subscribers_s: 60.0
-      delay_s: 6.0                   # the nodes and the recorder discover each other first (3 s was short on a
-                                     # loaded 2-core machine: the merged scan went out before they matched)
+      # the nodes and the recorder subscribed to each other's outputs before the scan goes out
+      # (a fixed 3 s delay was short on a loaded 2-core machine: the merged scan went out first)
+      wait_for_topics: [/lidar/map/points:3, /seg3d/instances:2, /complete/completed:1, /complete/gradation:2,
+                        /pile/volume:1]
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: continue                # the report's echo ends the graph once the pile is reported

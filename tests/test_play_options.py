@@ -90,3 +90,30 @@ def test_clock_publishes_the_bags_time_and_nodes_with_use_sim_time_run_on_it(har
     stamps = [ns(array.header.stamp) for array in recorded.of("/diagnostics")]
     assert stamps and all(t == 0 or start <= t < start + 600 * 10**9 for t in stamps), stamps
     assert any(t >= start for t in stamps)
+
+
+def test_wait_for_holds_the_first_message_until_a_graph_topic_has_its_subscribers(harness):
+    """--wait-for TOPIC:N (the bag_player's wait_for_topics): a second recorder that starts
+    seconds after the first still gets every message, since the player waits for both; a topic
+    nobody subscribes is named when the wait runs out, and the bag plays anyway."""
+    import time
+
+    first, first_output = harness.start_recorder(["/rig/camera/image_raw"], wait_for_topics=False)
+    player = harness.agg("play", str(SMOKE), "--topics", "/rig/camera/image_raw", "--duration", "0.2",
+                         "--wait-for-subscribers", "60", "--wait-for", "/rig/camera/image_raw:2", name="player")
+    try:
+        first.wait_for_line("recording /rig/camera/image_raw ", 60)
+        time.sleep(3.0)                                   # the player would have played by now
+        assert player.process.poll() is None, player.output
+        second, second_output = harness.start_recorder(["/rig/camera/image_raw"])
+        assert player.wait(120) == 0, player.output
+    finally:
+        if player.process.poll() is None:
+            player.interrupt()
+    assert harness.stop_recorder(first, first_output).count("/rig/camera/image_raw") == 3
+    assert harness.stop_recorder(second, second_output).count("/rig/camera/image_raw") == 3
+    code, text = harness.play(SMOKE, "--topics", "/rig/camera/image_raw", "--duration", "0.1",
+                              "--wait-for-subscribers", "1", "--wait-for", "/nobody/listens:2")
+    assert code == 0 and "/nobody/listens (0 of 2 subscribers)" in text and "playing anyway" in text, text
+    code, text = harness.play(SMOKE, "--wait-for", "/x:none")
+    assert code == 2 and "TOPIC:N" in text, text

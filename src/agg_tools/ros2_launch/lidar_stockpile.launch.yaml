@@ -80,4 +80,6 @@ launch:
         /lidar/l05/points, /lidar/l06/points, /lidar/l07/points, /lidar/l08/points, /lidar/l09/points, /lidar/l10/points,
         /lidar/l11/points, /lidar/l12/points, /lidar/l13/points, /lidar/l14/points]
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 6.0}
+    - name: wait_for_topics
+      value: ['/lidar/map/points:3', '/seg3d/instances:2', '/complete/completed:1', '/complete/gradation:2', '/pile/volume:1']
+    - {name: delay_s, value: 1.0}

@@ -11,7 +11,7 @@ from agg_core.errors import AggError
 from agg_ros.node import GuardedNode, run_node
 from agg_ros.params import declare_dataclass_parameters
 from agg_tools.bag import BagReader
-from agg_tools.ros.player import BagPlayer, PlayOptions
+from agg_tools.ros.player import BagPlayer, PlayOptions, parse_topic_subscribers
 from rclpy.executors import SingleThreadedExecutor
 
 
@@ -26,6 +26,7 @@ class BagPlayerParameters:
     wait_for_subscribers_s: float = 10.0
     min_subscribers: int = 1
     delay_s: float = 0.0
+    wait_for_topics: tuple[str, ...] = ()
     linger_s: float = 30.0
 
 
@@ -39,6 +40,8 @@ _DESCRIPTIONS = {
     "wait_for_subscribers_s": "max wait for every topic to have min_subscribers",
     "min_subscribers": "matched subscribers each topic waits for (e.g. a node and a recorder)",
     "delay_s": "then wait this long before playing (a recorder of the nodes' outputs discovers them)",
+    "wait_for_topics": "graph topics TOPIC or TOPIC:N that must have N subscribers (default 1) before playing, "
+                       "within wait_for_subscribers_s: the downstream nodes and the recorder subscribed",
     "linger_s": "max wait for reliable subscribers to acknowledge everything",
 }
 
@@ -55,7 +58,8 @@ class BagPlayerNode(GuardedNode):
         options = PlayOptions(rate=p.rate, loop=p.loop, topics=p.topics or None, start_offset_s=p.start_s,
                               duration_s=None if p.duration_s < 0 else p.duration_s,
                               wait_for_subscribers_s=p.wait_for_subscribers_s, min_subscribers=p.min_subscribers,
-                              linger_s=p.linger_s, delay_s=p.delay_s)
+                              linger_s=p.linger_s, delay_s=p.delay_s,
+                              wait_for_topics=parse_topic_subscribers(p.wait_for_topics))
         return BagPlayer(self, BagReader(p.bag), options)
 
 

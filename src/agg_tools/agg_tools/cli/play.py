@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wait at most S seconds for every topic to have a subscriber (default 10)")
     parser.add_argument("--subscribers", type=int, default=1, metavar="N",
                         help="matched subscribers each topic waits for (default 1)")
+    parser.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC[:N]",
+                        help="also wait (within --wait-for-subscribers) until each of these graph topics has N "
+                             "subscribers (default 1): the downstream nodes and a recorder of their outputs up")
     parser.add_argument("--delay", type=float, default=0.0, metavar="S",
                         help="then wait S seconds before the first message (a recorder of downstream outputs "
                              "discovers them)")
@@ -53,12 +56,12 @@ def _remaps(items: list[str]) -> dict[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     from agg_tools.cli.api import CliNode
-    from agg_tools.ros.player import BagPlayer, PlayOptions
+    from agg_tools.ros.player import BagPlayer, PlayOptions, parse_topic_subscribers
 
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics) if args.topics else None,
                           start_offset_s=args.start, duration_s=args.duration,
                           wait_for_subscribers_s=args.wait_for_subscribers, min_subscribers=args.subscribers,
-                          linger_s=args.linger, delay_s=args.delay,
+                          linger_s=args.linger, delay_s=args.delay, wait_for_topics=parse_topic_subscribers(args.wait_for),
                           remap=_remaps(args.remap), clock_hz=args.clock)
     reader = BagReader(args.bag)
     with CliNode("agg_player", own_signals=True) as cli:

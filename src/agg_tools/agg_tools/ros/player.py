@@ -23,7 +23,7 @@ from agg_tools.bag import BagReader
 from agg_tools.ros.recorded_qos import playback_qos
 from agg_tools.ros.types import message_class
 
-__all__ = ["BagPlayer", "PlayOptions", "PlayStats"]
+__all__ = ["BagPlayer", "PlayOptions", "PlayStats", "parse_topic_subscribers"]
 
 
 _HISTORY_BUDGET_BYTES = 64 * 1024 * 1024
@@ -44,6 +44,10 @@ class PlayOptions:
     linger_s: float = 30.0                 # max wait for reliable subscribers to acknowledge
     delay_s: float = 0.0                   # after the subscribers matched, wait this long: recorders
                                            # of downstream nodes' outputs discover those publishers
+    # graph topics (any node's, not only the bag's) that must have this many subscribers before
+    # the first message, within wait_for_subscribers_s: the downstream nodes and the recorder
+    # up and subscribed to each other's outputs, instead of a guessed delay
+    wait_for_topics: tuple[tuple[str, int], ...] = ()
     remap: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
     clock_hz: float = 0.0                  # publish the bag's time on /clock this often (0: no /clock)
 
@@ -60,6 +64,25 @@ class PlayOptions:
             raise UsageError(f"--clock must be a rate in Hz between 0 and 10000, got {self.clock_hz}")
         if self.duration_s is not None and self.duration_s < 0:
             raise UsageError(f"--duration must not be negative, got {self.duration_s}")
+        for topic, count in self.wait_for_topics:
+            if not topic or count < 1:
+                raise UsageError(f"--wait-for {topic}:{count}: a topic and at least 1 subscriber")
+
+
+def parse_topic_subscribers(items) -> tuple[tuple[str, int], ...]:
+    """TOPIC or TOPIC:N items (--wait-for, the bag_player's wait_for_topics) as (topic, N)
+    pairs; N defaults to 1."""
+    pairs = []
+    for item in items:
+        topic, _, count = str(item).rpartition(":") if ":" in str(item) else (str(item), "", "1")
+        try:
+            number = int(count)
+        except ValueError:
+            raise UsageError(f"--wait-for {item!r}: write TOPIC or TOPIC:N (N subscribers, a whole number)") from None
+        if not topic or number < 1:
+            raise UsageError(f"--wait-for {item!r}: write TOPIC or TOPIC:N with N at least 1")
+        pairs.append((topic, number))
+    return tuple(pairs)
 
 
 @dataclass
@@ -201,11 +224,16 @@ class BagPlayer:
         self.stop_requested = True
 
     def wait_for_subscribers(self) -> list[str]:
-        """Wait until every topic has a matched subscriber; returns those still without."""
+        """Wait until every topic has a matched subscriber and every wait_for_topics topic its
+        subscribers in the graph; returns those still short."""
         deadline = time.monotonic() + self.options.wait_for_subscribers_s
         while True:
             unmatched = [n for n, o in self.outputs.items()
                          if o.publisher.get_subscription_count() < self.options.min_subscribers]
+            for topic, count in self.options.wait_for_topics:
+                found = self.node.count_subscribers(topic)
+                if found < count:
+                    unmatched.append(f"{topic} ({found} of {count} subscribers)")
             if not unmatched or time.monotonic() >= deadline or self.stop_requested:
                 return unmatched
             time.sleep(0.01)
@@ -217,7 +245,7 @@ class BagPlayer:
             self.clock.hold(self.reader.time_bounds_ns()[0] + round(self.options.start_offset_s * 1e9))
         stats.unmatched_topics = self.wait_for_subscribers()
         if stats.unmatched_topics:
-            self.log(f"fewer than {self.options.min_subscribers} subscriber(s) after "
+            self.log(f"fewer than {self.options.min_subscribers} subscriber(s), or than waited for, after "
                      f"{self.options.wait_for_subscribers_s:g} s on "
                      f"{', '.join(stats.unmatched_topics)}; playing anyway")
         deadline = time.monotonic() + self.options.delay_s
