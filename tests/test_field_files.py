@@ -123,6 +123,10 @@ def test_scanner_files_with_their_poses_are_merged_into_map_as_the_rig_bag(harne
     got = pointcloud2_to_structured(merged[0])
     assert len(got) == len(truth)
     assert np.abs(np.stack([got[a] - truth[a] for a in "xyz"])).max() < 1e-4
+    # every point carries its scanner's origin in map (the viewpoint pile_volume's surface reads)
+    origins = np.array([poses[f"lidar_{i:02d}"]["translation"] for i in range(15)])
+    viewpoints = np.stack([got[f"vp_{a}"] for a in "xyz"], axis=1)
+    assert np.abs(viewpoints - origins[got["sensor"]]).max() < 1e-5
 
 
 @pytest.mark.parametrize("files, args, reason", [

@@ -125,6 +125,39 @@ def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_
         pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints[:10])
 
 
+def test_agg_volume_of_a_rigs_scanner_files_merges_them_with_their_poses(harness, tmp_path):
+    """Each scanner's cloud in its own frame as a PLY file, their poses as a YAML: `agg bag
+    from-clouds --per-scanner` makes the rig's bag, and `agg volume` on it merges the scanners
+    into map with each point's scanner origin, so the surface cell height reads them; a cloud
+    file has none, and says so."""
+    import open3d as o3d
+    import yaml
+
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    folder = tmp_path / "rig"
+    folder.mkdir()
+    poses = {}
+    for index, origin in enumerate(np.unique(viewpoints, axis=0)):
+        own = (viewpoints == origin).all(axis=1)
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[own] - origin))   # in the scanner's frame
+        o3d.io.write_point_cloud(str(folder / f"scanner_{index}.ply"), cloud)
+        poses[f"scanner_{index}"] = {"translation": origin.tolist(), "rotation": [0.0, 0.0, 0.0, 1.0]}
+    (tmp_path / "poses.yaml").write_text(yaml.safe_dump({"scanners": poses}))
+    code, output = harness.run_agg("bag", "from-clouds", str(folder), "--per-scanner", "--poses",
+                                   str(tmp_path / "poses.yaml"), "--out", str(tmp_path / "bag"))
+    assert code == 0, output
+    square = "--polygon=-0.6,-0.6,0.6,-0.6,0.6,0.6,-0.6,0.6"          # negative coordinates: one argument
+    code, output = harness.run_agg("volume", str(tmp_path / "bag"), "--cell-height", "surface", square)
+    assert code == 0 and "7 scanner clouds merged (frame map)" in output, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+    code, output = harness.run_agg("volume", str(tmp_path / "bag"), "--frame", "odom", "--cell-height", "surface")
+    assert code == ExitCode.USAGE and "'odom' is unknown" in output, output
+    code, output = harness.run_agg("volume", str(folder / "scanner_0.ply"), "--cell-height", "surface")
+    assert code == ExitCode.USAGE and "needs each point's scanner origin" in output, output
+    code, output = harness.run_agg("volume", str(folder / "scanner_0.ply"), "--polygon=0,0,1,0")
+    assert code == ExitCode.USAGE and "three or more" in output, output
+
+
 def test_a_scanner_that_sees_all_around_is_triangulated_by_azimuth_and_elevation():
     from agg_core.volume import _view_triangles
 

@@ -4,7 +4,8 @@ PCD, LAS, LAZ), with a picture of the height map (agg_core.volume).
 
     agg volume out/uav_stockpile/results --gs 2.65 --porosity 0.4 --png out/pile_height.png
     agg volume survey.laz --base polygon --polygon 0,0 30,0 30,20 0,20 --bulk-density 1600 --units us
-    agg volume scan.ply --polygon -1.2,-1.2 1.2,-1.2 1.2,1.2 -1.2,1.2      # ground plane, inside the area
+    agg volume scan.ply --polygon=-1.2,-1.2,1.2,-1.2,1.2,1.2,-1.2,1.2      # ground plane, inside the area
+    agg volume bags/rig --cell-height surface    # a rig's scanner clouds and poses: merged, each scanner's surface
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 from agg_core.errors import ExitCode, UsageError
 from agg_core.volume import CELL_HEIGHTS
 
@@ -24,12 +26,16 @@ CLOUD_TOPICS = ("/recon/cloud", "/lidar/map/points", "/lidar/merged/points")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", type=Path, help="a results bag, or a cloud file (.ply, .pcd, .las, .laz)")
     parser.add_argument("--topic", help=f"the bag's PointCloud2 topic (default: the first of {', '.join(CLOUD_TOPICS)})")
+    parser.add_argument("--frame", default="map",
+                        help="a rig's bag of scanner clouds (no graph cloud in it): the frame their last clouds are "
+                             "merged into with the bag's /tf_static and /tf (default map)")
     parser.add_argument("--base", choices=("plane", "lowest", "polygon"), default="plane",
                         help="base surface: plane (the ground around the pile, RANSAC; default), lowest (a plane "
                              "through the lowest points of the cloud's edge), polygon (through the points on --polygon)")
     parser.add_argument("--polygon", nargs="+", metavar="X,Y",
                         help="the surveyed area's vertices (m, cloud frame): the volume counted inside it; with "
-                             "--base polygon also the base's edge (required there)")
+                             "--base polygon also the base's edge (required there); with a negative coordinate "
+                             "in one argument: --polygon=X,Y,X,Y,...")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell edge in m (default 0.01)")
     parser.add_argument("--cell-height", choices=CELL_HEIGHTS, default="mean",
                         help="a cell's height: the mean of its points (default), their median, the highest, or "
@@ -42,8 +48,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--png", type=Path, help="write a picture of the height map")
 
 
-def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False):
-    """(N, 3) points and where they came from: a cloud file, or a bag's last cloud on `topic`;
+def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False, frame: str = "map",
+               need_viewpoints: bool = False):
+    """(N, 3) points and where they came from: a cloud file, or a bag's last cloud on `topic`
+    (default: the first graph cloud of CLOUD_TOPICS), or, in a rig's bag of scanner clouds
+    with their poses on /tf(_static), every scanner's last cloud merged into `frame` (when it
+    has no graph cloud, or `need_viewpoints` and its graph cloud has none);
     `with_viewpoints`: (points, each point's scanner origin or None, where they came from)."""
     import numpy as np
     from agg_core.cloudio import CLOUD_SUFFIXES, read_cloud_file
@@ -61,6 +71,11 @@ def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False
     topics = BagReader(source).topics
     clouds = [name for name, info in topics.items() if info.type == "sensor_msgs/msg/PointCloud2"]
     chosen = topic or next((t for t in CLOUD_TOPICS if t in clouds), None)
+    scanners = sorted(c for c in clouds if c not in CLOUD_TOPICS)
+    can_merge = topic is None and scanners and any(t in topics for t in ("/tf_static", "/tf"))
+    if can_merge and (chosen is None or (need_viewpoints and not _has_viewpoints(source, chosen))):
+        xyz, viewpoints, origin = _merged_scanner_clouds(source, scanners, frame)
+        return (xyz, viewpoints, origin) if with_viewpoints else (xyz, origin)
     if chosen is None or chosen not in clouds:
         raise UsageError(f"{source}: no cloud {'on ' + topic if topic else 'of the graphs'}; its PointCloud2 topics: "
                          f"{', '.join(sorted(clouds)) or 'none'} (choose one with --topic)")
@@ -71,6 +86,52 @@ def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False
     origin = f"{source} {chosen} (frame {last.header.frame_id})"
     xyz = xyz.astype(np.float64)
     return (xyz, viewpoints, origin) if with_viewpoints else (xyz, origin)
+
+
+def _has_viewpoints(source: Path, topic: str) -> bool:
+    from agg_core.cloudprep import VIEWPOINT_FIELDS
+
+    from agg_tools.ros.types import decoded_messages
+
+    for _, _, message in decoded_messages(source, [topic]):
+        return all(name in {f.name for f in message.fields} for name in VIEWPOINT_FIELDS)
+    return False
+
+
+def _merged_scanner_clouds(source: Path, topics: list[str], frame: str):
+    """Each scanner topic's last cloud moved into `frame` by the bag's transforms and merged
+    as cloud_merge merges them, with every point's scanner origin (agg_core.cloudprep)."""
+    from agg_core.cloudprep import VIEWPOINT_FIELDS, merge_point_sets
+    from agg_core.frames import TransformError, TransformTree
+    from agg_ros.convert import ConversionError, pointcloud2_to_structured, stamp_to_ns
+    from agg_ros.tf import message_to_transforms
+
+    from agg_tools.ros.types import decoded_messages
+
+    tree = TransformTree(cache_s=1e9)                    # the whole bag's transforms
+    last = {}
+    for name, _, message in decoded_messages(source, ["/tf_static", "/tf", *topics]):
+        if name in ("/tf_static", "/tf"):
+            for transform in message_to_transforms(message):
+                tree.set_transform(transform, static=name == "/tf_static")
+        else:
+            last[name] = message
+    sets, matrices = [], []
+    for name in topics:
+        message = last[name]
+        try:
+            matrices.append(tree.lookup(frame, message.header.frame_id, stamp_to_ns(message.header.stamp)))
+            sets.append(pointcloud2_to_structured(message))
+        except (TransformError, ConversionError) as error:
+            raise UsageError(f"{source} {name}: {error} (choose the frame with --frame, or a cloud with --topic)") from None
+    try:
+        merged = merge_point_sets(sets, matrices, viewpoints=True)
+    except ValueError as error:
+        raise UsageError(f"{source}: scanner clouds {', '.join(topics)} not merged: {error}") from None
+    xyz = np.stack([merged[a] for a in "xyz"], axis=1).astype(np.float64)
+    viewpoints = np.stack([merged[n] for n in VIEWPOINT_FIELDS], axis=1)
+    finite = np.isfinite(xyz).all(axis=1)
+    return xyz[finite], viewpoints[finite], f"{source}: {len(topics)} scanner clouds merged (frame {frame})"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,11 +147,18 @@ def run(args: argparse.Namespace) -> int:
     if args.base == "polygon" and not args.polygon:
         raise UsageError("--base polygon needs --polygon X,Y X,Y X,Y ...")
     if args.polygon:
+        # vertices X,Y X,Y ... or, where a coordinate is negative (argparse takes "-1.2,..." for
+        # an option), one argument --polygon=X,Y,X,Y,...
         try:
-            polygon = [tuple(float(v) for v in vertex.split(",")) for vertex in args.polygon]
+            numbers = [float(v) for item in args.polygon for v in item.split(",")]
         except ValueError:
-            raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m") from None
-    xyz, viewpoints, origin = read_cloud(args.source, args.topic, with_viewpoints=True)
+            numbers = []
+        if len(numbers) < 6 or len(numbers) % 2:
+            raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m, three or more "
+                             "(with a negative coordinate: --polygon=X,Y,X,Y,...)")
+        polygon = [tuple(numbers[i:i + 2]) for i in range(0, len(numbers), 2)]
+    xyz, viewpoints, origin = read_cloud(args.source, args.topic, with_viewpoints=True, frame=args.frame,
+                                         need_viewpoints=args.cell_height == "surface")
     if args.cell_height == "surface" and viewpoints is None:
         raise UsageError(f"{origin}: --cell-height surface needs each point's scanner origin (fields vp_x, vp_y, "
                          "vp_z, as cloud_merge publishes them on /lidar/map/points); this cloud has none: use median")
