@@ -107,11 +107,13 @@ def _scanned_ball_and_block(rng):
     return np.concatenate(points), np.concatenate(viewpoints), true_m3
 
 
-def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_down():
+def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_down(monkeypatch):
     """A side scanner's returns from the ball's flank lie under its top in the same cells: the
     cells' median and mean come out low; the scanners' own surfaces, the triangles another
     scanner saw through dropped and the agreeing ones averaged, do not (and the ground's range
     noise does not lift them)."""
+    import agg_core.volume as volume_module
+
     xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
     square = [(-0.6, -0.6), (0.6, -0.6), (0.6, 0.6), (-0.6, 0.6)]
     surface = pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints)
@@ -119,6 +121,10 @@ def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_
     assert surface.max_height_m == pytest.approx(0.2, abs=0.005)
     median = pile_volume(xyz, polygon_xy=square, cell_height="median")
     assert abs(surface.volume_m3 / true_m3 - 1) < abs(median.volume_m3 / true_m3 - 1)
+    # a survey's grid is cast a block of rows at a time: the same heights
+    monkeypatch.setattr(volume_module, "SURFACE_SAMPLES_PER_BLOCK", 3000)
+    blocked = pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints)
+    np.testing.assert_array_equal(blocked.heights, surface.heights)
     with pytest.raises(ValueError, match="needs each point's scanner position"):
         pile_volume(xyz, polygon_xy=square, cell_height="surface")
     with pytest.raises(ValueError, match="one .x, y, z. per point"):

@@ -40,6 +40,8 @@ SURFACE_FREE_SPACE_MARGIN_M = 0.01
 SURFACE_LAYER_GAP_M = 0.02
 #: vertical samples per cell side for cell_height "surface"
 SURFACE_SAMPLES_PER_CELL = 4
+#: samples cast per scanner at a time (memory: 4 bytes each per scanner)
+SURFACE_SAMPLES_PER_BLOCK = 2_000_000
 
 
 @dataclass
@@ -343,31 +345,38 @@ def _scanned_surface_heights(local: np.ndarray, viewpoints: np.ndarray, lo: np.n
             break
         alive[seen_through] = False
     faces, face_owner = faces[alive], face_owner[alive]
-    step = cell_m / samples
-    xs = lo[0] + (np.arange(shape[0] * samples) + 0.5) * step
-    ys = lo[1] + (np.arange(shape[1] * samples) + 0.5) * step
-    grid_x, grid_y = np.meshgrid(xs, ys, indexing="ij")
-    above = float(vertices[:, 2].max()) + 1.0
-    down = o3d.core.Tensor(np.column_stack([grid_x.ravel(), grid_y.ravel(), np.full(grid_x.size, above),
-                                            np.zeros((grid_x.size, 2)), -np.ones(grid_x.size)]).astype(np.float32))
-    layers = []
-    for scanner in np.unique(face_owner):                # each scanner's surface under every sample
+    scenes = []
+    for scanner in np.unique(face_owner):                # each scanner's own surface
         scene = o3d.t.geometry.RaycastingScene()
         scene.add_triangles(vertices32, o3d.core.Tensor(faces[face_owner == scanner].astype(np.uint32)))
-        layers.append(above - scene.cast_rays(down)["t_hit"].numpy())
-    if not layers:
-        return np.full(shape, -np.inf)
-    layers = np.sort(np.stack(layers), axis=0)[::-1]      # highest first; -inf where a scanner saw nothing
-    seen = np.isfinite(layers)
-    with np.errstate(invalid="ignore"):                  # -inf below -inf: not joined
-        joined = np.cumprod(np.diff(-layers, axis=0) < layer_gap_m, axis=0).astype(bool) & seen[1:]
-    top_surface = np.vstack([seen[:1], joined]) & seen[:1]
-    counts = top_surface.sum(axis=0)
-    sample_heights = np.where(counts > 0, np.where(top_surface, layers, 0.0).sum(axis=0) / np.maximum(counts, 1), np.nan)
-    per_cell = sample_heights.reshape(shape[0], samples, shape[1], samples)
-    hit = np.isfinite(per_cell).sum(axis=(1, 3))
-    total = np.nansum(per_cell, axis=(1, 3))
-    return np.where(hit > 0, total / np.maximum(hit, 1), -np.inf)
+        scenes.append(scene)
+    heights = np.full(shape, -np.inf)
+    if not scenes:
+        return heights
+    step = cell_m / samples
+    above = float(vertices[:, 2].max()) + 1.0
+    ys = lo[1] + (np.arange(shape[1] * samples) + 0.5) * step
+    # a block of grid rows at a time: a survey's grid is millions of samples per scanner
+    rows_per_block = max(1, SURFACE_SAMPLES_PER_BLOCK // (samples * samples * shape[1]))
+    for first in range(0, shape[0], rows_per_block):
+        rows = min(rows_per_block, shape[0] - first)
+        xs = lo[0] + (first * samples + np.arange(rows * samples) + 0.5) * step
+        grid_x, grid_y = np.meshgrid(xs, ys, indexing="ij")
+        down = o3d.core.Tensor(np.column_stack([grid_x.ravel(), grid_y.ravel(), np.full(grid_x.size, above),
+                                                np.zeros((grid_x.size, 2)), -np.ones(grid_x.size)]).astype(np.float32))
+        # every scanner's surface under every sample, highest first (-inf where one saw nothing)
+        layers = np.sort(np.stack([above - scene.cast_rays(down)["t_hit"].numpy() for scene in scenes]), axis=0)[::-1]
+        seen = np.isfinite(layers)
+        with np.errstate(invalid="ignore"):              # -inf below -inf: not joined
+            joined = np.cumprod(np.diff(-layers, axis=0) < layer_gap_m, axis=0).astype(bool) & seen[1:]
+        top_surface = np.vstack([seen[:1], joined]) & seen[:1]
+        counts = top_surface.sum(axis=0)
+        sample_heights = np.where(counts > 0, np.where(top_surface, layers, 0.0).sum(axis=0) / np.maximum(counts, 1),
+                                  np.nan)
+        per_cell = sample_heights.reshape(rows, samples, shape[1], samples)
+        hit = np.isfinite(per_cell).sum(axis=(1, 3))
+        heights[first:first + rows] = np.where(hit > 0, np.nansum(per_cell, axis=(1, 3)) / np.maximum(hit, 1), -np.inf)
+    return heights
 
 
 def _edge_ring(xyz: np.ndarray, tiles: int = 16, lowest_fraction: float = 0.05) -> np.ndarray:
