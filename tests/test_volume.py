@@ -129,6 +129,9 @@ def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_
         pile_volume(xyz, polygon_xy=square, cell_height="surface")
     with pytest.raises(ValueError, match="one .x, y, z. per point"):
         pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints[:10])
+    moving = viewpoints + np.random.default_rng(0).normal(0, 0.01, viewpoints.shape)
+    with pytest.raises(ValueError, match="fixed scanner positions"):
+        pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=moving)
 
 
 def test_agg_volume_of_a_rigs_scanner_files_merges_them_with_their_poses(harness, tmp_path):

@@ -178,6 +178,9 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     if viewpoints is not None:
         finite &= np.isfinite(viewpoints).all(axis=1)
         viewpoints = viewpoints[finite]
+        if cell_height == "surface" and len(np.unique(viewpoints, axis=0)) > max(1, finite.sum() // 50):
+            raise ValueError(f"{len(np.unique(viewpoints, axis=0))} viewpoints for {finite.sum()} points: cell height "
+                             "surface needs scans from fixed scanner positions (a moving scanner's points: use median)")
     xyz = xyz[finite]
     if base not in BASES:
         raise ValueError(f"base {base!r}: one of {', '.join(BASES)}")
