@@ -59,7 +59,8 @@ class BagPlayerNode(GuardedNode):
                               duration_s=None if p.duration_s < 0 else p.duration_s,
                               wait_for_subscribers_s=p.wait_for_subscribers_s, min_subscribers=p.min_subscribers,
                               linger_s=p.linger_s, delay_s=p.delay_s,
-                              wait_for_topics=parse_topic_subscribers(p.wait_for_topics))
+                              wait_for_topics=parse_topic_subscribers(p.wait_for_topics,
+                                                                              source="parameter wait_for_topics"))
         return BagPlayer(self, BagReader(p.bag), options)
 
 

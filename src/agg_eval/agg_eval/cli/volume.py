@@ -28,8 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dataset", type=Path, help="or an `agg sim piles` dataset (or a folder of them): each "
                         "scene's LiDAR scan against its stored surface")
     parser.add_argument("--cell-height", choices=CELL_HEIGHTS, default="mean",
-                        help="a cell's height from its points, as agg volume's (default mean; surface: --dataset, "
-                             "from each scanner's surface, the dataset's lidar_positions_m)")
+                        help="a cell's height from its points, as agg volume's (default mean; surface: from each "
+                             "scanner's surface, the scanner positions a dataset's lidar_positions_m or a results "
+                             "cloud's vp_x, vp_y, vp_z)")
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
                         help="--dataset: polygon (the base through the square around the pile, volume inside it; "

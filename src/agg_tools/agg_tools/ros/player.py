@@ -69,18 +69,18 @@ class PlayOptions:
                 raise UsageError(f"--wait-for {topic}:{count}: a topic and at least 1 subscriber")
 
 
-def parse_topic_subscribers(items) -> tuple[tuple[str, int], ...]:
-    """TOPIC or TOPIC:N items (--wait-for, the bag_player's wait_for_topics) as (topic, N)
-    pairs; N defaults to 1."""
+def parse_topic_subscribers(items, *, source: str = "--wait-for") -> tuple[tuple[str, int], ...]:
+    """TOPIC or TOPIC:N items (--wait-for, the bag_player's wait_for_topics: `source` names
+    it in an error) as (topic, N) pairs; N defaults to 1."""
     pairs = []
     for item in items:
         topic, _, count = str(item).rpartition(":") if ":" in str(item) else (str(item), "", "1")
         try:
             number = int(count)
         except ValueError:
-            raise UsageError(f"--wait-for {item!r}: write TOPIC or TOPIC:N (N subscribers, a whole number)") from None
+            raise UsageError(f"{source} {item!r}: write TOPIC or TOPIC:N (N subscribers, a whole number)") from None
         if not topic or number < 1:
-            raise UsageError(f"--wait-for {item!r}: write TOPIC or TOPIC:N with N at least 1")
+            raise UsageError(f"{source} {item!r}: write TOPIC or TOPIC:N with N at least 1")
         pairs.append((topic, number))
     return tuple(pairs)
 
