@@ -51,8 +51,9 @@ demo: setup
 
 # Two workers, a test file each (pytest-xdist; each test's graph on a ROS domain of its
 # worker's own, agg_tools.testing), the slowest files first (tests/conftest.py): on 2 cores
-# the suite takes about half the time of one process.
-PYTEST_PARALLEL := -n 2 --dist loadfile --no-loadscope-reorder
+# the suite takes about half the time of one process. Every run ends with its slowest tests
+# (--durations), so a CI log shows where the time went.
+PYTEST_PARALLEL := -n 2 --dist loadfile --no-loadscope-reorder --durations=30 --durations-min=15
 
 test: setup
 	@$(PY) -m pytest -q -ra $(PYTEST_PARALLEL)
