@@ -167,6 +167,60 @@ def test_agg_volume_of_a_rigs_scanner_files_merges_them_with_their_poses(harness
     assert code == ExitCode.USAGE and "three or more" in output, output
 
 
+def _write_ascii_pcd(path: Path, xyz: np.ndarray, viewpoint: str) -> None:
+    """A PCD as PCL writes one, with its VIEWPOINT line (Open3D's writer puts the default)."""
+    header = (f"# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+              f"COUNT 1 1 1\nWIDTH {len(xyz)}\nHEIGHT 1\nVIEWPOINT {viewpoint}\nPOINTS {len(xyz)}\nDATA ascii\n")
+    path.write_text(header + "\n".join(f"{x:.6f} {y:.6f} {z:.6f}" for x, y, z in xyz) + "\n")
+
+
+def test_agg_volume_of_a_surveys_station_files_reads_where_each_scanner_stood(harness, tmp_path):
+    """A survey's stations as cloud files in one frame: a PCD's VIEWPOINT or a PLY's vp_x, vp_y,
+    vp_z say where each scanner stood, or --scanner-origin does, once per file; the surface cell
+    height of all of them together within 2%; a file without an origin, a miscount and a bad
+    VIEWPOINT are named."""
+    import open3d as o3d
+    from agg_core.errors import UsageError
+    from agg_tools.cli.volume import read_cloud_files
+
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    origins = np.unique(viewpoints, axis=0)
+    files = []
+    for index, origin in enumerate(origins):
+        own = xyz[(viewpoints == origin).all(axis=1)]
+        if index % 2:
+            files.append(tmp_path / f"station_{index}.pcd")
+            _write_ascii_pcd(files[-1], own, " ".join(f"{v:.6f}" for v in origin) + " 1 0 0 0")
+        else:
+            files.append(tmp_path / f"station_{index}.ply")
+            cloud = o3d.t.geometry.PointCloud(o3d.core.Tensor(own.astype(np.float32)))
+            for axis, name in enumerate(("vp_x", "vp_y", "vp_z")):
+                cloud.point[name] = o3d.core.Tensor(np.full((len(own), 1), origin[axis], np.float32))
+            o3d.t.io.write_point_cloud(str(files[-1]), cloud)
+    points, read_origins, named = read_cloud_files(files)
+    assert len(points) == len(xyz) and "station_1.pcd: its VIEWPOINT" in named and "vp_x, vp_y, vp_z" in named
+    np.testing.assert_allclose(np.unique(read_origins, axis=0), origins, atol=1e-5)
+    square = "--polygon=-0.6,-0.6,0.6,-0.6,0.6,0.6,-0.6,0.6"
+    code, output = harness.run_agg("volume", *map(str, files), "--cell-height", "surface", square)
+    assert code == 0 and f"{len(files)} cloud files" in output, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+
+    bare = tmp_path / "bare.pcd"                                 # PCL's default VIEWPOINT: not stated
+    _write_ascii_pcd(bare, xyz[: len(xyz) // 2], "0 0 0 1 0 0 0")
+    assert read_cloud_files([bare, files[1]])[1] is None
+    assert "no scanner origin in bare.pcd" in read_cloud_files([bare, files[1]])[2]
+    stated = read_cloud_files([bare, files[1]], [np.zeros(3), origins[1]])[1]
+    assert (stated[: len(xyz) // 2] == 0).all() and np.allclose(stated[len(xyz) // 2:], origins[1], atol=1e-5)
+    with pytest.raises(UsageError, match="given 1 times for 2 cloud files"):
+        read_cloud_files([bare, files[1]], [np.zeros(3)])
+    broken = tmp_path / "broken.pcd"
+    _write_ascii_pcd(broken, xyz[:200], "0 0 1")
+    with pytest.raises(UsageError, match="broken.pcd: VIEWPOINT '0 0 1': not 7 numbers"):
+        read_cloud_files([broken])
+    code, output = harness.run_agg("volume", str(bare), "--scanner-origin=-1,0", "--cell-height", "surface")
+    assert code == ExitCode.USAGE and "--scanner-origin -1,0: write X,Y,Z" in output, output
+
+
 def test_a_scanner_that_sees_all_around_is_triangulated_by_azimuth_and_elevation():
     from agg_core.volume import _view_triangles
 

@@ -6,6 +6,11 @@ Survey clouds (LAS from a TLS or a UAV photogrammetry export) are often in proje
 coordinates of hundreds of kilometres, where float32, the type of PointCloud2's x, y, z,
 keeps only decimetres: `local_origin` gives the shift that brings them near zero (the
 caller publishes it as a transform, so nothing is lost).
+
+Where the file says where its scanner stood, `CloudFile.viewpoints` gives it per point: PCL's
+viewpoint fields (vp_x, vp_y, vp_z, as cloud_merge publishes them) or a PCD header's VIEWPOINT
+(PCL's sensor origin, in the points' frame), which the surface cell height of agg_core.volume
+needs.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ class CloudFile:
     xyz: np.ndarray                                   # (N, 3) float64, m, finite points only
     fields: dict[str, np.ndarray] = field(default_factory=dict)   # per point: rgb (N, 3) uint8, intensity, ...
     dropped_non_finite: int = 0
+    viewpoints: np.ndarray | None = None              # (N, 3) float64, m: each point's scanner origin, if stated
+    viewpoint_source: str = ""                        # where the file states them
 
 
 def _read_open3d(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -78,6 +85,27 @@ def _read_las(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return xyz, fields
 
 
+def _pcd_viewpoint(path: Path) -> np.ndarray | None:
+    """The translation of a PCD header's VIEWPOINT (tx ty tz qw qx qy qz): the sensor's origin in
+    the points' frame (PCL's sensor_origin_). None where there is none or it is PCL's default,
+    0 0 0 1 0 0 0, which writers put in every cloud without a sensor pose."""
+    with open(path, "rb") as handle:
+        for _ in range(32):                          # the header is a dozen lines before DATA
+            words = handle.readline().split()
+            if not words or words[0] == b"DATA":
+                break
+            if words[0] == b"VIEWPOINT":
+                try:
+                    values = [float(word) for word in words[1:]]
+                except ValueError:
+                    values = []
+                if len(values) != 7:
+                    raise UsageError(f"{path}: VIEWPOINT {b' '.join(words[1:]).decode(errors='replace')!r}: "
+                                     "not 7 numbers (tx ty tz qw qx qy qz)")
+                return None if values == [0, 0, 0, 1, 0, 0, 0] else np.array(values[:3])
+    return None
+
+
 def read_cloud_file(path: str | Path) -> CloudFile:
     """The finite points of a PLY, PCD, LAS or LAZ file with their fields; a file that is
     missing, of another kind, unreadable, empty or without a finite point is a UsageError
@@ -95,7 +123,16 @@ def read_cloud_file(path: str | Path) -> CloudFile:
     if not finite.all():
         xyz = xyz[finite]
         fields = {name: values[finite] for name, values in fields.items()}
-    return CloudFile(path, xyz, fields, int((~finite).sum()))
+    from agg_core.cloudprep import VIEWPOINT_FIELDS
+
+    viewpoints, viewpoint_source = None, ""
+    if all(name in fields for name in VIEWPOINT_FIELDS):
+        viewpoints = np.stack([fields[name] for name in VIEWPOINT_FIELDS], axis=1).astype(np.float64)
+        viewpoint_source = "its points' vp_x, vp_y, vp_z"
+    elif suffix == ".pcd" and (origin := _pcd_viewpoint(path)) is not None:
+        viewpoints = np.broadcast_to(origin, xyz.shape).copy()
+        viewpoint_source = f"its VIEWPOINT {origin[0]:g} {origin[1]:g} {origin[2]:g}"
+    return CloudFile(path, xyz, fields, int((~finite).sum()), viewpoints, viewpoint_source)
 
 
 def local_origin(clouds: list[np.ndarray]) -> np.ndarray:

@@ -6,6 +6,7 @@ PCD, LAS, LAZ), with a picture of the height map (agg_core.volume).
     agg volume survey.laz --base polygon --polygon 0,0 30,0 30,20 0,20 --bulk-density 1600 --units us
     agg volume scan.ply --polygon=-1.2,-1.2,1.2,-1.2,1.2,1.2,-1.2,1.2      # ground plane, inside the area
     agg volume bags/rig --cell-height surface    # a rig's scanner clouds and poses: merged, each scanner's surface
+    agg volume station_1.pcd station_2.pcd station_3.pcd --cell-height surface   # a TLS survey's stations
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ CLOUD_TOPICS = ("/recon/cloud", "/lidar/map/points", "/lidar/merged/points")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("source", type=Path, help="a results bag, or a cloud file (.ply, .pcd, .las, .laz)")
+    parser.add_argument("source", type=Path, nargs="+",
+                        help="a results bag, or cloud files (.ply, .pcd, .las, .laz) in one frame, e.g. a survey's "
+                             "stations, measured as one cloud")
     parser.add_argument("--topic", help=f"the bag's PointCloud2 topic (default: the first of {', '.join(CLOUD_TOPICS)})")
     parser.add_argument("--frame", default="map",
                         help="a rig's bag of scanner clouds (no graph cloud in it): the frame their last clouds are "
@@ -40,7 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cell-height", choices=CELL_HEIGHTS, default="mean",
                         help="a cell's height: the mean of its points (default), their median, the highest, or "
                              "surface: of each scanner's surface (a merged LiDAR cloud with its points' scanner "
-                             "origins, vp_x, vp_y, vp_z, as the LiDAR graph's /lidar/map/points)")
+                             "origins: vp_x, vp_y, vp_z as the LiDAR graph's /lidar/map/points, a PCD's VIEWPOINT, "
+                             "or --scanner-origin)")
+    parser.add_argument("--scanner-origin", action="append", metavar="X,Y,Z",
+                        help="cloud files: where the scanner of each stood (m, the files' frame), once per file in "
+                             "their order, for --cell-height surface where the files do not say (with a negative "
+                             "coordinate: --scanner-origin=X,Y,Z)")
     parser.add_argument("--bulk-density", type=float, metavar="KG_M3", help="the pile's bulk density (kg/m^3)")
     parser.add_argument("--gs", type=float, help="or the rock's specific gravity ...")
     parser.add_argument("--porosity", type=float, help="... and the pile's porosity (0 to 1)")
@@ -56,11 +64,11 @@ def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False
     has no graph cloud, or `need_viewpoints` and its graph cloud has none);
     `with_viewpoints`: (points, each point's scanner origin or None, where they came from)."""
     import numpy as np
-    from agg_core.cloudio import CLOUD_SUFFIXES, read_cloud_file
+    from agg_core.cloudio import CLOUD_SUFFIXES
 
     if source.is_file() and source.suffix.lower() in CLOUD_SUFFIXES:
-        xyz = read_cloud_file(source).xyz
-        return (xyz, None, str(source)) if with_viewpoints else (xyz, str(source))
+        xyz, viewpoints, origin = read_cloud_files([source])
+        return (xyz, viewpoints, origin) if with_viewpoints else (xyz, origin)
     if not source.exists():
         raise UsageError(f"{source}: no such bag or cloud file")
     from agg_ros.convert import pointcloud2_to_xyz_viewpoints
@@ -86,6 +94,33 @@ def read_cloud(source: Path, topic: str | None, *, with_viewpoints: bool = False
     origin = f"{source} {chosen} (frame {last.header.frame_id})"
     xyz = xyz.astype(np.float64)
     return (xyz, viewpoints, origin) if with_viewpoints else (xyz, origin)
+
+
+def read_cloud_files(paths: list[Path], scanner_origins: list[np.ndarray] | None = None):
+    """Cloud files in one frame as one cloud: (points, each point's scanner origin or None,
+    where they came from). A file's origins are its own (agg_core.cloudio) unless
+    `scanner_origins` gives one per file; None unless every file has them."""
+    from agg_core.cloudio import CLOUD_SUFFIXES, read_cloud_file
+
+    for path in paths:
+        if not path.is_file() or path.suffix.lower() not in CLOUD_SUFFIXES:
+            raise UsageError(f"{path}: not a cloud file ({', '.join(CLOUD_SUFFIXES)}); a bag is measured alone")
+    if scanner_origins is not None and len(scanner_origins) != len(paths):
+        raise UsageError(f"--scanner-origin given {len(scanner_origins)} times for {len(paths)} cloud files: once per file")
+    files = [read_cloud_file(path) for path in paths]
+    if scanner_origins is not None:
+        viewpoints = [np.broadcast_to(origin, f.xyz.shape) for origin, f in zip(scanner_origins, files)]
+        stated = " (scanner origins: --scanner-origin)"
+    elif all(f.viewpoints is not None for f in files):
+        viewpoints = [f.viewpoints for f in files]
+        stated = f" (scanner origins: {'; '.join(f'{f.path.name}: {f.viewpoint_source}' for f in files)})"
+    else:
+        viewpoints = None
+        missing = [f.path.name for f in files if f.viewpoints is None]
+        stated = f" (no scanner origin in {', '.join(missing)})" if len(files) > 1 else ""
+    xyz = np.concatenate([f.xyz for f in files])
+    named = str(paths[0]) if len(paths) == 1 else f"{len(paths)} cloud files ({', '.join(p.name for p in paths)})"
+    return xyz, None if viewpoints is None else np.concatenate(viewpoints), named + stated
 
 
 def _has_viewpoints(source: Path, topic: str) -> bool:
@@ -157,11 +192,26 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m, three or more "
                              "(with a negative coordinate: --polygon=X,Y,X,Y,...)")
         polygon = [tuple(numbers[i:i + 2]) for i in range(0, len(numbers), 2)]
-    xyz, viewpoints, origin = read_cloud(args.source, args.topic, with_viewpoints=True, frame=args.frame,
-                                         need_viewpoints=args.cell_height == "surface")
+    scanner_origins = None
+    if args.scanner_origin:
+        scanner_origins = []
+        for text in args.scanner_origin:
+            try:
+                scanner_origins.append(np.array([float(v) for v in text.split(",")]))
+            except ValueError:
+                scanner_origins.append(np.zeros(0))
+            if scanner_origins[-1].shape != (3,) or not np.isfinite(scanner_origins[-1]).all():
+                raise UsageError(f"--scanner-origin {text}: write X,Y,Z in m (with a negative coordinate: "
+                                 "--scanner-origin=X,Y,Z)")
+    if len(args.source) > 1 or scanner_origins is not None:
+        xyz, viewpoints, origin = read_cloud_files(args.source, scanner_origins)
+    else:
+        xyz, viewpoints, origin = read_cloud(args.source[0], args.topic, with_viewpoints=True, frame=args.frame,
+                                             need_viewpoints=args.cell_height == "surface")
     if args.cell_height == "surface" and viewpoints is None:
         raise UsageError(f"{origin}: --cell-height surface needs each point's scanner origin (fields vp_x, vp_y, "
-                         "vp_z, as cloud_merge publishes them on /lidar/map/points); this cloud has none: use median")
+                         "vp_z, as cloud_merge publishes them on /lidar/map/points; a PCD's VIEWPOINT; or "
+                         "--scanner-origin for each cloud file); this cloud has none: use median")
     try:
         result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height,
                              viewpoints=viewpoints if args.cell_height == "surface" else None)
