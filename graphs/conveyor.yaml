@@ -31,6 +31,8 @@ nodes:
     parameters:
       bag: bags/sim_conveyor
       wait_for_subscribers_s: 60.0
-      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
+      # the recorder and the echo subscribed to the node's outputs before the belt goes out
+      wait_for_topics: [/conveyor/particle_volume:2, /conveyor/overlay:1]
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
     shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops

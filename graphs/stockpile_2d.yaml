@@ -33,6 +33,9 @@ nodes:
     parameters:
       bag: bags/sim_stockpile_photos
       wait_for_subscribers_s: 60.0
-      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
+      # the recorder and the echo subscribed to the node's outputs before the photos go out
+      wait_for_topics: [/stockpile/instances:1, /stockpile/overlay:1, /stockpile/gradation:2,
+                        /stockpile/image_gradation:1]
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
     shutdown_delay_s: 8.0            # the last photos are segmented before the graph stops

@@ -30,6 +30,7 @@ nodes:
       bag: bags/sim_lidar_stockpile
       topics: [/lidar/merged/points]
       wait_for_subscribers_s: 60.0
-      delay_s: 2.0                   # the recorder discovers the nodes' outputs first
+      wait_for_topics: [/seg3d/instances:1, /seg3d/labelled_cloud:1]   # the recorder on the node's outputs
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
     shutdown_delay_s: 15.0           # the scan is segmented before the graph stops

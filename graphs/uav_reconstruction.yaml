@@ -47,5 +47,7 @@ nodes:
       bag: bags/sim_uav_orbit
       topics: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
       wait_for_subscribers_s: 60.0
-      delay_s: 3.0
+      # pile_volume, the recorder and the echo subscribed to the outputs before the images go out
+      wait_for_topics: [/recon/cloud:2, /recon/camera_poses:1, /recon/report:2, /pile/volume:1]
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: continue

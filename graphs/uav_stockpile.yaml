@@ -72,5 +72,9 @@ nodes:
       bag: bags/sim_uav_orbit
       topics: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
       wait_for_subscribers_s: 60.0
-      delay_s: 3.0
+      # the nodes, the recorder and the echo subscribed to each other's outputs before the images go out
+      wait_for_topics: [/recon/cloud:2, /recon/camera_poses:1, /recon/report:1, /seg3d/instances:2,
+                        /seg3d/labelled_cloud:1, /complete/completed:1, /complete/completed_cloud:1,
+                        /complete/gradation:2]
+      delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: continue

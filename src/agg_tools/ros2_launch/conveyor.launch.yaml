@@ -33,5 +33,7 @@ launch:
     param:
     - {name: bag, value: bags/sim_conveyor}
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 2.0}
+    - name: wait_for_topics
+      value: ['/conveyor/particle_volume:2', '/conveyor/overlay:1']
+    - {name: delay_s, value: 1.0}
     on_exit: shutdown

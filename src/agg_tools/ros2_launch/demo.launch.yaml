@@ -42,6 +42,8 @@ launch:
     - {name: bag, value: bags/sim_conveyor}
     - {name: rate, value: 2.0}
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 2.0}
+    - name: wait_for_topics
+      value: ['/conveyor/particle_volume:2', '/conveyor/overlay:1']
+    - {name: delay_s, value: 1.0}
     - {name: min_subscribers, value: 2}
     on_exit: shutdown

@@ -35,5 +35,7 @@ launch:
     param:
     - {name: bag, value: bags/sim_stockpile_photos}
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 2.0}
+    - name: wait_for_topics
+      value: ['/stockpile/instances:1', '/stockpile/overlay:1', '/stockpile/gradation:2', '/stockpile/image_gradation:1']
+    - {name: delay_s, value: 1.0}
     on_exit: shutdown

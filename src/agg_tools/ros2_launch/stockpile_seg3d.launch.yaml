@@ -35,5 +35,7 @@ launch:
     - name: topics
       value: [/lidar/merged/points]
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 2.0}
+    - name: wait_for_topics
+      value: ['/seg3d/instances:1', '/seg3d/labelled_cloud:1']
+    - {name: delay_s, value: 1.0}
     on_exit: shutdown

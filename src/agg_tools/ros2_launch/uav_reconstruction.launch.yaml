@@ -53,4 +53,6 @@ launch:
     - name: topics
       value: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 3.0}
+    - name: wait_for_topics
+      value: ['/recon/cloud:2', '/recon/camera_poses:1', '/recon/report:2', '/pile/volume:1']
+    - {name: delay_s, value: 1.0}

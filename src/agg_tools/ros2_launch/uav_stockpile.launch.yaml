@@ -72,4 +72,7 @@ launch:
     - name: topics
       value: [/uav/camera/camera_info, /uav/camera/image_raw/compressed]
     - {name: wait_for_subscribers_s, value: 60.0}
-    - {name: delay_s, value: 3.0}
+    - name: wait_for_topics
+      value: ['/recon/cloud:2', '/recon/camera_poses:1', '/recon/report:1', '/seg3d/instances:2', '/seg3d/labelled_cloud:1',
+        '/complete/completed:1', '/complete/completed_cloud:1', '/complete/gradation:2']
+    - {name: delay_s, value: 1.0}
