@@ -35,4 +35,4 @@ nodes:
       wait_for_topics: [/conveyor/particle_volume:2, /conveyor/overlay:1]
       delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
-    shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops
+    shutdown_delay_s: 60.0           # at most: the graph stops once the last triplet is measured and recorded

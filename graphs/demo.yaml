@@ -40,4 +40,4 @@ nodes:
       delay_s: 1.0                   # then the last publishers and subscribers match
       min_subscribers: 2               # three_view and the recorder
     on_exit: shutdown
-    shutdown_delay_s: 3.0            # the last triplet is measured before the graph stops
+    shutdown_delay_s: 60.0           # at most: the graph stops once the last triplet is measured and recorded

@@ -38,4 +38,4 @@ nodes:
                         /stockpile/image_gradation:1]
       delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
-    shutdown_delay_s: 8.0            # the last photos are segmented before the graph stops
+    shutdown_delay_s: 120.0          # at most: the graph stops once the last photos are segmented and recorded

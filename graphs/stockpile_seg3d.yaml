@@ -33,4 +33,4 @@ nodes:
       wait_for_topics: [/seg3d/instances:1, /seg3d/labelled_cloud:1]   # the recorder on the node's outputs
       delay_s: 1.0                   # then the last publishers and subscribers match
     on_exit: shutdown
-    shutdown_delay_s: 15.0           # the scan is segmented before the graph stops
+    shutdown_delay_s: 300.0          # at most: the graph stops once the scan is segmented and recorded

@@ -39,7 +39,7 @@ nodes:
   - name: report                     # the quality report echoed; the graph ends with it (or at the deadline)
     command: [agg, echo, /recon/report, --count, "1", --timeout, "300", --deadline, "1200", --max-array, "4"]
     on_exit: shutdown
-    shutdown_delay_s: 5.0            # the pile's volume is measured and the recorder writes the last messages
+    shutdown_delay_s: 60.0           # at most: the graph stops once the pile's volume is measured and recorded
   - name: uav_player
     package: agg_capture
     executable: bag_player

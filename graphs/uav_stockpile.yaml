@@ -64,7 +64,7 @@ nodes:
                                      # a result lost upstream, gives up at the deadline: exit 9)
     command: [agg, echo, /complete/gradation, --count, "3", --timeout, "400", --deadline, "1800", --max-array, "8"]
     on_exit: shutdown
-    shutdown_delay_s: 3.0
+    shutdown_delay_s: 30.0           # at most: the graph stops once the nodes are done and recorded
   - name: uav_player
     package: agg_capture
     executable: bag_player

@@ -216,3 +216,54 @@ def test_every_graph_has_its_ros2_launch_file_in_step(graph):
         assert params == {k: ("" if v == [] else v) for k, v in (entry.get("parameters") or {}).items()}
         assert {r["from"]: r["to"] for r in node.get("remap", [])} == (entry.get("remappings") or {})
         assert (node.get("on_exit") == "shutdown") == (entry.get("on_exit") == "shutdown")
+
+
+def test_a_graph_ends_once_its_nodes_have_answered_every_input(tmp_path):
+    """After a node with on_exit shutdown ends, the supervisor waits for the nodes' counters
+    (agg_ros.diagnostics' state files) to account for every input and stand still, not for a
+    fixed time: a node still working holds the graph up to shutdown_delay_s, a recorder's
+    ever-moving counters do not, and a node that never answers is named when the time runs out."""
+    import json
+    import threading
+
+    from agg_tools.launch import Supervisor
+    from agg_tools.launch.graph import parse_graph
+    from agg_tools.launch.supervisor import RECORDER_TAIL_S, SETTLE_S
+
+    graph = parse_graph({"nodes": [{"name": "idle", "command": [sys.executable, "-c", "pass"]}]}, base=Path("."))
+    supervisor = Supervisor(graph, output=lambda line: None)
+    state_dir = supervisor._state_dir
+
+    def write(node, received, answered, sink=False):
+        path = state_dir / f"{node}.counters.json"
+        path.with_suffix(".tmp").write_text(json.dumps({"node": f"/{node}", "lives": 1, "sink": sink, "counters": {
+            "received": received, "answered": answered, "diagnosed": 0, "dropped": 0}}))
+        path.with_suffix(".tmp").replace(path)
+
+    write("segmenter", 3, 1)
+    write("recorder", 10, 10, sink=True)
+    stop = threading.Event()
+
+    def work():
+        for step in range(40):                       # the recorder's counters move all along
+            write("recorder", 11 + step, 11 + step, sink=True)
+            if step == 20:                           # 2 s on, the segmenter answers its last inputs
+                write("segmenter", 3, 3)
+            if stop.wait(0.1):
+                return
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    started = time.monotonic()
+    said = supervisor._drain(60.0)
+    elapsed = time.monotonic() - started
+    stop.set()
+    worker.join()
+    assert said.startswith("every node answered its inputs"), said
+    assert 2.0 + SETTLE_S + RECORDER_TAIL_S - 0.3 <= elapsed < 2.0 + SETTLE_S + RECORDER_TAIL_S + 2.0
+
+    write("segmenter", 5, 3)                         # two inputs never answered
+    started = time.monotonic()
+    said = supervisor._drain(1.5)
+    assert said == "1.5 s passed with inputs unanswered: /segmenter 2"
+    assert 1.4 <= time.monotonic() - started < 3.0

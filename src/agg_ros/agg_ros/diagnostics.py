@@ -40,8 +40,11 @@ def state_file_for(state_dir: str | Path, node_name: str) -> Path:
 
 
 class NodeDiagnostics:
-    def __init__(self, node: Node, *, period_s: float = 1.0):
+    def __init__(self, node: Node, *, period_s: float = 1.0, sink: bool = False):
         self.node = node
+        # a sink (the recorder) takes in whatever the graph publishes, its own diagnostics too:
+        # its counters never stand still, so `agg launch` does not wait for them to (Supervisor)
+        self.sink = sink
         self.name = node.get_fully_qualified_name()
         self.counters: Counter = Counter({key: 0 for key in COUNTERS})
         self.lives = 1
@@ -80,7 +83,7 @@ class NodeDiagnostics:
         between two writes leaves the previous state whole."""
         if self.state_path is None:
             return
-        state = {"node": self.name, "pid": os.getpid(), "lives": self.lives,
+        state = {"node": self.name, "pid": os.getpid(), "lives": self.lives, "sink": self.sink,
                  "counters": {key: self.counters[key] for key in COUNTERS}}
         temporary = self.state_path.with_suffix(".tmp")
         try:

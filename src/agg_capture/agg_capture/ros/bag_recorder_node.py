@@ -51,7 +51,7 @@ class BagRecorderNode(GuardedNode):
         self.recorder = BagRecorder(self, self.writer, RecordOptions(
             topics=p.topics, all_topics=p.all, exclude=p.exclude or None))
         # every message received is written (answered) or, if the writer failed, diagnosed
-        self.diagnostics = NodeDiagnostics(self, period_s=0)
+        self.diagnostics = NodeDiagnostics(self, period_s=0, sink=True)
         self.create_timer(1.0, self.publish_counters)
 
     def publish_counters(self) -> None:

@@ -15,7 +15,8 @@
         max_restarts: 3
         restart_delay_s: 1.0
         on_exit: continue            # continue | shutdown: stop the graph when it ends
-        shutdown_delay_s: 0.0        # with on_exit shutdown: give the others this long to finish first
+        shutdown_delay_s: 0.0        # with on_exit shutdown: wait, at most this long, for the others to
+                                     # answer every input they took in (their counters), then stop
       - name: recorder
         command: [agg, record, -o, out, --all]   # any command instead of package/executable
 

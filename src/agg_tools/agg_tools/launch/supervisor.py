@@ -11,6 +11,13 @@ agg_ros.diagnostics keeps its counters, so a restarted node counts on from its p
 life and diagnoses what that life had received but not answered; at the end the launcher
 prints, for each node that restarted, its lives, the time it was down (inputs published
 then never reached it) and its counters summed over its lives.
+
+The same counters tell when a graph has finished its work: when a node with `on_exit:
+shutdown` ends (a player at the end of its bag), the others are given up to its
+`shutdown_delay_s` to answer every input they received (received = answered + diagnosed +
+dropped, none moving for SETTLE_S), then RECORDER_TAIL_S for the recorders to write the last
+answers; the graph stops as soon as that holds, not after a fixed time that a slow machine
+overruns.
 """
 
 from __future__ import annotations
@@ -38,6 +45,10 @@ from agg_tools.launch.graph import Graph, NodeSpec
 __all__ = ["Supervisor"]
 
 _PR_SET_PDEATHSIG = 1
+#: the graph's counters standing still this long, every input answered: its work is done
+SETTLE_S = 1.0
+#: then this long for the recorders to receive and write the last answers
+RECORDER_TAIL_S = 1.0
 
 
 def _die_with_parent() -> None:
@@ -185,10 +196,53 @@ class Supervisor:
             if spec.on_exit == "shutdown":
                 if spec.shutdown_delay_s > 0:
                     # the others finish what the ended node gave them (the last frames of a bag)
-                    self.say(f"[launch] {name} ended the graph; stopping in {spec.shutdown_delay_s:g} s")
-                    self._sleep_unless_stopped(spec.shutdown_delay_s)
+                    self.say(f"[launch] {name} ended the graph; waiting up to {spec.shutdown_delay_s:g} s for the "
+                             "nodes to answer their inputs")
+                    self.say(f"[launch] {self._drain(spec.shutdown_delay_s)}; stopping")
                 return False
         return bool(self._running)
+
+    def _counters(self) -> dict[str, dict]:
+        """Every ROS node's saved state (agg_ros.diagnostics), by node name."""
+        states = {}
+        for path in self._state_dir.glob("*.counters.json"):
+            try:
+                state = json.loads(path.read_text())
+                states[state["node"]] = state
+            except (OSError, ValueError, KeyError, TypeError):
+                continue                     # being replaced: read again on the next poll
+        return states
+
+    def _drain(self, limit_s: float) -> str:
+        """Wait until every node has answered each input it received and no node's counters
+        (a recorder's aside) have moved for SETTLE_S, then RECORDER_TAIL_S; or `limit_s` at
+        most. Says which."""
+        started = time.monotonic()
+        deadline = started + limit_s
+        last, still_since, pending = None, started, {}
+        while not self._stop_requested and time.monotonic() < deadline:
+            states = self._counters()
+            pending = {}
+            for node, state in states.items():
+                counters = state.get("counters", {})
+                unanswered = counters.get("received", 0) - sum(counters.get(k, 0) for k in ("answered", "diagnosed",
+                                                                                              "dropped"))
+                if unanswered > 0 and not state.get("sink"):
+                    pending[node] = unanswered
+            snapshot = sorted((node, sorted(state.get("counters", {}).items()))
+                              for node, state in states.items() if not state.get("sink"))
+            if snapshot != last:
+                last, still_since = snapshot, time.monotonic()
+            if not pending and time.monotonic() - still_since >= SETTLE_S:
+                self._sleep_unless_stopped(min(RECORDER_TAIL_S, max(deadline - time.monotonic(), 0)))
+                return f"every node answered its inputs after {time.monotonic() - started:.1f} s"
+            time.sleep(0.05)
+        if self._stop_requested:
+            return "stop requested"
+        if pending:
+            return (f"{limit_s:g} s passed with inputs unanswered: "
+                    + ", ".join(f"{node} {count}" for node, count in sorted(pending.items())))
+        return f"{limit_s:g} s passed"
 
     def shutdown(self) -> None:
         """SIGINT every node, then SIGTERM, then SIGKILL; wait for all."""
