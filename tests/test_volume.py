@@ -129,6 +129,15 @@ def test_the_scanned_surface_height_sees_the_tops_the_side_scanners_flanks_pull_
         pile_volume(xyz, polygon_xy=square, cell_height="surface")
     with pytest.raises(ValueError, match="one .x, y, z. per point"):
         pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints[:10])
+    # the settings are the caller's: triangles shorter than the rays' spacing leave the top unseen
+    from agg_core.volume import SurfaceSettings
+
+    short = pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=viewpoints,
+                        surface=SurfaceSettings(max_edge_m=0.002))
+    assert abs(short.volume_m3 / true_m3 - 1) > 0.05
+    for bad in ({"max_edge_m": 0.0}, {"layer_gap_m": -0.01}, {"free_space_margin_m": float("nan")}):
+        with pytest.raises(ValueError, match=f"surface {next(iter(bad))}"):
+            SurfaceSettings(**bad)
     moving = viewpoints + np.random.default_rng(0).normal(0, 0.01, viewpoints.shape)
     with pytest.raises(ValueError, match="fixed scanner positions"):
         pile_volume(xyz, polygon_xy=square, cell_height="surface", viewpoints=moving)
@@ -219,6 +228,8 @@ def test_agg_volume_of_a_surveys_station_files_reads_where_each_scanner_stood(ha
         read_cloud_files([broken])
     code, output = harness.run_agg("volume", str(bare), "--scanner-origin=-1,0", "--cell-height", "surface")
     assert code == ExitCode.USAGE and "--scanner-origin -1,0: write X,Y,Z" in output, output
+    code, output = harness.run_agg("volume", str(bare), "--surface-max-edge", "0")
+    assert code == ExitCode.USAGE and "surface max_edge_m 0.0: a length in m above 0" in output, output
 
 
 def test_a_scanner_that_sees_all_around_is_triangulated_by_azimuth_and_elevation():

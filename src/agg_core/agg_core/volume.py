@@ -22,22 +22,36 @@ from scipy.ndimage import binary_fill_holes, binary_propagation
 from agg_core.cloudprep import ground_plane
 from agg_core.units import CUBIC_YARD_M3, INCH_M, SQUARE_FOOT_M2, US_SHORT_TON_KG, WATER_DENSITY_KG_M3
 
-__all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "bulk_density", "describe_volume", "pile_volume"]
+__all__ = ["BASES", "CELL_HEIGHTS", "PileVolume", "SurfaceSettings", "bulk_density", "describe_volume", "pile_volume"]
 
 BASES = ("plane", "lowest", "polygon")
 CELL_HEIGHTS = ("median", "mean", "max", "surface")
 
-#: cell_height "surface": each scanner's points are triangulated as it saw them, neighbours in
-#: its view; a triangle with an edge longer than this spans a jump in range (chosen on the
-#: validation piles at rest, `agg eval volume --dataset data/piles_val_clear`, with the two below)
-SURFACE_MAX_EDGE_M = 0.10
-#: a triangle another scanner's ray passes through, more than this short of that ray's own
-#: return, is not surface (the ray saw past it): visibility-based fusion (Merrell et al. 2007)
-SURFACE_FREE_SPACE_MARGIN_M = 0.01
-#: the scanners' surfaces under a point of the grid, highest first: those following each other
-#: within this gap are one surface, seen through range noise, and are averaged (the highest
-#: alone is biased up by the noise: the top of 15 noisy copies of the ground)
-SURFACE_LAYER_GAP_M = 0.02
+@dataclass(frozen=True)
+class SurfaceSettings:
+    """cell_height "surface"'s three lengths, chosen on the validation piles at rest (`agg eval
+    volume --dataset data/piles_val_clear`, results.md) for scanners whose rays land a few cm
+    apart on the pile; a rig with sparser rays (a survey scanner tens of metres off) needs a
+    longer max_edge_m, a noisier one a longer layer_gap_m."""
+
+    #: each scanner's points are triangulated as it saw them, neighbours in its view; a triangle
+    #: with an edge longer than this spans a jump in range
+    max_edge_m: float = 0.10
+    #: a triangle another scanner's ray passes through, more than this short of that ray's own
+    #: return, is not surface (the ray saw past it): visibility-based fusion (Merrell et al. 2007)
+    free_space_margin_m: float = 0.01
+    #: the scanners' surfaces under a point of the grid, highest first: those following each
+    #: other within this gap are one surface, seen through range noise, and are averaged (the
+    #: highest alone is biased up by the noise: the top of 15 noisy copies of the ground)
+    layer_gap_m: float = 0.02
+
+    def __post_init__(self):
+        for name in ("max_edge_m", "free_space_margin_m", "layer_gap_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"surface {name} {value!r}: a length in m above 0")
+
+
 #: vertical samples per cell side for cell_height "surface"
 SURFACE_SAMPLES_PER_CELL = 4
 #: samples cast per scanner at a time (memory: 4 bytes each per scanner)
@@ -140,7 +154,8 @@ def _frame(plane: np.ndarray) -> np.ndarray:
 
 def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, polygon_xy=None,
                 ground_distance_m: float = 0.01, lowest_fraction: float = 0.25, min_height_m: float | None = None,
-                cell_height: str = "mean", viewpoints: np.ndarray | None = None, seed: int = 0) -> PileVolume:
+                cell_height: str = "mean", viewpoints: np.ndarray | None = None,
+                surface: SurfaceSettings = SurfaceSettings(), seed: int = 0) -> PileVolume:
     """The bulk volume of the pile in `xyz` above its base.
 
     base "plane": the dominant plane (RANSAC, the ground the pile stands on must show around
@@ -222,7 +237,7 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     if cell_height == "surface":
         local_viewpoints = viewpoints @ rotation.T
         local_viewpoints[:, 2] += plane[3] / np.linalg.norm(plane[:3])
-        top = _scanned_surface_heights(local, local_viewpoints, lo, shape, cell_m)
+        top = _scanned_surface_heights(local, local_viewpoints, lo, shape, cell_m, settings=surface)
     elif cell_height == "max":
         top = np.full(shape, -np.inf)
         np.maximum.at(top, (cells[:, 0], cells[:, 1]), local[:, 2])
@@ -310,14 +325,13 @@ def _view_triangles(points: np.ndarray, origin: np.ndarray, max_edge_m: float) -
 
 
 def _scanned_surface_heights(local: np.ndarray, viewpoints: np.ndarray, lo: np.ndarray, shape: tuple[int, int],
-                             cell_m: float, *, samples: int = SURFACE_SAMPLES_PER_CELL,
-                             max_edge_m: float = SURFACE_MAX_EDGE_M,
-                             free_space_margin_m: float = SURFACE_FREE_SPACE_MARGIN_M,
-                             layer_gap_m: float = SURFACE_LAYER_GAP_M, carving_passes: int = 4) -> np.ndarray:
+                             cell_m: float, *, settings: SurfaceSettings = SurfaceSettings(),
+                             samples: int = SURFACE_SAMPLES_PER_CELL, carving_passes: int = 4) -> np.ndarray:
     """(rows, cols) mean height over each cell of the surface the scanners saw (-inf where
     none did); points and viewpoints in the base plane's frame (pile_volume's "surface")."""
     import open3d as o3d
 
+    max_edge_m, free_space_margin_m, layer_gap_m = settings.max_edge_m, settings.free_space_margin_m, settings.layer_gap_m
     scanners, owner = np.unique(viewpoints, axis=0, return_inverse=True)
     owner = owner.ravel()
     order = np.argsort(owner, kind="stable")

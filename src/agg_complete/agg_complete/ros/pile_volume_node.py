@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from agg_core.errors import UsageError
-from agg_core.volume import BASES, CELL_HEIGHTS, bulk_density, pile_volume
+from agg_core.volume import BASES, CELL_HEIGHTS, SurfaceSettings, bulk_density, pile_volume
 from agg_ros.agg_convert import pile_volume_to_msg
 from agg_ros.convert import DEFAULT_MAX_CLOUD_POINTS, ConversionError, pointcloud2_to_xyz_viewpoints, stamp_to_ns
 from agg_ros.diagnostics import NodeDiagnostics
@@ -40,6 +40,9 @@ class PileVolumeParameters:
     polygon_xy: tuple[float, ...] = ()
     cell_m: float = 0.01
     cell_height: str = "mean"
+    surface_max_edge_m: float = SurfaceSettings.max_edge_m
+    surface_free_space_margin_m: float = SurfaceSettings.free_space_margin_m
+    surface_layer_gap_m: float = SurfaceSettings.layer_gap_m
     bulk_density_kg_m3: float | None = None
     specific_gravity: float | None = None
     porosity: float | None = None
@@ -60,6 +63,12 @@ _DESCRIPTIONS = {
     "cell_height": f"a cell's height from its points: {', '.join(CELL_HEIGHTS)} (surface: of each scanner's surface, "
                    "for a merged LiDAR cloud with its points' scanner origins, vp_x, vp_y, vp_z, as cloud_merge "
                    "publishes it)",
+    "surface_max_edge_m": "cell_height surface: a scanner's triangles with a longer edge (m) span a jump in range and "
+                          "are dropped (longer for a scanner whose rays land further apart)",
+    "surface_free_space_margin_m": "cell_height surface: a triangle another scanner's ray passes through more than "
+                                   "this (m) short of its return is dropped",
+    "surface_layer_gap_m": "cell_height surface: the scanners' surfaces within this (m) of the highest are averaged "
+                           "(longer for noisier ranges)",
     "bulk_density_kg_m3": "the pile's bulk density for its mass (unset: from specific_gravity and porosity, or no "
                           "mass)",
     "specific_gravity": "Gs of the rock, with porosity, for the bulk density",
@@ -83,6 +92,11 @@ class PileVolumeNode(GuardedNode):
             raise UsageError(f"parameter cell_height={p.cell_height!r}: one of {', '.join(CELL_HEIGHTS)}")
         if not p.cell_m > 0:
             raise UsageError(f"parameter cell_m={p.cell_m}: must be positive")
+        try:
+            self.surface = SurfaceSettings(max_edge_m=p.surface_max_edge_m, free_space_margin_m=p.surface_free_space_margin_m,
+                                           layer_gap_m=p.surface_layer_gap_m)
+        except ValueError as error:
+            raise UsageError(f"parameters surface_*: {error}") from None
         self.polygon = None
         if p.base == "polygon" or p.polygon_xy:
             if len(p.polygon_xy) < 6 or len(p.polygon_xy) % 2:
@@ -131,7 +145,7 @@ class PileVolumeNode(GuardedNode):
         p = self.parameters
         try:
             volume = pile_volume(xyz, base=p.base, cell_m=p.cell_m, polygon_xy=self.polygon, cell_height=p.cell_height,
-                                 viewpoints=viewpoints if p.cell_height == "surface" else None)
+                                 viewpoints=viewpoints if p.cell_height == "surface" else None, surface=self.surface)
         except ValueError as error:
             self.diagnostics.diagnose("cloud", f"cloud at {item.stamp_ns} ns: no volume: {error}", stamp_ns=item.stamp_ns)
             self.publisher.publish(pile_volume_to_msg(None, header, sample_id=p.sample_id, cell_height=p.cell_height,

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from agg_core.errors import ExitCode, UsageError
-from agg_core.volume import CELL_HEIGHTS
+from agg_core.volume import CELL_HEIGHTS, SurfaceSettings
 
 HELP = "bulk volume and tonnage of a stockpile cloud above its base"
 
@@ -45,6 +45,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "surface: of each scanner's surface (a merged LiDAR cloud with its points' scanner "
                              "origins: vp_x, vp_y, vp_z as the LiDAR graph's /lidar/map/points, a PCD's VIEWPOINT, "
                              "or --scanner-origin)")
+    defaults = SurfaceSettings()
+    parser.add_argument("--surface-max-edge", type=float, default=defaults.max_edge_m, metavar="M",
+                        help="--cell-height surface: a scanner's triangles with a longer edge span a jump in range "
+                             f"and are dropped (default {defaults.max_edge_m:g}; longer for a scanner whose rays "
+                             "land further apart)")
+    parser.add_argument("--surface-margin", type=float, default=defaults.free_space_margin_m, metavar="M",
+                        help="... a triangle another scanner's ray passes through more than this short of its "
+                             f"return is dropped (default {defaults.free_space_margin_m:g})")
+    parser.add_argument("--surface-layer-gap", type=float, default=defaults.layer_gap_m, metavar="M",
+                        help="... the scanners' surfaces within this of the highest are averaged (default "
+                             f"{defaults.layer_gap_m:g}; longer for noisier ranges)")
     parser.add_argument("--scanner-origin", action="append", metavar="X,Y,Z",
                         help="cloud files: where the scanner of each stood (m, the files' frame), once per file in "
                              "their order, for --cell-height surface where the files do not say (with a negative "
@@ -192,6 +203,11 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--polygon {' '.join(args.polygon)}: write each vertex as X,Y in m, three or more "
                              "(with a negative coordinate: --polygon=X,Y,X,Y,...)")
         polygon = [tuple(numbers[i:i + 2]) for i in range(0, len(numbers), 2)]
+    try:
+        surface = SurfaceSettings(max_edge_m=args.surface_max_edge, free_space_margin_m=args.surface_margin,
+                                  layer_gap_m=args.surface_layer_gap)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
     scanner_origins = None
     if args.scanner_origin:
         scanner_origins = []
@@ -214,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
                          "--scanner-origin for each cloud file); this cloud has none: use median")
     try:
         result = pile_volume(xyz, base=args.base, cell_m=args.cell, polygon_xy=polygon, cell_height=args.cell_height,
-                             viewpoints=viewpoints if args.cell_height == "surface" else None)
+                             viewpoints=viewpoints if args.cell_height == "surface" else None, surface=surface)
     except ValueError as error:
         raise UsageError(f"{origin}: {error}") from None
     print(f"{origin}: {result.points:,} points")
