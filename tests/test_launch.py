@@ -267,3 +267,27 @@ def test_a_graph_ends_once_its_nodes_have_answered_every_input(tmp_path):
     said = supervisor._drain(1.5)
     assert said == "1.5 s passed with inputs unanswered: /segmenter 2"
     assert 1.4 <= time.monotonic() - started < 3.0
+
+
+def test_a_node_that_dies_while_the_graph_finishes_ends_the_wait_and_fails_the_run():
+    """A node that dies during the wait for the others' inputs answers nothing more: the wait
+    ends at once, names it, and the launcher exits NODE_DIED, not after shutdown_delay_s."""
+    from agg_tools.launch import Supervisor
+    from agg_tools.launch.graph import parse_graph
+
+    graph = parse_graph({"nodes": [
+        {"name": "player", "command": [sys.executable, "-c", "pass"], "on_exit": "shutdown", "shutdown_delay_s": 60},
+        {"name": "worker", "command": [sys.executable, "-c", "import sys, time; time.sleep(2); sys.exit(3)"]},
+    ]}, base=Path("."))
+    import json
+
+    lines = []
+    supervisor = Supervisor(graph, grace_s=1.0, output=lines.append)
+    # the worker's counters: an input it has not answered (so the graph waits for it)
+    (supervisor._state_dir / "worker.counters.json").write_text(json.dumps({"node": "/worker", "lives": 1, "counters": {
+        "received": 1, "answered": 0, "diagnosed": 0, "dropped": 0}}))
+    started = time.monotonic()
+    assert supervisor.run() == ExitCode.NODE_DIED
+    assert time.monotonic() - started < 20.0
+    assert any("worker died while the graph finished its inputs" in line for line in lines), lines
+    assert supervisor.failures == ["worker (exit code 3)"]

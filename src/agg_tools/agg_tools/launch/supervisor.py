@@ -221,6 +221,12 @@ class Supervisor:
         deadline = started + limit_s
         last, still_since, pending = None, started, {}
         while not self._stop_requested and time.monotonic() < deadline:
+            # a node that died meanwhile will answer nothing more: stop waiting, say so, fail the run
+            died = {name: r.process.poll() for name, r in self._running.items() if r.process.poll() not in (None, 0)}
+            if died:
+                self.failures += [f"{name} (exit code {code})" for name, code in died.items()]
+                self.exit_code = ExitCode.NODE_DIED
+                return f"{', '.join(sorted(died))} died while the graph finished its inputs"
             states = self._counters()
             pending = {}
             for node, state in states.items():
