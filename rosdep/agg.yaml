@@ -155,6 +155,23 @@ python3-pycolmap-pip:
     pip:
       packages:
       - pycolmap
+python3-pye57-pip:
+  debian:
+    pip:
+      packages:
+      - pye57
+  fedora:
+    pip:
+      packages:
+      - pye57
+  rhel:
+    pip:
+      packages:
+      - pye57
+  ubuntu:
+    pip:
+      packages:
+      - pye57
 python3-rosbags-pip:
   debian:
     pip:

@@ -28,6 +28,7 @@ mcap_ros2: {key: python3-mcap-ros2-support-pip, pip: mcap-ros2-support, source: 
 zstandard: {key: python3-zstandard-pip, pip: zstandard, source: ours}
 PIL: {key: python3-pil, pip: pillow, source: rosdistro}
 laspy: {key: python3-laspy-pip, pip: laspy, source: ours}
+pye57: {key: python3-pye57-pip, pip: pye57, source: ours}
 # LAZ decompression behind laspy (agg_core.cloudio reads LAZ through it)
 lazrs: {key: python3-lazrs-pip, pip: lazrs, source: ours, also_for: [agg_core]}
 # imported through another library (torch.onnx.export needs it; agg_segment2d runs without it, slower)

@@ -48,10 +48,25 @@ def test_eval_stockpile_with_true_labels_and_with_pointgroup(harness, tiny_pile,
                                    "--quiet", timeout_s=600)
     assert code == 0 and "segmentation pointgroup" in output, output
     assert "analysis settings other than the defaults: smooth_partial_neighbours=10" in output
-    code, output = harness.run_agg("eval", "stockpile", "--dataset", str(tiny_pile), "--graph", lidar_graph,
-                                   "--smooth-partial-neighbours", "0", "--segmentation", "truth", "--quiet",
-                                   timeout_s=600)
-    assert code == 0 and "analysis settings other than the defaults: none" in output, output
+
+
+def test_eval_stockpile_flags_override_the_graphs_analysis_settings():
+    import argparse
+
+    from agg_core.errors import UsageError
+    from agg_eval.cli.stockpile import add_arguments, analysis_config, changed_settings
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    lidar_graph = str(Path(__file__).resolve().parents[1] / "graphs" / "lidar_stockpile.yaml")
+    assert changed_settings(analysis_config(parser.parse_args([]))) == "none"
+    from_graph = analysis_config(parser.parse_args(["--graph", lidar_graph]))
+    assert changed_settings(from_graph) == "smooth_partial_neighbours=10"
+    overridden = analysis_config(parser.parse_args(["--graph", lidar_graph, "--smooth-partial-neighbours", "0",
+                                                    "--sp-threshold", "0.6"]))
+    assert overridden.smooth_partial_neighbours == 0 and changed_settings(overridden) == "sp_threshold=0.6"
+    with pytest.raises(UsageError, match=r"completion settings \(--graph .*lidar_stockpile.yaml\)"):
+        analysis_config(parser.parse_args(["--graph", lidar_graph, "--completion-views", "0"]))
 
 
 def test_eval_and_train_completion_on_a_pair_dataset(harness, tiny_pairs, tmp_path):

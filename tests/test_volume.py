@@ -232,6 +232,74 @@ def test_agg_volume_of_a_surveys_station_files_reads_where_each_scanner_stood(ha
     assert code == ExitCode.USAGE and "surface max_edge_m 0.0: a length in m above 0" in output, output
 
 
+def _write_e57_scans(path: Path, xyz: np.ndarray, viewpoints: np.ndarray) -> np.ndarray:
+    """The scans of each scanner as one E57 file, each scan in its scanner's own frame with its
+    pose (yawed, as a TLS levels itself but faces anywhere; pye57 writes cartesian scans only).
+    The scanner origins, in order."""
+    import pye57
+    from scipy.spatial.transform import Rotation
+
+    origins = np.unique(viewpoints, axis=0)
+    e57 = pye57.E57(str(path), mode="w")
+    for index, origin in enumerate(origins):
+        yaw = Rotation.from_euler("z", 40.0 * index, degrees=True)
+        local = yaw.inv().apply(xyz[(viewpoints == origin).all(axis=1)] - origin)
+        data = {"cartesianX": local[:, 0], "cartesianY": local[:, 1], "cartesianZ": local[:, 2]}
+        data["intensity"] = np.full(len(local), 0.5, np.float32)
+        qx, qy, qz, qw = yaw.as_quat()
+        e57.write_scan_raw(data, name=f"station {index}", translation=origin, rotation=np.array([qw, qx, qy, qz]))
+    e57.close()
+    return origins
+
+
+def test_agg_volume_of_a_tls_e57_export_reads_every_scan_and_its_pose(harness, tmp_path):
+    """An E57 file (ASTM E2807, what TLS software exports) with a scan per station, each in its
+    scanner's frame with its pose: the points land in the file's frame, each scan's pose says
+    where its scanner stood, and the surface cell height of the scans together is within 2%,
+    read directly or through `agg bag from-clouds`; a damaged E57 is named."""
+    from agg_core.cloudio import read_cloud_file
+
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    export = tmp_path / "survey.e57"
+    origins = _write_e57_scans(export, xyz, viewpoints)
+    cloud = read_cloud_file(export)
+    assert len(cloud.xyz) == len(xyz) and cloud.viewpoint_source == f"its {len(origins)} scan poses"
+    np.testing.assert_allclose(np.unique(cloud.viewpoints, axis=0), origins, atol=1e-9)
+    last = (cloud.viewpoints == origins[-1]).all(axis=1)           # a yawed scan, back in the file's frame
+    np.testing.assert_allclose(np.sort(cloud.xyz[last], axis=0),
+                               np.sort(xyz[(viewpoints == origins[-1]).all(axis=1)], axis=0), atol=1e-6)
+    assert cloud.fields["intensity"].shape == (len(xyz),)
+    square = "--polygon=-0.6,-0.6,0.6,-0.6,0.6,0.6,-0.6,0.6"
+    code, output = harness.run_agg("volume", str(export), "--cell-height", "surface", square)
+    assert code == 0 and "survey.e57 (scanner origins: survey.e57: its 7 scan poses)" in output, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+    code, output = harness.run_agg("bag", "from-clouds", str(export), "--out", str(tmp_path / "bag"))
+    assert code == 0, output
+    code, output = harness.run_agg("volume", str(tmp_path / "bag"), "--topic", "/lidar/points",
+                                   "--cell-height", "surface", square)
+    assert code == 0, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+
+    # in survey coordinates (UTM): the bag's points are shifted near zero, their scanner origins with them
+    far = np.array([512_000.0, 4_421_000.0, 210.0])
+    _write_e57_scans(tmp_path / "utm.e57", xyz + far, viewpoints + far)
+    code, output = harness.run_agg("bag", "from-clouds", str(tmp_path / "utm.e57"), "--out", str(tmp_path / "utm"))
+    assert code == 0 and "coordinates shifted by -(511900, 4420900, 200) m" in output, output
+    centre = far[:2] - (511900, 4420900)
+    code, output = harness.run_agg("volume", str(tmp_path / "utm"), "--topic", "/lidar/points",
+                                   "--cell-height", "surface", "--polygon=" + ",".join(
+                                       f"{centre[0] + x:.3f},{centre[1] + y:.3f}"
+                                       for x, y in ((-0.6, -0.6), (0.6, -0.6), (0.6, 0.6), (-0.6, 0.6))))
+    assert code == 0, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+
+    damaged = tmp_path / "damaged.e57"
+    damaged.write_bytes(export.read_bytes()[:4096])
+    code, output = harness.run_agg("volume", str(damaged))
+    assert code == ExitCode.USAGE and "damaged.e57: not an E57 file libE57Format can read" in output, output
+    assert "Debug info" not in output
+
+
 def test_a_scanner_that_sees_all_around_is_triangulated_by_azimuth_and_elevation():
     from agg_core.volume import _view_triangles
 

@@ -9,6 +9,7 @@
 
   <exec_depend>python3-fpsample-pip</exec_depend>
   <exec_depend>python3-laspy-pip</exec_depend>
+  <exec_depend>python3-pye57-pip</exec_depend>
   <exec_depend>python3-lazrs-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -13,7 +13,7 @@ setup(
     ],
     install_requires=[
         "setuptools", "fpsample", "laspy", "lazrs", "matplotlib", "numpy", "open3d",
-        "opencv-python-headless", "pycocotools", "PyYAML", "scipy", "torch", "tqdm"
+        "opencv-python-headless", "pycocotools", "pye57", "PyYAML", "scipy", "torch", "tqdm"
     ],
     zip_safe=False,
     maintainer="agg maintainers",

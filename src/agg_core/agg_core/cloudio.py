@@ -1,6 +1,7 @@
 """Point cloud files of the field: PLY and PCD (Open3D's tensor I/O, which keeps intensity and
-other per-point attributes) and LAS / LAZ (laspy, LAZ through its lazrs backend), read into
-numpy arrays with their per-point fields.
+other per-point attributes), LAS / LAZ (laspy, LAZ through its lazrs backend) and E57 (ASTM
+E2807, the exchange format of terrestrial laser scanners; pye57, the bindings of libE57Format),
+read into numpy arrays with their per-point fields.
 
 Survey clouds (LAS from a TLS or a UAV photogrammetry export) are often in projected
 coordinates of hundreds of kilometres, where float32, the type of PointCloud2's x, y, z,
@@ -8,9 +9,9 @@ keeps only decimetres: `local_origin` gives the shift that brings them near zero
 caller publishes it as a transform, so nothing is lost).
 
 Where the file says where its scanner stood, `CloudFile.viewpoints` gives it per point: PCL's
-viewpoint fields (vp_x, vp_y, vp_z, as cloud_merge publishes them) or a PCD header's VIEWPOINT
-(PCL's sensor origin, in the points' frame), which the surface cell height of agg_core.volume
-needs.
+viewpoint fields (vp_x, vp_y, vp_z, as cloud_merge publishes them), a PCD header's VIEWPOINT
+(PCL's sensor origin, in the points' frame) or an E57 scan's pose (the scanner's origin in the
+file's frame), which the surface cell height of agg_core.volume needs.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from agg_core.errors import UsageError
 
 __all__ = ["CLOUD_SUFFIXES", "CloudFile", "local_origin", "read_cloud_file"]
 
-CLOUD_SUFFIXES = (".ply", ".pcd", ".las", ".laz")
+CLOUD_SUFFIXES = (".ply", ".pcd", ".las", ".laz", ".e57")
 #: beyond this many metres from 0, float32 x, y, z lose centimetres: shift the cloud
 LARGE_COORDINATE_M = 10_000.0
 
@@ -85,6 +86,91 @@ def _read_las(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return xyz, fields
 
 
+def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
+    """Every scan of an E57 file in the file's frame (each scan's pose applied), its colour and
+    intensity where it has them, and the scan's scanner origin per point (vp_x, vp_y, vp_z)
+    where the file states it: a scan's pose, or, for a scan in spherical coordinates without
+    one, the file's origin (the centre of a spherical scan is its scanner). A scan in
+    cartesian coordinates without a pose (a registered export) states no origin."""
+    import pye57
+
+    try:
+        e57 = pye57.E57(str(path))
+    except Exception as error:                       # libE57Format's E57Exception is not importable by name
+        raise UsageError(f"{path}: not an E57 file libE57Format can read ({_first_line(error)})") from None
+    clouds, with_origin = [], 0
+    try:
+        count = e57.scan_count
+        if count == 0:
+            raise UsageError(f"{path}: no scans")
+        for index in range(count):
+            header = None
+            try:
+                header = e57.get_header(index)
+                fields = set(header.point_fields)
+                scan = e57.read_scan(index, intensity="intensity" in fields,
+                                     colors={"colorRed", "colorGreen", "colorBlue"} <= fields, transform=True,
+                                     ignore_missing_fields=True)     # the invalid-state field is optional
+            except Exception as error:
+                raise UsageError(f"{path}: scan {index} ({_e57_scan_name(header)}) could not be read "
+                                 f"({_first_line(error)})") from None
+            xyz = np.stack([scan["cartesianX"], scan["cartesianY"], scan["cartesianZ"]], axis=1).astype(np.float64)
+            cloud = {"xyz": xyz}
+            if "intensity" in scan:
+                cloud["intensity"] = np.asarray(scan["intensity"], np.float32)
+            if "colorRed" in scan:
+                rgb = np.stack([scan["colorRed"], scan["colorGreen"], scan["colorBlue"]], axis=1).astype(np.float64)
+                top = _e57_colour_maximum(header, rgb)
+                cloud["rgb"] = np.clip(np.rint(rgb * (255.0 / top)), 0, 255).astype(np.uint8)
+            spherical = "sphericalRange" in fields
+            if header.has_pose() or spherical:
+                origin = e57.scan_position(index)[0] if header.has_pose() else np.zeros(3)
+                cloud["viewpoint"] = origin
+                with_origin += 1
+            clouds.append(cloud)
+    finally:
+        e57.close()
+    xyz = np.concatenate([c["xyz"] for c in clouds])
+    if len(xyz) == 0:
+        raise UsageError(f"{path}: no points in its {count} scan(s)")
+    fields: dict[str, np.ndarray] = {}
+    for name in ("intensity", "rgb"):
+        if all(name in c for c in clouds):          # a field only some scans have is left out
+            fields[name] = np.concatenate([c[name] for c in clouds])
+    source = ""
+    if with_origin == len(clouds):
+        from agg_core.cloudprep import VIEWPOINT_FIELDS
+
+        viewpoints = np.concatenate([np.broadcast_to(c["viewpoint"], c["xyz"].shape) for c in clouds])
+        fields.update({name: viewpoints[:, axis] for axis, name in enumerate(VIEWPOINT_FIELDS)})
+        source = f"its {len(clouds)} scan pose{'s' if len(clouds) > 1 else ''}"
+    return xyz, fields, source
+
+
+def _first_line(error: BaseException) -> str:
+    """libE57Format's messages carry a page of debug context after the reason."""
+    lines = str(error).strip().splitlines()
+    return lines[0] if lines else type(error).__name__
+
+
+def _e57_scan_name(header) -> str:
+    if header is None:
+        return "no readable header"
+    try:
+        return str(header.node["name"].value())
+    except Exception:                                # name is optional in E2807
+        return "unnamed"
+
+
+def _e57_colour_maximum(header, rgb: np.ndarray) -> float:
+    """The top of the colour range the scan states (colorLimits), else 255 or 65535 by its
+    values: E57 colours are integers of any range."""
+    try:
+        return float(max(header.node["colorLimits"][f"color{c}Maximum"].value() for c in ("Red", "Green", "Blue")))
+    except Exception:                                # colorLimits is optional in E2807
+        return 255.0 if rgb.max(initial=0) <= 255 else 65535.0
+
+
 def _pcd_viewpoint(path: Path) -> np.ndarray | None:
     """The translation of a PCD header's VIEWPOINT (tx ty tz qw qx qy qz): the sensor's origin in
     the points' frame (PCL's sensor_origin_). None where there is none or it is PCL's default,
@@ -107,7 +193,7 @@ def _pcd_viewpoint(path: Path) -> np.ndarray | None:
 
 
 def read_cloud_file(path: str | Path) -> CloudFile:
-    """The finite points of a PLY, PCD, LAS or LAZ file with their fields; a file that is
+    """The finite points of a PLY, PCD, LAS, LAZ or E57 file with their fields; a file that is
     missing, of another kind, unreadable, empty or without a finite point is a UsageError
     naming it."""
     path = Path(path)
@@ -116,7 +202,13 @@ def read_cloud_file(path: str | Path) -> CloudFile:
     suffix = path.suffix.lower()
     if suffix not in CLOUD_SUFFIXES:
         raise UsageError(f"{path}: not a point cloud file ({', '.join(CLOUD_SUFFIXES)})")
-    xyz, fields = _read_las(path) if suffix in (".las", ".laz") else _read_open3d(path)
+    stated = ""
+    if suffix in (".las", ".laz"):
+        xyz, fields = _read_las(path)
+    elif suffix == ".e57":
+        xyz, fields, stated = _read_e57(path)
+    else:
+        xyz, fields = _read_open3d(path)
     finite = np.isfinite(xyz).all(axis=1)
     if not finite.any():
         raise UsageError(f"{path}: no finite point among {len(xyz)}")
@@ -128,7 +220,7 @@ def read_cloud_file(path: str | Path) -> CloudFile:
     viewpoints, viewpoint_source = None, ""
     if all(name in fields for name in VIEWPOINT_FIELDS):
         viewpoints = np.stack([fields[name] for name in VIEWPOINT_FIELDS], axis=1).astype(np.float64)
-        viewpoint_source = "its points' vp_x, vp_y, vp_z"
+        viewpoint_source = stated or "its points' vp_x, vp_y, vp_z"
     elif suffix == ".pcd" and (origin := _pcd_viewpoint(path)) is not None:
         viewpoints = np.broadcast_to(origin, xyz.shape).copy()
         viewpoint_source = f"its VIEWPOINT {origin[0]:g} {origin[1]:g} {origin[2]:g}"

@@ -1,4 +1,4 @@
-"""`agg bag from-clouds`: point cloud files of the field (PLY, PCD, LAS, LAZ) as a PointCloud2
+"""`agg bag from-clouds`: point cloud files of the field (PLY, PCD, LAS, LAZ, E57) as a PointCloud2
 bag that the LiDAR graphs answer.
 
 Two layouts:

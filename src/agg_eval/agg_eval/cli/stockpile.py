@@ -80,10 +80,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict, fields
+    from dataclasses import asdict
 
     from agg_complete.core.completion import ShapeCompleter
-    from agg_complete.core.stockpile import StockpileConfig
     from tqdm import tqdm
 
     from agg_eval.seg3d import dataset_folders, pile_kind
@@ -101,18 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dataset is not None and not folders:
         raise UsageError(f"{args.dataset}: not a piles dataset (no scene_*.npz, nor folders of them; make one with "
                          "`agg sim piles`)")
-    settings = _graph_completion_settings(args) if args.graph is not None else {}
-    given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
-             "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
-             "smooth_partial_neighbours": args.smooth_partial_neighbours, "completion_views": args.completion_views,
-             "hull_with_observed": args.hull_with_observed, "completed_std_ratio": args.completed_std_ratio,
-             "volume_correction": args.volume_correction}
-    settings.update({k: v for k, v in given.items() if v is not None})
-    try:
-        config = StockpileConfig(**settings)
-    except (TypeError, ValueError) as error:
-        raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.graph else ''}: "
-                         f"{error}") from None
+    config = analysis_config(args)
     args.sp_threshold, args.min_instance_score = config.sp_threshold, config.min_instance_score
     orbits = _orbit_folders(args.orbits) if args.orbits is not None else []
     if args.seg_set and args.segmentation != "pointgroup":
@@ -142,10 +130,7 @@ def run(args: argparse.Namespace) -> int:
         kept = sum(1 for r in pile.rocks if r.accepted)
         print(f"{pile.pile:12} {pile.kind:10} {pile.truth_rocks:6d} {pile.instances:6d} {pile.matched:8d} {kept:8d} "
               f"{pile.seconds_segment:6.1f} {pile.seconds_complete:8.1f}")
-    changed = {f.name: getattr(config, f.name) for f in fields(StockpileConfig)
-               if getattr(config, f.name) != f.default}
-    print(f"\nanalysis settings other than the defaults: "
-          f"{', '.join(f'{k}={v}' for k, v in changed.items()) or 'none'}")
+    print(f"\nanalysis settings other than the defaults: {changed_settings(config)}")
     print(f"MAPE % (MPE %) of the completed rocks matched to the truth, segmentation {args.segmentation}")
     print(f"{'SP >=':6} {'rocks':>6}" + "".join(f"{_SHORT[n]:>14}" for n in _SHORT) + f"{'vol corr':>10}")
     table = {}
@@ -211,6 +196,36 @@ def _graph_reconstruction(args: argparse.Namespace):
     except ValueError as error:
         raise UsageError(f"--graph {args.graph} / --min-consistent-views: {error}") from None
     return parameters
+
+
+def analysis_config(args: argparse.Namespace):
+    """The StockpileConfig the piles are analysed with: the analysis' defaults, under the
+    --graph's shape_completion parameters (if given), under the flags."""
+    from agg_complete.core.stockpile import StockpileConfig
+
+    settings = _graph_completion_settings(args) if args.graph is not None else {}
+    given = {"sp_threshold": args.sp_threshold, "min_instance_score": args.min_instance_score,
+             "clean_partial": args.clean_partial, "partial_std_ratio": args.partial_std_ratio,
+             "smooth_partial_neighbours": args.smooth_partial_neighbours, "completion_views": args.completion_views,
+             "hull_with_observed": args.hull_with_observed, "completed_std_ratio": args.completed_std_ratio,
+             "volume_correction": args.volume_correction}
+    settings.update({k: v for k, v in given.items() if v is not None})
+    try:
+        return StockpileConfig(**settings)
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"completion settings{' (--graph ' + str(args.graph) + ')' if args.graph else ''}: "
+                         f"{error}") from None
+
+
+def changed_settings(config) -> str:
+    """`config`'s fields that differ from the analysis' defaults, as the report names them."""
+    from dataclasses import fields
+
+    from agg_complete.core.stockpile import StockpileConfig
+
+    changed = [f"{f.name}={getattr(config, f.name)}" for f in fields(StockpileConfig)
+               if getattr(config, f.name) != f.default]
+    return ", ".join(changed) or "none"
 
 
 def _graph_completion_settings(args: argparse.Namespace) -> dict:

@@ -5,7 +5,7 @@ killed (agg_tools.bag.repair); `agg bag convert` brings ROS 1 and sqlite3 bags t
 DIR_OR_GLOB --out BAG` turns a folder of photos into a camera bag (Image + CameraInfo per
 photo) that the stockpile-photo graph answers frame by frame, or with --compressed a UAV bag
 (CompressedImage + CameraInfo, and NavSatFix from EXIF GPS) for the UAV graphs; `agg bag
-from-clouds` turns PLY / PCD / LAS / LAZ files into a LiDAR bag (agg_tools.cloud_bag):
+from-clouds` turns PLY / PCD / LAS / LAZ / E57 files into a LiDAR bag (agg_tools.cloud_bag):
 
     agg bag from-images photos/ --out bags/my_pile            # then set photo_player's bag
     agg bag from-images "site/*.JPG" --out bags/site --order exif-time --calibration phone.yaml
@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     photos.add_argument("--gps-topic", default=None, metavar="TOPIC",
                         help="where photos carry EXIF GPS, a sensor_msgs/NavSatFix per photo, stamped like it "
                              "(default: gps/fix beside the camera's namespace, e.g. /uav/gps/fix)")
-    clouds = sub.add_parser("from-clouds", help="a LiDAR bag from point cloud files (PLY, PCD, LAS, LAZ)")
+    clouds = sub.add_parser("from-clouds", help="a LiDAR bag from point cloud files (PLY, PCD, LAS, LAZ, E57)")
     clouds.add_argument("clouds", nargs="+", metavar="FILE_DIR_OR_GLOB", help="cloud files, folders of them, or globs")
     clouds.add_argument("--out", required=True, type=Path, help="bag folder to write (must not exist)")
     clouds.add_argument("--topic", default="/lidar/points",
@@ -230,6 +230,7 @@ def _from_clouds(args: argparse.Namespace) -> int:
     import shutil
 
     import numpy as np
+    from agg_core.cloudprep import VIEWPOINT_FIELDS
     from agg_core.errors import UsageError
     from agg_core.frames import transform_points
     from agg_ros.convert import make_header, pack_rgb, xyz_to_pointcloud2
@@ -269,6 +270,8 @@ def _from_clouds(args: argparse.Namespace) -> int:
                 shifted[:3, 3] = -origin
                 xyz = transform_points(shifted, plan.cloud.xyz).astype(np.float32)
                 fields = dict(plan.cloud.fields)
+                if all(name in fields for name in VIEWPOINT_FIELDS):    # scanner origins move with the points
+                    fields.update({name: fields[name] - origin[axis] for axis, name in enumerate(VIEWPOINT_FIELDS)})
                 if "rgb" in fields:
                     fields["rgb"] = pack_rgb(fields["rgb"])
                 cloud = xyz_to_pointcloud2(xyz, make_header(plan.frame, plan.stamp_ns), **fields)

@@ -1,12 +1,13 @@
 """`agg volume BAG_OR_CLOUD_FILE`: a stockpile's bulk volume above its base and its tonnage,
 from a LiDAR or UAV results bag (its map-frame or reconstructed cloud) or a cloud file (PLY,
-PCD, LAS, LAZ), with a picture of the height map (agg_core.volume).
+PCD, LAS, LAZ, E57), with a picture of the height map (agg_core.volume).
 
     agg volume out/uav_stockpile/results --gs 2.65 --porosity 0.4 --png out/pile_height.png
     agg volume survey.laz --base polygon --polygon 0,0 30,0 30,20 0,20 --bulk-density 1600 --units us
     agg volume scan.ply --polygon=-1.2,-1.2,1.2,-1.2,1.2,1.2,-1.2,1.2      # ground plane, inside the area
     agg volume bags/rig --cell-height surface    # a rig's scanner clouds and poses: merged, each scanner's surface
     agg volume station_1.pcd station_2.pcd station_3.pcd --cell-height surface   # a TLS survey's stations
+    agg volume survey.e57 --cell-height surface  # a TLS export: every scan, each scanner where its pose says
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ CLOUD_TOPICS = ("/recon/cloud", "/lidar/map/points", "/lidar/merged/points")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", type=Path, nargs="+",
-                        help="a results bag, or cloud files (.ply, .pcd, .las, .laz) in one frame, e.g. a survey's "
+                        help="a results bag, or cloud files (.ply, .pcd, .las, .laz, .e57) in one frame, e.g. a survey's "
                              "stations, measured as one cloud")
     parser.add_argument("--topic", help=f"the bag's PointCloud2 topic (default: the first of {', '.join(CLOUD_TOPICS)})")
     parser.add_argument("--frame", default="map",
@@ -44,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a cell's height: the mean of its points (default), their median, the highest, or "
                              "surface: of each scanner's surface (a merged LiDAR cloud with its points' scanner "
                              "origins: vp_x, vp_y, vp_z as the LiDAR graph's /lidar/map/points, a PCD's VIEWPOINT, "
-                             "or --scanner-origin)")
+                             "an E57 scan's pose, or --scanner-origin)")
     defaults = SurfaceSettings()
     parser.add_argument("--surface-max-edge", type=float, default=defaults.max_edge_m, metavar="M",
                         help="--cell-height surface: a scanner's triangles with a longer edge span a jump in range "
