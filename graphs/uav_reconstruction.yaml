@@ -18,6 +18,8 @@ nodes:
       marker_height_m: 0.10
       reconstruct_after_idle_s: 3.0  # the end of the flight
       dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer surfaces
+      sfm_threads: 1                 # the same poses, cloud and volume on every run (threaded matching/BA
+                                     # differ slightly, and this low pile's volume moved 5 points with them)
   - name: pile_volume
     package: agg_complete
     executable: pile_volume

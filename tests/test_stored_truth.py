@@ -143,3 +143,5 @@ def test_an_orbit_dataset_stores_the_rock_surfaces_it_is_evaluated_against(harne
     code, output = harness.run_agg("eval", "recon", "--dataset", str(tmp_path / "orbits"),
                                    "--max-free-space-violations", "0,1,0")
     assert code == 2 and "given twice" in output, output
+    code, output = harness.run_agg("eval", "recon", "--dataset", str(tmp_path / "orbits"), "--sfm-threads", "0")
+    assert code == 2 and "--sfm-threads 0: threads=0: -1 (every core) or a positive count" in output, output

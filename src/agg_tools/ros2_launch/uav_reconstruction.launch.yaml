@@ -18,6 +18,7 @@ launch:
     - {name: marker_height_m, value: 0.1}
     - {name: reconstruct_after_idle_s, value: 3.0}
     - {name: dense_scale, value: 1.0}
+    - {name: sfm_threads, value: 1}
 - node:
     pkg: agg_complete
     exec: pile_volume

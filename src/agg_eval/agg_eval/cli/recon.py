@@ -53,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dense fusion: ... more than N + R x the views agreeing with it (default 0); several: "
                              "swept with N")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
+    parser.add_argument("--sfm-threads", type=int, default=1,
+                        help="SfM threads (default 1: the same poses, and so the same figures, on every run, as "
+                             "the UAV graphs; -1: every core, faster, the figures differ slightly from run to run)")
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
 
@@ -89,6 +92,10 @@ def run(args: argparse.Namespace) -> int:
                     for violations, ratio in sweep]
     except ValueError as error:
         raise UsageError(f"dense stereo options: {error}") from None
+    try:
+        sfm = SfmConfig(matching=args.matching, threads=args.sfm_threads)
+    except ValueError as error:
+        raise UsageError(f"--sfm-threads {args.sfm_threads}: {error}") from None
     rows = []
     print(_header())
     for folder in folders:
@@ -99,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(str(error)) from None
         # the free-space filter, the consistent-view count and the averaging are the CPU fusion's
         # (COLMAP's patch-match fusion reads none of them): asked for, they run the CPU stereo
-        config = ReconstructionConfig(sfm=SfmConfig(matching=args.matching), dense=variants[0],
+        config = ReconstructionConfig(sfm=sfm, dense=variants[0],
                                       dense_method="auto" if _colmap_fusion_will_do(args, sweep) else "cpu",
                                       markers=marker_config_from_truth(truth))
         started = time.perf_counter()
