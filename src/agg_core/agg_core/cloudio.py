@@ -93,10 +93,11 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
     one, the file's origin (the centre of a spherical scan is its scanner). A scan in
     cartesian coordinates without a pose (a registered export) states no origin."""
     import pye57
+    from pye57.libe57 import E57Exception
 
     try:
         e57 = pye57.E57(str(path))
-    except Exception as error:                       # libE57Format's E57Exception is not importable by name
+    except (E57Exception, OSError, ValueError) as error:
         raise UsageError(f"{path}: not an E57 file libE57Format can read ({_first_line(error)})") from None
     clouds, with_origin = [], 0
     try:
@@ -107,11 +108,11 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
             header = None
             try:
                 header = e57.get_header(index)
-                fields = set(header.point_fields)
-                scan = e57.read_scan(index, intensity="intensity" in fields,
-                                     colors={"colorRed", "colorGreen", "colorBlue"} <= fields, transform=True,
+                point_fields = set(header.point_fields)
+                scan = e57.read_scan(index, intensity="intensity" in point_fields,
+                                     colors={"colorRed", "colorGreen", "colorBlue"} <= point_fields, transform=True,
                                      ignore_missing_fields=True)     # the invalid-state field is optional
-            except Exception as error:
+            except Exception as error:                   # pye57 raises bare Exception, ValueError, KeyError, E57Exception
                 raise UsageError(f"{path}: scan {index} ({_e57_scan_name(header)}) could not be read "
                                  f"({_first_line(error)})") from None
             xyz = np.stack([scan["cartesianX"], scan["cartesianY"], scan["cartesianZ"]], axis=1).astype(np.float64)
@@ -122,7 +123,7 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
                 rgb = np.stack([scan["colorRed"], scan["colorGreen"], scan["colorBlue"]], axis=1).astype(np.float64)
                 top = _e57_colour_maximum(header, rgb)
                 cloud["rgb"] = np.clip(np.rint(rgb * (255.0 / top)), 0, 255).astype(np.uint8)
-            spherical = "sphericalRange" in fields
+            spherical = "sphericalRange" in point_fields
             if header.has_pose() or spherical:
                 origin = e57.scan_position(index)[0] if header.has_pose() else np.zeros(3)
                 cloud["viewpoint"] = origin
@@ -166,9 +167,12 @@ def _e57_colour_maximum(header, rgb: np.ndarray) -> float:
     """The top of the colour range the scan states (colorLimits), else 255 or 65535 by its
     values: E57 colours are integers of any range."""
     try:
-        return float(max(header.node["colorLimits"][f"color{c}Maximum"].value() for c in ("Red", "Green", "Blue")))
+        top = float(max(header.node["colorLimits"][f"color{c}Maximum"].value() for c in ("Red", "Green", "Blue")))
     except Exception:                                # colorLimits is optional in E2807
-        return 255.0 if rgb.max(initial=0) <= 255 else 65535.0
+        top = 0.0
+    if top > 0:
+        return top
+    return 255.0 if rgb.max(initial=0) <= 255 else 65535.0
 
 
 def _pcd_viewpoint(path: Path) -> np.ndarray | None:
