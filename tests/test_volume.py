@@ -364,7 +364,8 @@ def _sampled_true_surface(bag: Path) -> np.ndarray:
 
 def test_the_reconstruction_evaluation_scores_the_bulk_volume_against_the_truth():
     """`agg eval recon` scores every cloud's bulk volume too: the stored true surface itself,
-    sampled, comes out within a percent of it."""
+    sampled from above, comes out within a percent of it, by every base and cell height the
+    command offers."""
     import json
 
     from agg_core.truth import read_stored_surfaces
@@ -372,10 +373,12 @@ def test_the_reconstruction_evaluation_scores_the_bulk_volume_against_the_truth(
 
     bag = REPO / "bags" / "sim_uav_orbit"
     truth = json.loads((bag / "ground_truth.json").read_text())
-    result = evaluate_metric_cloud(_sampled_true_surface(bag), {}, truth, read_stored_surfaces(bag, truth).surface(),
-                                   in_world=True)
-    assert abs(result["volume_error_pct"]) < 1.0, result
-    assert result["volume_m3"] > 0 and result["true_volume_m3"] > 0
+    sampled, surface = _sampled_true_surface(bag), read_stored_surfaces(bag, truth).surface()
+    for base in ("polygon", "plane"):                     # through the square's edge, or the ground plane
+        for cell_height in ("mean", "median"):
+            result = evaluate_metric_cloud(sampled, {}, truth, surface, in_world=True, cell_height=cell_height, base=base)
+            assert abs(result["volume_error_pct"]) < 1.0, (base, cell_height, result)
+            assert result["volume_m3"] > 0 and result["true_volume_m3"] > 0
 
 
 def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
@@ -398,6 +401,11 @@ def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
     assert code == 0, output
     error = float(output.split("error ")[1].split("%")[0])
     assert abs(error) < 1.0, output
+    for wrong, reason in ((["--base", "lowest"], "--base lowest is for --dataset"),
+                          (["--ideal", "--cell-height", "surface"], "perfect depth maps carry no scanner origins")):
+        code, output = harness.run_agg("eval", "volume", "--results", str(tmp_path / "results"), "--truth", str(bag),
+                                       *wrong)
+        assert code == 2 and reason in output, output
 
 
 def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(harness, tmp_path):
@@ -437,3 +445,32 @@ def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(har
     (piles / "scene_0000.json").write_text(json.dumps(document))
     code, output = harness.run_agg("eval", "volume", "--dataset", str(piles))
     assert code == ExitCode.USAGE and "scene_0000.json" in output and "stores no surfaces" in output, output
+
+
+def test_perfect_depth_maps_from_the_orbit_cameras_show_the_volume_measures_own_bias():
+    """A flawless multi-view stereo from the bundled orbit's 24 cameras (its stored true
+    surface and ground cast from every camera: agg_eval.recon.ideal_depth_cloud) samples each
+    rock's steep flanks as densely as the oblique cameras see them. A cell's mean height then
+    falls well short of the cell's top (about -10% of this low pile's volume, written), while
+    its median stays within a few percent: what `agg eval recon` and `agg eval volume` print as
+    'ideal', the bias no reconstruction is to be credited with beating."""
+    import json
+
+    import open3d as o3d
+    from agg_core.truth import read_stored_surfaces
+    from agg_eval.recon import ideal_depth_cloud
+    from agg_eval.volume import volume_against_truth
+
+    bag = REPO / "bags" / "sim_uav_orbit"
+    truth = json.loads((bag / "ground_truth.json").read_text())
+    vertices, faces = read_stored_surfaces(bag, truth).surface()
+    xyz = ideal_depth_cloud(truth, (vertices, faces))
+    assert len(xyz) > 24 * 256 * 192 * 0.5                       # every camera sees the square
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(np.asarray(vertices, np.float32), np.asarray(faces, np.uint32))
+    to_rocks = scene.compute_distance(o3d.core.Tensor(xyz[::50].astype(np.float32))).numpy()
+    assert np.all(np.minimum(to_rocks, np.abs(xyz[::50, 2])) < 1e-4)      # on a rock or on the ground
+    errors = {how: volume_against_truth(xyz, vertices, faces, truth["roi_m"], cell_height=how)[2]
+              for how in ("mean", "median")}
+    assert errors["mean"] < -5, errors                           # -10.2% when written
+    assert abs(errors["median"]) < 2.5, errors                   # +0.6% when written

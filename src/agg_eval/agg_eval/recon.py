@@ -25,8 +25,8 @@ from scipy.spatial import cKDTree
 
 from agg_eval.volume import volume_against_truth
 
-__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "label_points_by_rock", "load_orbit",
-           "marker_config_from_truth", "marker_to_world"]
+__all__ = ["centre_fit_scale", "evaluate_metric_cloud", "evaluate_reconstruction", "ideal_depth_cloud",
+           "ideal_volume_error", "label_points_by_rock", "load_orbit", "marker_config_from_truth", "marker_to_world"]
 
 # a reconstructed point belongs to the nearest true rock within this distance (about the
 # reconstruction's 95th-percentile surface error), else to the ground
@@ -112,7 +112,8 @@ def centre_fit_scale(centres: dict[str, np.ndarray], truth: dict) -> float:
 
 def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth: dict,
                           surface: tuple[np.ndarray, np.ndarray], visible: np.ndarray | None = None, *,
-                          completeness_m: tuple[float, ...] = (0.005, 0.01), in_world: bool = False) -> dict:
+                          completeness_m: tuple[float, ...] = (0.005, 0.01), in_world: bool = False,
+                          cell_height: str = "mean", base: str = "polygon") -> dict:
     """A cloud and its registered camera centres (by camera name), both in the marker ground
     frame (or, `in_world`, in the simulator's world: a reconstruction aligned to the camera
     poses on /tf, frame "poses"), against the truth: scale error (camera centres), surface
@@ -137,7 +138,8 @@ def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth
     try:
         # the bulk volume a surveyor would take from this cloud (agg volume, base through the
         # square around the pile), against the true surface's
-        measured, true, error = volume_against_truth(xyz, *surface, truth["roi_m"])
+        measured, true, error = volume_against_truth(xyz, *surface, truth["roi_m"], cell_height=cell_height,
+                                                     base=base)
         result.update(volume_m3=measured.volume_m3, true_volume_m3=true, volume_error_pct=error)
     except ValueError:
         pass                                              # too few points in the square: no volume
@@ -149,7 +151,8 @@ def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth
 
 
 def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface: tuple[np.ndarray, np.ndarray],
-                            visible: np.ndarray | None = None) -> dict:
+                            visible: np.ndarray | None = None, *, cell_height: str = "mean",
+                            base: str = "polygon") -> dict:
     sfm = reconstruction.sfm
     result = {"images": sfm.images, "registered": len(sfm.registered),
               "registered_pct": 100.0 * len(sfm.registered) / max(sfm.images, 1),
@@ -160,5 +163,45 @@ def evaluate_reconstruction(reconstruction: Reconstruction, truth: dict, surface
     if not reconstruction.ok or reconstruction.frame != "markers":
         return result
     centres = {name: pose[:3, 3] for name, pose in reconstruction.cameras.items()}
-    result.update(evaluate_metric_cloud(reconstruction.xyz, centres, truth, surface, visible))
+    result.update(evaluate_metric_cloud(reconstruction.xyz, centres, truth, surface, visible, cell_height=cell_height,
+                                        base=base))
     return result
+
+
+def ideal_depth_cloud(truth: dict, surface: tuple[np.ndarray, np.ndarray], pixel_step: int = 4) -> np.ndarray:
+    """(N, 3) world points of perfect depth maps: every `pixel_step`-th pixel of every true
+    camera of the orbit cast onto the true rocks and the ground (z = 0). What a flawless
+    multi-view stereo would give from this flight: the points sample each surface as densely
+    as the cameras see it (steep flanks too), so a volume measure's own bias on the capture
+    shows apart from the reconstruction's."""
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(np.asarray(surface[0], np.float32), np.asarray(surface[1], np.uint32))
+    reach = 10.0 * max(truth["roi_m"], 1.0)
+    ground = np.array([[-reach, -reach, 0], [reach, -reach, 0], [reach, reach, 0], [-reach, reach, 0]], np.float32)
+    scene.add_triangles(ground, np.array([[0, 1, 2], [0, 2, 3]], np.uint32))
+    points = []
+    for camera in truth["cameras"]:
+        k = np.asarray(camera["k"], float)
+        world_to_camera = np.asarray(camera["world_to_camera"], float)
+        rotation, translation = world_to_camera[:3, :3], world_to_camera[:3, 3]
+        columns, rows = np.meshgrid(np.arange(0, camera["width"], pixel_step) + 0.5,
+                                    np.arange(0, camera["height"], pixel_step) + 0.5)
+        directions = np.stack([(columns - k[0, 2]) / k[0, 0], (rows - k[1, 2]) / k[1, 1], np.ones_like(columns)],
+                              axis=-1).reshape(-1, 3) @ rotation
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        centre = -rotation.T @ translation
+        rays = np.column_stack([np.broadcast_to(centre, directions.shape), directions]).astype(np.float32)
+        distance = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+        hit = np.isfinite(distance)
+        points.append(centre + directions[hit] * distance[hit, None])
+    return np.concatenate(points) if points else np.zeros((0, 3))
+
+
+def ideal_volume_error(truth: dict, surface: tuple[np.ndarray, np.ndarray], cell_height: str = "mean",
+                       base: str = "polygon", pixel_step: int = 4) -> float:
+    """The bulk volume error (%) the measure of evaluate_metric_cloud gives on the orbit's
+    perfect depth maps (ideal_depth_cloud): the measure's own bias on this capture, which no
+    reconstruction can be expected to beat."""
+    _, _, error = volume_against_truth(ideal_depth_cloud(truth, surface, pixel_step), *surface, truth["roi_m"],
+                                       cell_height=cell_height, base=base)
+    return error

@@ -39,16 +39,23 @@ def true_volume_in_polygon(vertices: np.ndarray, faces: np.ndarray, polygon_xy, 
     return float(heights.sum() * cell_m**2)
 
 
+#: the bases a cloud's volume is scored over: through the square's edge, or the ground plane
+TRUTH_BASES = ("polygon", "plane")
+
+
 def volume_against_truth(xyz_world: np.ndarray, vertices: np.ndarray, faces: np.ndarray, roi_m: float, *,
                          margin_m: float = ROI_MARGIN_M, cell_m: float = 0.01, cell_height: str = "mean",
-                         viewpoints: np.ndarray | None = None):
+                         viewpoints: np.ndarray | None = None, base: str = "polygon"):
     """A reconstructed cloud's bulk volume (world frame, agg_core.volume with the base through
-    the square's edge) inside the truth's ROI square grown by `margin_m`, against the true
-    surface's on the same grid: (PileVolume, true m^3, error %)."""
+    the square's edge, or `base` "plane": the ground plane, RANSAC over the whole square,
+    the pile counted inside it) inside the truth's ROI square grown by `margin_m`, against the
+    true surface's on the same grid: (PileVolume, true m^3, error %)."""
     from agg_core.volume import pile_volume
 
+    if base not in TRUTH_BASES:
+        raise ValueError(f"base {base!r}: one of {', '.join(TRUTH_BASES)}")
     polygon = square(roi_m / 2 + margin_m)
-    measured = pile_volume(xyz_world, base="polygon", polygon_xy=polygon, cell_m=cell_m, cell_height=cell_height,
+    measured = pile_volume(xyz_world, base=base, polygon_xy=polygon, cell_m=cell_m, cell_height=cell_height,
                            viewpoints=viewpoints)
     true = true_volume_in_polygon(vertices, faces, polygon, cell_m)
     return measured, true, 100.0 * (measured.volume_m3 / true - 1)

@@ -24,6 +24,8 @@ import numpy as np
 from agg_core.errors import UsageError
 from agg_core.jsonio import dump_json
 
+from agg_eval.volume import TRUTH_BASES
+
 HELP = "multi-view reconstruction against simulated orbits (scale, surface error, completeness)"
 
 COLUMNS = (("registered_pct", "reg %", "6.1f"), ("reprojection_error_px", "reproj px", "9.2f"),
@@ -31,7 +33,12 @@ COLUMNS = (("registered_pct", "reg %", "6.1f"), ("reprojection_error_px", "repro
            ("surface_error_median_mm", "med mm", "7.2f"), ("surface_error_p95_mm", "p95 mm", "7.2f"),
            ("pile_error_median_mm", "pile med", "8.2f"), ("pile_error_p95_mm", "pile p95", "8.2f"),
            ("completeness_5mm_pct", "compl5 %", "8.1f"), ("completeness_10mm_pct", "compl10 %", "9.1f"),
-           ("volume_error_pct", "volume %", "8.2f"), ("seconds", "s", "6.0f"))
+           ("volume_error_pct", "volume %", "8.2f"), ("ideal_volume_error_pct", "ideal %", "7.2f"),
+           ("seconds", "s", "6.0f"))
+
+#: bulk volume measures an orbit's cloud may be scored with (agg_core.volume's cell heights;
+#: "surface" needs each point's viewpoint, which the fused cloud does not keep)
+ORBIT_CELL_HEIGHTS = ("mean", "median", "max")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +63,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sfm-threads", type=int, default=1,
                         help="SfM threads (default 1: the same poses, and so the same figures, on every run, as "
                              "the UAV graphs; -1: every core, faster, the figures differ slightly from run to run)")
+    parser.add_argument("--cell-height", choices=ORBIT_CELL_HEIGHTS, default="mean",
+                        help="bulk volume: a cell's height from its points (as `agg volume --cell-height`); the "
+                             "'ideal %%' column is the same measure on perfect depth maps from the orbit's cameras")
+    parser.add_argument("--base", choices=TRUTH_BASES, default="polygon",
+                        help="bulk volume: the base through the edge of the square around the pile (polygon, "
+                             "default) or the ground plane over the whole square (plane, RANSAC; as the UAV graphs' "
+                             "pile_volume)")
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")
 
@@ -72,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from agg_recon3d.core.reconstruction import ReconstructionConfig, reconstruct_fusion_variants
     from agg_recon3d.core.sfm import SfmConfig
 
-    from agg_eval.recon import evaluate_reconstruction, load_orbit, marker_config_from_truth
+    from agg_eval.recon import evaluate_reconstruction, ideal_volume_error, load_orbit, marker_config_from_truth
     from agg_eval.volume import ROI_MARGIN_M
 
     if args.results is not None:
@@ -113,9 +127,12 @@ def run(args: argparse.Namespace) -> int:
         reconstructions = reconstruct_fusion_variants(views, config, variants)
         seconds = time.perf_counter() - started
         visible = np.load(folder / "visible_surface.npy")
+        ideal = ideal_volume_error(truth, surfaces.surface(), args.cell_height, args.base)
         for (violations, ratio), reconstruction in zip(sweep, reconstructions):
-            row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible)
-            row.update(orbit=f"{folder.name}{_variant_label(sweep, violations, ratio)}",
+            row = evaluate_reconstruction(reconstruction, truth, surfaces.surface(), visible, cell_height=args.cell_height,
+                                          base=args.base)
+            row.update(ideal_volume_error_pct=ideal, cell_height=args.cell_height, base=args.base,
+                       orbit=f"{folder.name}{_variant_label(sweep, violations, ratio)}",
                        max_free_space_violations=violations, free_space_support_ratio=ratio, seconds=seconds,
                        width=views[0].rgb.shape[1],
                        height=views[0].rgb.shape[0], timings=reconstruction.report.get("timings", {}))
@@ -136,10 +153,13 @@ def run(args: argparse.Namespace) -> int:
           + "; surface error = distance of every reconstructed point to "
           "the true surface, "
           "pile = points over the ROI; completeness = true surface seen by >= 2 cameras with a point within 5 / 10 mm; "
-          "volume = bulk volume (agg volume, mean cell height, 10 mm cells, base through the edge of the ROI square "
-          f"grown by {ROI_MARGIN_M} m) against the true surface's")
+          f"volume = bulk volume (agg volume, {args.cell_height} cell height, 10 mm cells, "
+          + ("base through the edge of the" if args.base == "polygon" else "base the ground plane over the")
+          + f" ROI square grown by {ROI_MARGIN_M} m) against the true surface's; ideal = the same measure on perfect depth "
+          "maps from the true cameras (every 4th pixel; the measure's own bias on the capture)")
     if args.json:
-        summary = {"orbits": rows, "dense_scale": args.dense_scale, "config": repr(config)}
+        summary = {"orbits": rows, "dense_scale": args.dense_scale, "cell_height": args.cell_height, "base": args.base,
+                   "config": repr(config)}
         if len(sweep) == 1:
             summary["mean"] = means[sweep[0]]
         else:
@@ -176,7 +196,8 @@ def _mean(rows: list[dict], label: str) -> dict:
     mean = {key: float(np.mean([r[key] for r in rows if key in r])) for key, _, _ in COLUMNS
             if any(key in r for r in rows)}
     mean.update(orbit=label, images=int(np.mean([r["images"] for r in rows])))
-    for signed in ("scale_error_pct", "volume_error_pct"):          # errors of either sign: their mean size
+    # errors of either sign: their mean size
+    for signed in ("scale_error_pct", "volume_error_pct", "ideal_volume_error_pct"):
         if signed in mean:
             mean[signed] = float(np.mean([abs(r[signed]) for r in rows if signed in r]))
     return mean
@@ -232,7 +253,8 @@ def _run_recorded(args: argparse.Namespace) -> int:
         centres = {names[int(stamp)]: np.array([pose.position.x, pose.position.y, pose.position.z])
                    for stamp, pose in zip(report.registered_stamps_ns, poses[-1].poses) if int(stamp) in names}
         row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, surfaces.surface(),
-                                         in_world=report.frame == "poses"))
+                                         in_world=report.frame == "poses", cell_height=args.cell_height,
+                                         base=args.base))
     print(_header())
     print(_format(row))
     print("registered % of the images received; scale error from the camera centres; surface error = distance of "

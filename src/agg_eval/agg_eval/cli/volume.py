@@ -33,9 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "cloud's vp_x, vp_y, vp_z)")
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
-                        help="--dataset: polygon (the base through the square around the pile, volume inside it; "
-                             "default), plane (the ground plane, RANSAC) or lowest (through the lowest points of the "
-                             "scan's edge), the last two counted inside the square the LiDAR rig scans")
+                        help="polygon (the base through the square around the pile, volume inside it; default), plane "
+                             "(the ground plane, RANSAC, as the UAV graphs' pile_volume) or, --dataset only, lowest "
+                             "(through the lowest points of the scan's edge); plane and lowest counted inside the square")
+    parser.add_argument("--ideal", action="store_true",
+                        help="--results of a UAV orbit: also the same measure on perfect depth maps from the bag's "
+                             "cameras (the measure's own bias on the capture; about 20 s)")
     parser.add_argument("--topic", help="the cloud topic (default: as agg volume chooses)")
     parser.add_argument("--cell", type=float, default=0.01, metavar="M", help="grid cell in m (default 0.01)")
     parser.add_argument("--margin", type=float, default=ROI_MARGIN_M, metavar="M",
@@ -156,6 +159,13 @@ def run(args: argparse.Namespace) -> int:
         surfaces = read_stored_surfaces(args.truth, truth)
     except TruthError as error:
         raise UsageError(f"{args.truth}: {error} (the volume is checked against the stored true surface)") from None
+    if args.base == "lowest":
+        raise UsageError("--base lowest is for --dataset (a LiDAR scan filling its square); with --results: polygon "
+                         "or plane")
+    if args.ideal and not truth.get("cameras"):
+        raise UsageError(f"--ideal: {args.truth} has no orbit cameras in its truth (not a UAV orbit's bag)")
+    if args.ideal and args.cell_height == "surface":
+        raise UsageError("--ideal: perfect depth maps carry no scanner origins for --cell-height surface")
     xyz, viewpoints, origin = read_cloud(args.results, args.topic, with_viewpoints=True)
     if args.cell_height == "surface" and viewpoints is None:
         raise UsageError(f"{origin}: --cell-height surface needs each point's scanner origin (fields vp_x, vp_y, vp_z)")
@@ -165,8 +175,19 @@ def run(args: argparse.Namespace) -> int:
     half = truth.get("roi_m", 2.0) / 2 + args.margin
     measured, true, error = volume_against_truth(xyz, *surfaces.surface(), truth.get("roi_m", 2.0), margin_m=args.margin,
                                                  cell_m=args.cell, cell_height=args.cell_height,
-                                                 viewpoints=viewpoints if args.cell_height == "surface" else None)
+                                                 viewpoints=viewpoints if args.cell_height == "surface" else None,
+                                                 base=args.base)
     print(f"{origin}: {measured.points:,} points in the {2 * half:g} m square around the pile")
-    print(f"volume {measured.volume_m3:.5f} m^3 (base through the square's edge, cell {args.cell * 1000:g} mm); "
+    where = "base through the square's edge" if args.base == "polygon" else "base the ground plane"
+    print(f"volume {measured.volume_m3:.5f} m^3 ({where}, {args.cell_height} cell height, cell {args.cell * 1000:g} mm); "
           f"true {true:.5f} m^3: error {error:+.2f}%")
+    if args.ideal:
+        # a UAV orbit's bag: what the same measure gives on perfect depth maps from its cameras
+        from agg_eval.recon import ideal_depth_cloud
+
+        _, _, ideal = volume_against_truth(ideal_depth_cloud(truth, surfaces.surface()), *surfaces.surface(),
+                                           truth.get("roi_m", 2.0), margin_m=args.margin, cell_m=args.cell,
+                                           cell_height=args.cell_height, base=args.base)
+        print(f"ideal: {ideal:+.2f}% with the same measure on perfect depth maps from the bag's {len(truth['cameras'])} "
+              "cameras (every 4th pixel; the measure's own bias on this capture)")
     return ExitCode.OK if np.isfinite(error) else ExitCode.USAGE
