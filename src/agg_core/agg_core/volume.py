@@ -168,8 +168,9 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
     pile is the region of higher cells, its holes filled, counted only inside `polygon_xy`
     when one is given (the surveyed area: beyond a scan's edge it holds only the sides of rocks
     lying across it). A cell's height is the
-    mean of its points (`cell_height` "mean": unbiased by range noise on a top surface; on the
-    bundled orbit's stereo cloud it came closest to the truth), their median, or their highest
+    mean of its points (`cell_height` "mean": unbiased by range noise on a top surface, but an
+    oblique camera's points on a rock's steep flank pull it down: -10% on perfect depth maps of
+    the bundled UAV orbit, `agg eval volume --ideal`), their median (+0.6% there), or their highest
     ("max": the top where a clean scan's cell also holds a rock's flank), or ("surface", LiDAR
     scans: `viewpoints` (N, 3) gives each point's scanner position in the cloud's frame) the
     mean height of the scanned surface over the cell: each scanner's points triangulated as it

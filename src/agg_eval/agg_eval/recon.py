@@ -137,7 +137,7 @@ def evaluate_metric_cloud(xyz: np.ndarray, centres: dict[str, np.ndarray], truth
                       pile_error_p95_mm=1000 * float(np.percentile(distance[over_pile], 95)))
     try:
         # the bulk volume a surveyor would take from this cloud (agg volume, base through the
-        # square around the pile), against the true surface's
+        # square's edge or the ground plane), against the true surface's
         measured, true, error = volume_against_truth(xyz, *surface, truth["roi_m"], cell_height=cell_height,
                                                      base=base)
         result.update(volume_m3=measured.volume_m3, true_volume_m3=true, volume_error_pct=error)
