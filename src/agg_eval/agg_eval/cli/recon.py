@@ -68,7 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "'ideal %%' column is the same measure on perfect depth maps from the orbit's cameras")
     parser.add_argument("--base", choices=TRUTH_BASES, default="polygon",
                         help="bulk volume: the base through the edge of the square around the pile (polygon, "
-                             "default) or the ground plane over the whole square (plane, RANSAC; as the UAV graphs' "
+                             "default) or the ground plane over the whole square (plane, RANSAC; as the UAV graph's "
                              "pile_volume)")
     parser.add_argument("--limit", type=int, help="first N orbits only")
     parser.add_argument("--json", type=Path, help="write the per-orbit results here")

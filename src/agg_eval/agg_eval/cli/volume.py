@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--limit", type=int, help="--dataset: the first N scenes of each folder")
     parser.add_argument("--base", choices=("polygon", "plane", "lowest"), default="polygon",
                         help="polygon (the base through the square around the pile, volume inside it; default), plane "
-                             "(the ground plane, RANSAC, as the UAV graphs' pile_volume) or, --dataset only, lowest "
+                             "(the ground plane, RANSAC, as the UAV graph's pile_volume) or, --dataset only, lowest "
                              "(through the lowest points of the scan's edge); plane and lowest counted inside the square")
     parser.add_argument("--ideal", action="store_true",
                         help="--results of a UAV orbit: also the same measure on perfect depth maps from the bag's "
