@@ -18,7 +18,7 @@ from agg_eval.recon import (
     marker_config_from_truth,
     marker_to_world,
 )
-from agg_recon3d.core.dense import DenseConfig, dense_cpu
+from agg_recon3d.core.dense import DenseConfig, dense_cpu, stereo_depth_maps
 from agg_recon3d.core.keyframes import KeyframeSelector
 from agg_recon3d.core.markers import MarkerConfig, MarkerDetection, detect_markers, solve_marker_frame, triangulate
 from agg_recon3d.core.reconstruction import (
@@ -84,6 +84,26 @@ def test_averaged_fusion_gives_one_thinner_surface_layer(orbit, views, reconstru
     # 3.4 -> 2.5 mm when written
     assert errors[True]["surface_error_median_mm"] < 0.85 * errors[False]["surface_error_median_mm"]
     assert errors[True]["surface_error_p95_mm"] < errors[False]["surface_error_p95_mm"]
+
+
+def test_a_search_cap_that_clips_a_pairs_disparity_range_is_counted_and_the_default_clips_none(views,
+                                                                                                 reconstruction):
+    """Converging orbit photos need a wide disparity search (560-620 px on 1600 x 1200 photos
+    15 degrees apart); a cap below that left the nearest third of every such photo unmatched
+    without a word (the cap was 384 until 2026-12-24). Each clipped pair is counted now."""
+    metric = transform_sfm(reconstruction.sfm, reconstruction.markers.transform)
+    full = stereo_depth_maps(views, metric, DenseConfig(scale=1.0))
+    assert full.pairs_matched > 0 and full.pairs_range_clipped == 0
+    capped = stereo_depth_maps(views, metric, DenseConfig(scale=1.0, max_disparities=32))
+    assert capped.pairs_range_clipped == capped.pairs_matched == full.pairs_matched
+    # a clipped search matches the near pixels wrongly (SGBM still answers for most of them)
+    matched = agreeing = 0
+    for name, depth in full.depths.items():
+        known = np.isfinite(depth)
+        matched += known.sum()
+        agreeing += (np.abs(capped.depths[name][known] - depth[known]) <= 0.01 * depth[known]).sum()
+    assert agreeing < 0.5 * matched, (agreeing, matched)
+    assert reconstruction.report["stereo_pairs_range_clipped"] == 0
 
 
 def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_to_the_truth(orbit, views,

@@ -43,7 +43,10 @@ class DenseConfig:
     uniqueness: int = 5
     min_consistent_views: int = 2        # other views that must agree with a point
     depth_tolerance: float = 0.005       # relative depth agreement for consistency
-    max_disparities: int = 384           # cap of the SGBM search range (px at `scale`)
+    # cap of the SGBM search range (px at `scale`): above the spans full-resolution orbits need
+    # (1600 x 1200 photos 15 degrees apart: 560-620 px); a pair whose range it clips cannot
+    # match its nearest pixels, and is counted (StereoDepths.pairs_range_clipped)
+    max_disparities: int = 1024
     # fused point = mean of the agreeing views' points: more accurate, less complete (each
     # view's scatter also reaches true surface that the mean misses); through the stockpile
     # chain the thinner rock surfaces give better sizes (graphs/uav_stockpile.yaml turns it on)
@@ -80,6 +83,7 @@ class DenseCloud:
     views: np.ndarray                    # (N,) consistent views per point (support)
     pairs_matched: int = 0
     depth_maps: dict[str, np.ndarray] = field(default_factory=dict)
+    pairs_range_clipped: int = 0         # pairs whose disparity range the search cap cut short
 
 
 def _axis(sfm: SfmResult, name: str) -> np.ndarray:
@@ -119,9 +123,9 @@ def _scaled(view: SfmView, sfm: SfmResult, scale: float):
     return image, k, mask
 
 
-def _pair_depth(ref: str, other: str, images, sfm: SfmResult, config: DenseConfig) -> np.ndarray | None:
-    """Depth map (reference camera z, pose units) of the reference from one rectified pair;
-    NaN where unmatched."""
+def _pair_depth(ref: str, other: str, images, sfm: SfmResult, config: DenseConfig) -> tuple[np.ndarray, bool] | None:
+    """Depth map (reference camera z, pose units) of the reference from one rectified pair,
+    NaN where unmatched, and whether the search cap clipped the pair's disparity range."""
     rgb1, k1, mask1 = images[ref]
     rgb2, k2, _ = images[other]
     h, w = rgb1.shape[:2]
@@ -154,8 +158,8 @@ def _pair_depth(ref: str, other: str, images, sfm: SfmResult, config: DenseConfi
     low, high = np.percentile(disparity, [1, 99])
     margin = 0.15 * (high - low) + 8
     min_disparity = int(np.floor(low - margin))
-    count = int(np.ceil((high + margin - min_disparity) / 16.0)) * 16
-    count = int(np.clip(count, 16, config.max_disparities))
+    needed = int(np.ceil((high + margin - min_disparity) / 16.0)) * 16
+    count = int(np.clip(needed, 16, config.max_disparities))
     # shift the partner's rectified image by the smallest disparity so SGBM searches from 0
     # (converging views have large disparities that would not fit a search from 0)
     shift = min_disparity if not mirrored else -min_disparity
@@ -167,6 +171,7 @@ def _pair_depth(ref: str, other: str, images, sfm: SfmResult, config: DenseConfi
     grey2 = cv2.remap(cv2.cvtColor(rgb2, cv2.COLOR_RGB2GRAY), *maps2, cv2.INTER_LINEAR)
     block = config.block_size
     count = int(min(count, (w - block) // 16 * 16))
+    clipped = count < needed
     matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=count, blockSize=block,
                                     P1=8 * block * block, P2=32 * block * block, disp12MaxDiff=1,
                                     uniquenessRatio=config.uniqueness, speckleWindowSize=100, speckleRange=2,
@@ -193,7 +198,7 @@ def _pair_depth(ref: str, other: str, images, sfm: SfmResult, config: DenseConfi
     depth = depth.reshape(h, w)
     if mask1 is not None:
         depth[~mask1] = np.nan
-    return depth
+    return depth, clipped
 
 
 def _merge_pair_depths(maps: list[np.ndarray], tolerance: float) -> np.ndarray:
@@ -220,6 +225,7 @@ class StereoDepths:
     images: dict[str, tuple]
     depths: dict[str, np.ndarray]
     pairs_matched: int
+    pairs_range_clipped: int = 0
 
 
 def stereo_depth_maps(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseConfig()) -> StereoDepths:
@@ -231,19 +237,20 @@ def stereo_depth_maps(views: list[SfmView], sfm: SfmResult, config: DenseConfig 
     images = {n: _scaled(by_name[n], sfm, config.scale) for n in registered}
     partners = choose_neighbours(sfm, config)
     depths: dict[str, np.ndarray] = {}
-    pairs = 0
+    pairs = clipped = 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)          # all-NaN medians where nothing matched
         for name in registered:
             maps = []
             for other in partners.get(name, []):
-                depth = _pair_depth(name, other, images, sfm, config)
-                if depth is not None:
-                    maps.append(depth)
+                matched = _pair_depth(name, other, images, sfm, config)
+                if matched is not None:
+                    maps.append(matched[0])
                     pairs += 1
+                    clipped += matched[1]
             if maps:
                 depths[name] = _merge_pair_depths(maps, config.depth_tolerance * 2)
-    return StereoDepths(images, depths, pairs)
+    return StereoDepths(images, depths, pairs, clipped)
 
 
 def dense_cpu(views: list[SfmView], sfm: SfmResult, config: DenseConfig = DenseConfig(),
@@ -302,13 +309,14 @@ def fuse_depth_maps(stereo: StereoDepths, sfm: SfmResult, config: DenseConfig = 
         rgb_all.append(rgb[v[keep], u[keep]])
         support_all.append(support[keep])
     if not xyz_all:
-        return DenseCloud(np.zeros((0, 3)), np.zeros((0, 3), np.uint8), np.zeros(0, int), pairs)
+        return DenseCloud(np.zeros((0, 3)), np.zeros((0, 3), np.uint8), np.zeros(0, int), pairs,
+                          pairs_range_clipped=stereo.pairs_range_clipped)
     xyz = np.concatenate(xyz_all)
     rgb = np.concatenate(rgb_all).astype(np.uint8)
     support = np.concatenate(support_all)
     if config.voxel > 0 and len(xyz):
         xyz, rgb, support = _voxel_mean(xyz, rgb, support, config.voxel)
-    return DenseCloud(xyz, rgb, support, pairs, depths if keep_depth_maps else {})
+    return DenseCloud(xyz, rgb, support, pairs, depths if keep_depth_maps else {}, stereo.pairs_range_clipped)
 
 
 def _voxel_mean(xyz, rgb, support, voxel):

@@ -295,7 +295,8 @@ def _finish(result: Reconstruction, dense, config: ReconstructionConfig, method:
     """The fused cloud cropped, its ground removed and thinned as configured."""
     report, timings, sfm = result.report, result.report["timings"], result.sfm
     xyz, rgb = dense.xyz, dense.rgb
-    report.update(stereo_pairs=dense.pairs_matched, fused_points=int(len(xyz)), dense_method=method)
+    report.update(stereo_pairs=dense.pairs_matched, stereo_pairs_range_clipped=dense.pairs_range_clipped,
+                  fused_points=int(len(xyz)), dense_method=method)
     if config.crop_radius_m > 0 and len(xyz):
         # the marker frame has z up from the ground: the pile is what stands above it (the
         # other frames have no known up: crop around their origin)

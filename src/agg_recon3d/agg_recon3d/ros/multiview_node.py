@@ -350,6 +350,11 @@ class MultiviewReconstructionNode(GuardedNode):
             frame_id = self.parameters.pose_frame
         header = make_header(frame_id, batch.last_stamp_ns)
         self.report_publisher.publish(self._report(result, batch, header, seconds))
+        clipped = int(result.report.get("stereo_pairs_range_clipped", 0))
+        if clipped:
+            self.diagnostics.note("dense stereo", f"{clipped} of {result.report.get('stereo_pairs', 0)} stereo pairs "
+                                                  "needed a wider disparity search than the matcher's cap: their "
+                                                  "nearest pixels are unmatched (lower dense_scale)")
         if result.ok:
             self.cloud_publisher.publish(xyz_to_pointcloud2(result.xyz.astype(np.float32), header,
                                                             rgb=pack_rgb(result.rgb)))
