@@ -99,6 +99,20 @@ def test_node_that_dies_stops_the_graph_with_an_error(harness):
     assert "node died: crasher (exit code 3)" in launch.output
 
 
+def test_nodes_stopped_while_still_importing_stop_without_a_traceback(harness):
+    """A node that dies at once stops the graph while the package nodes started beside it are
+    still importing (the multiview node's imports take seconds): they end quietly, so the one
+    reason in the output is the dead node's (each printed a KeyboardInterrupt traceback)."""
+    graph = {"nodes": [
+        {"name": "crasher", "command": [sys.executable, "-c", "import sys, time; time.sleep(0.5); sys.exit(3)"]},
+        {"name": "recon", "package": "agg_recon3d", "executable": "multiview_reconstruction"},
+    ]}
+    launch = harness.launch(graph, "--grace", "10")
+    assert launch.wait(60) == ExitCode.NODE_DIED
+    assert "node died: crasher (exit code 3)" in launch.output
+    assert "Traceback" not in launch.output and "KeyboardInterrupt" not in launch.output, launch.output
+
+
 def test_restart_policy_brings_a_node_back(harness, tmp_path):
     marker = tmp_path / "runs"
     script = (f"import pathlib, sys; p = pathlib.Path({str(marker)!r}); n = len(p.read_text()) if p.exists() else 0; "

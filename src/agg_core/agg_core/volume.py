@@ -133,6 +133,21 @@ def _ground_under_the_pile(xyz: np.ndarray, distance_m: float, seed: int) -> np.
     return plane
 
 
+def _refit_to_inliers(xyz: np.ndarray, plane: np.ndarray, distance_m: float, rounds: int = 20) -> np.ndarray:
+    """RANSAC's plane is three points' plane, and which three can change with the timing of
+    Open3D's threads (the bundled orbit's volume moved 0.2 points between two runs): refit by
+    least squares to all its inliers until they stop changing, so every run ends on the same
+    plane."""
+    inliers = None
+    for _ in range(rounds):
+        now = np.abs(xyz @ plane[:3] + plane[3]) <= distance_m
+        if inliers is not None and np.array_equal(now, inliers):
+            break
+        inliers = now
+        plane = _plane_through(xyz[inliers])
+    return plane
+
+
 def _plane_through(points: np.ndarray) -> np.ndarray:
     """Least-squares plane (a, b, c, d) with c > 0 through points."""
     centre = points.mean(axis=0)
@@ -218,9 +233,7 @@ def pile_volume(xyz: np.ndarray, *, base: str = "plane", cell_m: float = 0.01, p
         plane = _ground_under_the_pile(xyz, ground_distance_m, seed)
         if plane is None:
             raise ValueError("no ground plane found in the cloud: use base lowest or polygon")
-        # RANSAC's plane is three points' plane: refit it to all its inliers by least squares
-        inliers = np.abs(xyz @ plane[:3] + plane[3]) <= ground_distance_m
-        plane = _plane_through(xyz[inliers])
+        plane = _refit_to_inliers(xyz, plane, ground_distance_m)
     elif base == "lowest":
         plane = _plane_through(_edge_ring(xyz, lowest_fraction=lowest_fraction))
     else:

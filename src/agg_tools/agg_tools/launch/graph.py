@@ -81,7 +81,7 @@ def resolve_executable(package: str, executable: str) -> list[str]:
     if executable not in scripts:
         raise GraphFileError(f"package {package!r} has no executable {executable!r} "
                              f"(it has: {', '.join(sorted(scripts)) or 'none'})")
-    return [sys.executable, "-m", "agg_tools.launch.entry", package, executable]
+    return [sys.executable, "-m", "agg_tools.node_entry", package, executable]
 
 
 def _expect(condition: bool, where: str, message: str) -> None:
