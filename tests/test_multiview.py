@@ -89,8 +89,8 @@ def test_averaged_fusion_gives_one_thinner_surface_layer(orbit, views, reconstru
 def test_a_search_cap_that_clips_a_pairs_disparity_range_is_counted_and_the_default_clips_none(views,
                                                                                                  reconstruction):
     """Converging orbit photos need a wide disparity search (560-620 px on 1600 x 1200 photos
-    15 degrees apart); a cap below that left the nearest third of every such photo unmatched
-    without a word (the cap was 384 until 2026-12-24). Each clipped pair is counted now."""
+    15 degrees apart); a cap below that left the nearest third of every such photo matched
+    wrongly without a word (the cap was 384 until 2026-12-24). Each clipped pair is counted now."""
     metric = transform_sfm(reconstruction.sfm, reconstruction.markers.transform)
     full = stereo_depth_maps(views, metric, DenseConfig(scale=1.0))
     assert full.pairs_matched > 0 and full.pairs_range_clipped == 0

@@ -474,3 +474,20 @@ def test_perfect_depth_maps_from_the_orbit_cameras_show_the_volume_measures_own_
               for how in ("mean", "median")}
     assert errors["mean"] < -5, errors                           # -10.2% when written
     assert abs(errors["median"]) < 2.5, errors                   # +0.6% when written
+
+
+def test_the_ground_plane_refit_ends_on_one_plane_from_any_nearby_ransac_sample():
+    """RANSAC's three points can change with the timing of Open3D's threads; the least-squares
+    refit to the inliers, repeated until they stop changing, ends on the same plane from
+    starting planes 1 mm and 0.2 degrees apart (one refit alone did not: the volume moved)."""
+    from agg_core.volume import _refit_to_inliers
+
+    rng = np.random.default_rng(4)
+    ground = np.column_stack([rng.uniform(-1, 1, (20000, 2)), rng.normal(0, 0.002, 20000)])
+    rocks = np.column_stack([rng.uniform(-0.3, 0.3, (5000, 2)), rng.uniform(0.004, 0.05, 5000)])
+    xyz = np.vstack([ground, rocks])
+    tilt = np.radians(0.2)
+    starts = [np.array([0.0, 0.0, 1.0, 0.0]), np.array([np.sin(tilt), 0.0, np.cos(tilt), -0.001])]
+    planes = [_refit_to_inliers(xyz, start, 0.005) for start in starts]
+    np.testing.assert_allclose(planes[0], planes[1], atol=1e-12)
+    assert abs(planes[0][3]) < 5e-4 and planes[0][2] > 0.9999
