@@ -20,6 +20,8 @@ nodes:
       dense_scale: 1.0                # full-resolution stereo: ~30 s more, finer surfaces
       sfm_threads: 1                 # the same poses, cloud and volume on every run (threaded matching/BA
                                      # differ slightly, and this low pile's volume moved 5 points with them)
+      dense_max_free_space_violations: 0   # the free-space filter chosen on the validation orbits
+      dense_free_space_support_ratio: 0.1  # (docs/results.md): drops stereo's fattening at rock edges
   - name: pile_volume
     package: agg_complete
     executable: pile_volume
@@ -28,6 +30,8 @@ nodes:
       cloud_topic: /recon/cloud
       base: plane                    # the ground around the pile
       cell_m: 0.01
+      cell_height: median            # a cell's mean is pulled down by the oblique cameras' points on the
+                                     # rocks' flanks (-10% on perfect depth; the median +0.6%)
       specific_gravity: 2.65         # the tonnage: Gs and the pile's porosity (set your pile's), or a
       porosity: 0.4                  # bulk_density_kg_m3
       sample_id: uav_orbit

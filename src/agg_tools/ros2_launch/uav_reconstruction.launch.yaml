@@ -19,6 +19,8 @@ launch:
     - {name: reconstruct_after_idle_s, value: 3.0}
     - {name: dense_scale, value: 1.0}
     - {name: sfm_threads, value: 1}
+    - {name: dense_max_free_space_violations, value: 0}
+    - {name: dense_free_space_support_ratio, value: 0.1}
 - node:
     pkg: agg_complete
     exec: pile_volume
@@ -29,6 +31,7 @@ launch:
     - {name: cloud_topic, value: /recon/cloud}
     - {name: base, value: plane}
     - {name: cell_m, value: 0.01}
+    - {name: cell_height, value: median}
     - {name: specific_gravity, value: 2.65}
     - {name: porosity, value: 0.4}
     - {name: sample_id, value: uav_orbit}
