@@ -2,7 +2,8 @@
 # pile with the three field markers) replayed into multiview_reconstruction; the metric
 # cloud, camera poses, quality report and the pile's bulk volume recorded, the report echoed.
 #   .venv/bin/agg launch graphs/uav_reconstruction.yaml
-#   .venv/bin/agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit
+#   .venv/bin/agg eval recon --results out/uav_reconstruction/results --truth bags/sim_uav_orbit \
+#       --cell-height median --base plane       # the volume by pile_volume's measure
 name: uav_reconstruction
 nodes:
   - name: multiview_reconstruction
