@@ -252,6 +252,81 @@ def _write_e57_scans(path: Path, xyz: np.ndarray, viewpoints: np.ndarray) -> np.
     return origins
 
 
+def _write_spherical_e57_scans(path: Path, scans: list[tuple[np.ndarray, np.ndarray | None]]) -> None:
+    """An E57 file of scans in spherical coordinates (range, azimuth, elevation), as a TLS
+    stores a station's native scan: each (points in its scanner's frame, the scanner's
+    position in the file's frame, or None for no pose). pye57 writes cartesian scans only,
+    so the scan nodes are built here with libE57Format's own node API, as pye57 builds its."""
+    import uuid
+
+    import pye57
+    from pye57 import libe57
+
+    e57 = pye57.E57(str(path), mode="w")
+    image = e57.image_file
+    for index, (local, position) in enumerate(scans):
+        rae = {"sphericalRange": np.linalg.norm(local, axis=1),
+               "sphericalAzimuth": np.arctan2(local[:, 1], local[:, 0]),
+               "sphericalElevation": np.arcsin(local[:, 2] / np.linalg.norm(local, axis=1))}
+        scan = libe57.StructureNode(image)
+        scan.set("guid", libe57.StringNode(image, f"{{{uuid.uuid4()}}}"))
+        scan.set("name", libe57.StringNode(image, f"station {index}"))
+        if position is not None:
+            pose = libe57.StructureNode(image)
+            rotation = libe57.StructureNode(image)
+            for axis, value in zip("wxyz", (1.0, 0.0, 0.0, 0.0)):
+                rotation.set(axis, libe57.FloatNode(image, value))
+            translation = libe57.StructureNode(image)
+            for axis, value in zip("xyz", position):
+                translation.set(axis, libe57.FloatNode(image, float(value)))
+            pose.set("rotation", rotation)
+            pose.set("translation", translation)
+            scan.set("pose", pose)
+        prototype = libe57.StructureNode(image)
+        for name, values in rae.items():
+            prototype.set(name, libe57.FloatNode(image, float(values.min()), libe57.E57_DOUBLE, float(values.min()),
+                                                 float(values.max())))
+        points = libe57.CompressedVectorNode(image, prototype, libe57.VectorNode(image, True))
+        scan.set("points", points)
+        e57.data3d.append(scan)
+        arrays, buffers = e57.make_buffers(list(rae), len(local))
+        for name, values in rae.items():
+            arrays[name][:] = values
+        writer = points.writer(buffers)
+        writer.write(len(local))
+        writer.close()
+    e57.close()
+
+
+def test_a_spherical_e57_scan_is_read_with_its_scanner_at_its_centre(harness, tmp_path):
+    """A TLS station's native E57 scan, in spherical coordinates: read back in cartesian
+    coordinates; without a pose its scanner stands at the file's origin (the centre of a
+    spherical scan), with one at the pose; and the seven stations of the ball-and-block scene
+    stored so measure its volume within 2% by the surface cell height, as the cartesian export."""
+    from agg_core.cloudio import read_cloud_file
+
+    xyz, viewpoints, true_m3 = _scanned_ball_and_block(np.random.default_rng(3))
+    origins = np.unique(viewpoints, axis=0)
+    overhead = origins[np.argmax(origins[:, 2])]
+    local = xyz[(viewpoints == overhead).all(axis=1)] - overhead
+    _write_spherical_e57_scans(tmp_path / "station.e57", [(local, None)])
+    cloud = read_cloud_file(tmp_path / "station.e57")
+    np.testing.assert_allclose(np.sort(cloud.xyz, axis=0), np.sort(local, axis=0), atol=1e-9)
+    assert np.all(cloud.viewpoints == 0) and cloud.viewpoint_source == "its 1 spherical scan's centre", \
+        cloud.viewpoint_source
+
+    _write_spherical_e57_scans(tmp_path / "survey.e57", [(xyz[(viewpoints == origin).all(axis=1)] - origin, origin)
+                                                         for origin in origins])
+    cloud = read_cloud_file(tmp_path / "survey.e57")
+    assert cloud.viewpoint_source == f"its {len(origins)} scan poses", cloud.viewpoint_source
+    np.testing.assert_allclose(np.unique(cloud.viewpoints, axis=0), origins, atol=1e-9)
+    np.testing.assert_allclose(np.sort(cloud.xyz, axis=0), np.sort(xyz, axis=0), atol=1e-9)
+    code, output = harness.run_agg("volume", str(tmp_path / "survey.e57"), "--cell-height", "surface",
+                                   "--polygon=-0.6,-0.6,0.6,-0.6,0.6,0.6,-0.6,0.6")
+    assert code == 0, output
+    assert float(output.split("bulk volume ")[1].split(" m^3")[0]) == pytest.approx(true_m3, rel=0.02)
+
+
 def test_agg_volume_of_a_tls_e57_export_reads_every_scan_and_its_pose(harness, tmp_path):
     """An E57 file (ASTM E2807, what TLS software exports) with a scan per station, each in its
     scanner's frame with its pose: the points land in the file's frame, each scan's pose says
@@ -406,6 +481,64 @@ def test_eval_volume_reads_the_stored_truth(harness, tmp_path):
         code, output = harness.run_agg("eval", "volume", "--results", str(tmp_path / "results"), "--truth", str(bag),
                                        *wrong)
         assert code == 2 and reason in output, output
+
+
+def test_eval_recon_scores_a_recorded_run_against_the_bags_truth(harness, tmp_path):
+    """`agg eval recon --results` reads a multiview run's report, cloud and camera poses and
+    scores them against the replayed bag's stored truth: a cloud sampled from the true
+    surface with the true camera centres gives no scale error and the volume within a
+    percent, with the ideal column beside it; a report saying the run failed is exit 9."""
+    import json
+
+    from agg_ros.convert import make_header, xyz_to_pointcloud2
+    from agg_tools.bag import BagWriter, message_definition
+    from agg_tools.bag.qos import RELIABLE_VOLATILE
+    from geometry_msgs.msg import Pose, PoseArray
+    from rclpy.serialization import serialize_message
+
+    from agg_msgs.msg import ReconstructionReport
+
+    bag = REPO / "bags" / "sim_uav_orbit"
+    truth = json.loads((bag / "ground_truth.json").read_text())
+    cameras = {camera["name"]: np.asarray(camera["world_to_camera"], float) for camera in truth["cameras"]}
+    stamps = [image["stamp_ns"] for image in truth["images"]]
+    poses = PoseArray(header=make_header("map", stamps[-1]))
+    for image in truth["images"]:
+        world_to_camera = cameras[image["camera"]]
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in
+                                                             -world_to_camera[:3, :3].T @ world_to_camera[:3, 3])
+        poses.poses.append(pose)
+
+    sampled = _sampled_true_surface(bag).astype(np.float32)
+
+    def record(folder: Path, ok: bool) -> None:
+        report = ReconstructionReport(header=make_header("map", stamps[-1]), ok=ok, message="test" if ok else "no scale",
+                                      images=len(stamps), registered=len(stamps) if ok else 0,
+                                      registered_stamps_ns=stamps if ok else [], frame="poses",
+                                      scale_m_per_unit=1.0, scale_residual=0.0, images_received=len(stamps))
+        with BagWriter(folder) as writer:
+            for topic, kind, message in (("/recon/report", "agg_msgs/msg/ReconstructionReport", report),
+                                         ("/recon/cloud", "sensor_msgs/msg/PointCloud2",
+                                          xyz_to_pointcloud2(sampled, make_header("map", stamps[-1]))),
+                                         ("/recon/camera_poses", "geometry_msgs/msg/PoseArray", poses)):
+                writer.add_topic(topic, kind, message_definition(kind), [RELIABLE_VOLATILE])
+                writer.write(topic, stamps[-1], serialize_message(message))
+
+    record(tmp_path / "results", ok=True)
+    code, output = harness.run_agg("eval", "recon", "--results", str(tmp_path / "results"), "--truth", str(bag),
+                                   "--cell-height", "median", "--base", "plane", "--json", str(tmp_path / "row.json"),
+                                   timeout_s=300)
+    assert code == 0, output
+    row = json.loads((tmp_path / "row.json").read_text())
+    assert row["registered_pct"] == 100 and abs(row["scale_error_pct"]) < 0.01, row
+    assert abs(row["volume_error_pct"]) < 1.0 and row["surface_error_median_mm"] < 1.0, row
+    # the ideal column: perfect depth maps from the bag's cameras, the measure's own bias there
+    assert abs(row["ideal_volume_error_pct"]) < 3.0 and "ideal = the same measure" in output, row
+    assert f"{row['ideal_volume_error_pct']:.2f}" in output.splitlines()[2], output
+    record(tmp_path / "failed", ok=False)
+    code, output = harness.run_agg("eval", "recon", "--results", str(tmp_path / "failed"), "--truth", str(bag))
+    assert code == ExitCode.NO_RESULT and "no scale" in output, output
 
 
 def test_a_piles_dataset_stores_each_scenes_surface_and_eval_volume_reads_it(harness, tmp_path):

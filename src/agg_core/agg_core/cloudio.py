@@ -99,7 +99,7 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
         e57 = pye57.E57(str(path))
     except (E57Exception, OSError, ValueError) as error:
         raise UsageError(f"{path}: not an E57 file libE57Format can read ({_first_line(error)})") from None
-    clouds, with_origin = [], 0
+    clouds, from_pose, from_centre = [], 0, 0
     try:
         count = e57.scan_count
         if count == 0:
@@ -123,11 +123,12 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
                 rgb = np.stack([scan["colorRed"], scan["colorGreen"], scan["colorBlue"]], axis=1).astype(np.float64)
                 top = _e57_colour_maximum(header, rgb)
                 cloud["rgb"] = np.clip(np.rint(rgb * (255.0 / top)), 0, 255).astype(np.uint8)
-            spherical = "sphericalRange" in point_fields
-            if header.has_pose() or spherical:
-                origin = e57.scan_position(index)[0] if header.has_pose() else np.zeros(3)
-                cloud["viewpoint"] = origin
-                with_origin += 1
+            if header.has_pose():
+                cloud["viewpoint"] = e57.scan_position(index)[0]
+                from_pose += 1
+            elif "sphericalRange" in point_fields:
+                cloud["viewpoint"] = np.zeros(3)
+                from_centre += 1
             clouds.append(cloud)
     finally:
         e57.close()
@@ -139,12 +140,16 @@ def _read_e57(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], str]:
         if all(name in c for c in clouds):          # a field only some scans have is left out
             fields[name] = np.concatenate([c[name] for c in clouds])
     source = ""
-    if with_origin == len(clouds):
+    if from_pose + from_centre == len(clouds):
         from agg_core.cloudprep import VIEWPOINT_FIELDS
 
         viewpoints = np.concatenate([np.broadcast_to(c["viewpoint"], c["xyz"].shape) for c in clouds])
         fields.update({name: viewpoints[:, axis] for axis, name in enumerate(VIEWPOINT_FIELDS)})
-        source = f"its {len(clouds)} scan pose{'s' if len(clouds) > 1 else ''}"
+        stated = [f"{from_pose} scan pose{'s' if from_pose > 1 else ''}"] if from_pose else []
+        if from_centre:
+            stated.append(f"{from_centre} spherical scan{'s' if from_centre > 1 else ''}'s "
+                          f"centre{'s' if from_centre > 1 else ''}")
+        source = "its " + " and ".join(stated)
     return xyz, fields, source
 
 

@@ -220,7 +220,8 @@ def _run_recorded(args: argparse.Namespace) -> int:
     from agg_ros.convert import pointcloud2_to_xyz
     from agg_tools.testing import read_bag_messages
 
-    from agg_eval.recon import evaluate_metric_cloud
+    from agg_eval.recon import evaluate_metric_cloud, ideal_volume_error
+    from agg_eval.volume import ROI_MARGIN_M
 
     if args.truth is None or not (args.truth / "ground_truth.json").is_file():
         raise UsageError("--results needs --truth: the replayed bag's folder with ground_truth.json")
@@ -255,10 +256,19 @@ def _run_recorded(args: argparse.Namespace) -> int:
         row.update(evaluate_metric_cloud(pointcloud2_to_xyz(clouds[-1]), centres, truth, surfaces.surface(),
                                          in_world=report.frame == "poses", cell_height=args.cell_height,
                                          base=args.base))
+        # the same measure on perfect depth maps from the bag's own cameras: the bias a
+        # flawless reconstruction of this flight would still show (as --dataset's column)
+        if truth.get("cameras"):
+            row.update(ideal_volume_error_pct=ideal_volume_error(truth, surfaces.surface(), args.cell_height, args.base),
+                       cell_height=args.cell_height, base=args.base)
     print(_header())
     print(_format(row))
     print("registered % of the images received; scale error from the camera centres; surface error = distance of "
-          "every published point to the true surface, pile = points over the ROI")
+          "every published point to the true surface, pile = points over the ROI; volume = bulk volume "
+          f"({args.cell_height} cell height, 10 mm cells, "
+          + ("base through the edge of the" if args.base == "polygon" else "base the ground plane over the")
+          + f" ROI square grown by {ROI_MARGIN_M} m) against the true surface's; ideal = the same measure on perfect depth maps "
+          "from the bag's cameras (every 4th pixel)")
     if args.json:
         dump_json(args.json, row)
     return 0 if report.ok else 9     # ExitCode.NO_RESULT: the run published no cloud
