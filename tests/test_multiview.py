@@ -148,6 +148,19 @@ def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(o
         DenseConfig(free_space_support_ratio=-0.1)
 
 
+def test_a_fusion_sweep_runs_the_unfiltered_fusion_once():
+    """`--max-free-space-violations=-1,0 --free-space-support-ratio 0.05,0.1`: the unfiltered
+    fusion reads no r, so it is fused and printed once, without an r in its label."""
+    from agg_eval.cli.recon import _variant_label, fusion_sweep
+
+    sweep = fusion_sweep([-1, 0], [0.05, 0.1])
+    assert sweep == [(-1, 0.0), (0, 0.05), (0, 0.1)]
+    assert [_variant_label(sweep, *variant) for variant in sweep] == [" N=-1", " N=0 r=0.05", " N=0 r=0.1"]
+    assert fusion_sweep([0, 2], [0.1]) == [(0, 0.1), (2, 0.1)]
+    assert [_variant_label([(0, 0.1), (2, 0.1)], *v) for v in ((0, 0.1), (2, 0.1))] == [" N=0", " N=2"]
+    assert fusion_sweep([-1], [0.0]) == [(-1, 0.0)] and _variant_label([(-1, 0.0)], -1, 0.0) == ""
+
+
 def test_reconstructed_points_are_labelled_with_their_true_rock(orbit):
     # points on a rock's true surface (and 5 mm off it) take its id, points on the ground 0:
     # the per-point truth `agg eval stockpile --orbits` and the demo's report match by

@@ -58,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "each orbit reconstructed once and fused with each (a sweep to choose N on)")
     parser.add_argument("--free-space-support-ratio", type=_number_list(float), default=[0.0], metavar="R[,R...]",
                         help="dense fusion: ... more than N + R x the views agreeing with it (default 0); several: "
-                             "swept with N")
+                             "swept with each N but -1 (the unfiltered fusion, run once)")
     parser.add_argument("--matching", default="auto", choices=("auto", "sequential", "exhaustive"))
     parser.add_argument("--sfm-threads", type=int, default=1,
                         help="SfM threads (default 1: the same poses, and so the same figures, on every run, as "
@@ -97,8 +97,7 @@ def run(args: argparse.Namespace) -> int:
     if not folders:
         raise UsageError(f"{args.dataset}: no orbit_*/truth.json (make one with `agg sim orbits`)")
     folders = folders[: args.limit] if args.limit else folders
-    sweep = [(violations, ratio) for violations in args.max_free_space_violations
-             for ratio in args.free_space_support_ratio]
+    sweep = fusion_sweep(args.max_free_space_violations, args.free_space_support_ratio)
     try:
         variants = [DenseConfig(scale=args.dense_scale, min_consistent_views=args.min_consistent_views,
                                 average_consistent=args.dense_average, max_free_space_violations=violations,
@@ -182,12 +181,22 @@ def _number_list(kind: type):
     return parse
 
 
+def fusion_sweep(violations: list[int], ratios: list[float]) -> list[tuple[int, float]]:
+    """The (N, r) fusions of a sweep: every N with every r, but the unfiltered fusion (N -1,
+    which reads no r) once, with r 0."""
+    sweep = []
+    for count in violations:
+        sweep.extend([(count, 0.0)] if count < 0 else [(count, ratio) for ratio in ratios])
+    return sweep
+
+
 def _variant_label(sweep: list[tuple[int, float]], violations: int, ratio: float) -> str:
-    """' N=0 r=0.25': which fusion of a sweep a row is (nothing without a sweep)."""
+    """' N=0 r=0.25': which fusion of a sweep a row is (nothing without a sweep); the
+    unfiltered one has no r."""
     label = ""
     if len({v for v, _ in sweep}) > 1:
         label += f" N={violations}"
-    if len({r for _, r in sweep}) > 1:
+    if violations >= 0 and len({r for v, r in sweep if v >= 0}) > 1:
         label += f" r={ratio:g}"
     return label
 
