@@ -122,6 +122,8 @@ def test_points_other_views_see_past_are_dropped_and_the_bulk_volume_comes_down_
     assert results[0]["surface_error_p95_mm"] <= results[-1]["surface_error_p95_mm"], results
     with pytest.raises(ValueError, match="max_free_space_violations"):
         DenseConfig(max_free_space_violations=-2)
+    with pytest.raises(ValueError, match="max_disparities=40: a multiple of 16"):
+        DenseConfig(max_disparities=40)
 
 
 def test_fusion_variants_share_one_reconstruction_and_each_fuses_as_on_its_own(orbit, views):

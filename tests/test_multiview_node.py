@@ -122,7 +122,9 @@ def _bad_images_bag(path: Path) -> Path:
 
 def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_path):
     bag = _bad_images_bag(tmp_path / "bad_images")
-    recorded = _replay_until(harness, bag, _graph(scale_reference="none"), "points in frame sfm_unscaled")
+    # a disparity search capped below what the orbit's pairs need: reconstructed, and noted
+    recorded = _replay_until(harness, bag, _graph(scale_reference="none", dense_max_disparities=64),
+                             "points in frame sfm_unscaled")
     report = recorded.of("/recon/report")[-1]
     assert report.ok and report.frame == "sfm_unscaled" and report.header.frame_id == "marker_ground_unscaled"
     assert report.images == 10 and report.registered >= 8, report.message
@@ -133,6 +135,9 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
     assert "has no data" in problems
     assert "160x120 but camera_info says 1024x768" in problems
     assert "duplicate stamp" in problems
+    notes = [s.message for s in recorded.statuses() if s.name.endswith("dense stereo")]
+    assert notes and "stereo pairs needed a wider disparity search than the matcher's cap" in notes[-1], notes
+    assert int(notes[-1].split(" of ")[0]) > 0
     counters = recorded.counters()
     assert counters["received"] == 15 and counters["diagnosed"] == 5 and counters["answered"] == 10
 
@@ -141,7 +146,8 @@ def test_bad_images_are_diagnosed_and_the_good_ones_reconstructed(harness, tmp_p
     ({"scale_reference": "tape measure"}, "parameter scale_reference='tape measure': choose markers, ball, poses, none"),
     ({"dense_min_consistent_views": 0}, "parameters: min_consistent_views=0: at least 1"),
     ({"sfm_threads": 0}, "parameters: threads=0: -1 (every core) or a positive count"),
-], ids=["scale_reference", "dense_min_consistent_views", "sfm_threads"])
+    ({"dense_max_disparities": 100}, "parameters: max_disparities=100: a multiple of 16, at least 16"),
+], ids=["scale_reference", "dense_min_consistent_views", "sfm_threads", "dense_max_disparities"])
 def test_a_bad_parameter_stops_the_node_with_the_reason(harness, parameters, reason):
     from agg_core.errors import ExitCode
 

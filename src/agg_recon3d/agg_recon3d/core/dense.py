@@ -70,6 +70,8 @@ class DenseConfig:
             raise ValueError(f"min_consistent_views={self.min_consistent_views}: at least 1")
         if not 0 < self.depth_tolerance < 0.1:
             raise ValueError(f"depth_tolerance={self.depth_tolerance}: relative, in (0, 0.1)")
+        if self.max_disparities < 16 or self.max_disparities % 16:
+            raise ValueError(f"max_disparities={self.max_disparities}: a multiple of 16, at least 16")
         if self.max_free_space_violations < -1:
             raise ValueError(f"max_free_space_violations={self.max_free_space_violations}: -1 (never) or more")
         if not 0 <= self.free_space_support_ratio <= 10:

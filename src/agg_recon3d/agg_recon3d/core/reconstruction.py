@@ -89,6 +89,7 @@ class ReconstructionParameters:
     dense_average: bool = False
     dense_max_free_space_violations: int = -1
     dense_free_space_support_ratio: float = 0.0
+    dense_max_disparities: int = DenseConfig.max_disparities
     voxel_m: float = 0.002
     remove_ground: bool = False
     ground_height_m: float = 0.01
@@ -102,7 +103,8 @@ class ReconstructionParameters:
             dense=DenseConfig(scale=self.dense_scale, min_consistent_views=self.dense_min_consistent_views,
                               depth_tolerance=self.dense_depth_tolerance, average_consistent=self.dense_average,
                               max_free_space_violations=self.dense_max_free_space_violations,
-                              free_space_support_ratio=self.dense_free_space_support_ratio),
+                              free_space_support_ratio=self.dense_free_space_support_ratio,
+                              max_disparities=self.dense_max_disparities),
             scale_reference=self.scale_reference, dense_method=self.dense_method,
             markers=MarkerConfig(layout=self.marker_layout, blue_red_m=self.blue_red_m, blue_yellow_m=self.blue_yellow_m,
                                  marker_height_m=self.marker_height_m, turntable_side_m=self.turntable_side_m),

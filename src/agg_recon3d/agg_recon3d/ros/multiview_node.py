@@ -114,6 +114,8 @@ _DESCRIPTIONS = {
                                        "it); -1: never",
     "dense_free_space_support_ratio": "CPU dense stereo: with dense_max_free_space_violations, this fraction of a "
                                       "point's agreeing views may also see past it (0: the strict count)",
+    "dense_max_disparities": "CPU dense stereo: the widest disparity search of a pair (px at dense_scale, a multiple "
+                             "of 16); a pair needing more is counted in a diagnostic note",
     "voxel_m": "fused points merged per voxel of this edge (m)",
     "remove_ground": "remove the ground plane (RANSAC) from the cloud",
     "ground_height_m": "with remove_ground: points up to this above the plane are ground (m)",
@@ -354,7 +356,8 @@ class MultiviewReconstructionNode(GuardedNode):
         if clipped:
             self.diagnostics.note("dense stereo", f"{clipped} of {result.report.get('stereo_pairs', 0)} stereo pairs "
                                                   "needed a wider disparity search than the matcher's cap: their "
-                                                  "nearest pixels are unmatched (lower dense_scale)")
+                                                  "nearest pixels are unmatched (lower dense_scale or raise "
+                                                  "dense_max_disparities)")
         if result.ok:
             self.cloud_publisher.publish(xyz_to_pointcloud2(result.xyz.astype(np.float32), header,
                                                             rgb=pack_rgb(result.rgb)))
