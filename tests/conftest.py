@@ -52,15 +52,18 @@ def shared_bags() -> Path:
     return SHARED_BAGS
 
 
-# The slowest test files, slowest first (`pytest --durations=0` on 2 cores, 2026-12-20). `make
-# test` runs the suite on two pytest-xdist workers that take whole files in collection order
-# (`--dist loadfile --no-loadscope-reorder`); started first, the long files overlap with the
-# many short ones instead of leaving one worker to run them alone at the end. A file missing
-# from the list only runs later; the order changes no result.
+# The slowest test files, slowest first (each file's summed test times from a fresh clone's
+# `pytest --junitxml` on 2 cores, 2026-12-25). `make test` runs the suite on two pytest-xdist
+# workers that take whole files in collection order (`--dist loadfile --no-loadscope-reorder`);
+# started first, the long files overlap with the many short ones instead of leaving one worker
+# to run them alone at the end (longest first: on that run's times, 31.0 min for both workers
+# where the previous list gave 32.3). A file missing from the list only runs later; the order
+# changes no result.
 SLOWEST_FILES_FIRST = (
-    "test_reliability.py", "test_sim_world.py", "test_multiview_node.py", "test_shape_completion_node.py",
-    "test_completion_cli.py", "test_colcon.py", "test_stockpile_2d_node.py", "test_three_view_node.py",
-    "test_multiview.py", "test_play_options.py", "test_maskrcnn.py", "test_replay_roundtrip.py",
+    "test_multiview_node.py", "test_reliability.py", "test_colcon.py", "test_sim_world.py",
+    "test_completion_cli.py", "test_belt_photos.py", "test_volume.py", "test_multiview.py",
+    "test_labelled_photos.py", "test_shape_completion_node.py", "test_maskrcnn.py", "test_launch.py",
+    "test_driver_qos.py", "test_particle_model.py", "test_stockpile_2d_node.py", "test_stockpile_completion.py",
 )
 
 
