@@ -113,6 +113,36 @@ def test_nodes_stopped_while_still_importing_stop_without_a_traceback(harness):
     assert "Traceback" not in launch.output and "KeyboardInterrupt" not in launch.output, launch.output
 
 
+def test_an_interrupt_while_starting_cannot_be_caught_and_turned_into_a_traceback():
+    """CI once printed "ImportError: initialization failed" over the graph's reason: the SIGINT
+    landed while Open3D's pybind11 module was initialising, which catches any exception raised
+    there, SystemExit included, and re-raises it as ImportError. The starting handler must end
+    the process itself, whatever code is running when the signal comes."""
+    swallowing_start = ("import os, signal, time, agg_tools.node_entry\n"
+                        "try:\n"
+                        "    os.kill(os.getpid(), signal.SIGINT); time.sleep(2)\n"
+                        "except BaseException as error:\n"
+                        "    raise ImportError('initialization failed') from error\n"
+                        "print('still starting', flush=True)\n")
+    result = subprocess.run([sys.executable, "-c", swallowing_start], capture_output=True, text=True, timeout=30)
+    assert (result.returncode, result.stdout, result.stderr) == (130, "", "")
+
+
+def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_quietly():
+    """The window after rclpy.init: its handler shuts the context down on SIGINT, and creating
+    the node's entities then fails (RCLError: the given context is not valid). Stopped, not
+    broken: exit 0 and no traceback, like a SIGINT while spinning."""
+    build_under_a_signal = ("import os, signal, time\n"
+                            "from rclpy.node import Node\n"
+                            "from agg_ros.node import run_node\n"
+                            "def build():\n"
+                            "    os.kill(os.getpid(), signal.SIGINT); time.sleep(0.5)\n"
+                            "    return Node('built_under_a_signal')\n"
+                            "raise SystemExit(run_node(build, []))\n")
+    result = subprocess.run([sys.executable, "-c", build_under_a_signal], capture_output=True, text=True, timeout=60)
+    assert (result.returncode, result.stderr) == (0, ""), result.stderr
+
+
 def test_restart_policy_brings_a_node_back(harness, tmp_path):
     marker = tmp_path / "runs"
     script = (f"import pathlib, sys; p = pathlib.Path({str(marker)!r}); n = len(p.read_text()) if p.exists() else 0; "

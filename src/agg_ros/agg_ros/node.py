@@ -107,7 +107,14 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     node = None
     code = 0
     try:
-        node = node_factory()
+        try:
+            node = node_factory()
+        except Exception:
+            if rclpy.ok():
+                raise
+            # A signal shut the context down while the node was being built (rclpy's handler
+            # is in from init on), so creating its entities failed: it was stopped, not broken.
+            return 0
         (task or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -7,12 +7,21 @@ a node that is still importing, and it then ends quietly (exit 130) instead of p
 KeyboardInterrupt traceback over the reason the graph stopped.
 """
 
+import os
 import signal
 import sys
 
 
 def _stopped_while_starting(signum, frame):
-    raise SystemExit(130)
+    # os._exit, not SystemExit: an exception raised while a C extension initialises (Open3D's
+    # pybind11 module) comes out as "ImportError: initialization failed" with a traceback. The
+    # node has taken in nothing yet, so there is nothing to finish or flush but the streams.
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(130)
 
 
 signal.signal(signal.SIGINT, _stopped_while_starting)
