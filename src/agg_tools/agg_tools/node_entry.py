@@ -42,7 +42,11 @@ def main() -> None:
     sys.argv = [executable, *sys.argv[3:]]
     entry = matches[0].load()
     signal.signal(signal.SIGINT, signal.default_int_handler)     # the node's own shutdown from here on
-    sys.exit(entry())
+    try:
+        code = entry()
+    except KeyboardInterrupt:        # before the node's own try (rclpy.init): stopped while starting
+        code = 130
+    sys.exit(code)
 
 
 if __name__ == "__main__":
