@@ -135,12 +135,38 @@ def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_quietly():
     build_under_a_signal = ("import os, signal, time\n"
                             "from rclpy.node import Node\n"
                             "from agg_ros.node import run_node\n"
+                            "import rclpy\n"
                             "def build():\n"
-                            "    os.kill(os.getpid(), signal.SIGINT); time.sleep(0.5)\n"
+                            "    os.kill(os.getpid(), signal.SIGINT)\n"
+                            "    deadline = time.monotonic() + 20\n"
+                            "    while rclpy.ok() and time.monotonic() < deadline:\n"
+                            "        time.sleep(0.01)   # rclpy's signal thread shuts the context down\n"
                             "    return Node('built_under_a_signal')\n"
                             "raise SystemExit(run_node(build, []))\n")
     result = subprocess.run([sys.executable, "-c", build_under_a_signal], capture_output=True, text=True, timeout=60)
     assert (result.returncode, result.stderr) == (0, ""), result.stderr
+
+
+def test_a_signal_shutting_the_context_down_during_the_final_shutdown_is_no_error():
+    """CI's other window: rclpy's signal thread calls rcl_shutdown without the context's lock,
+    between try_shutdown's ok() and its shutdown(), which then raises "rcl_shutdown already
+    called". Played here in that order (the context's own rcl handle shut down first); an
+    error while the context is still up is still raised."""
+    start = "import rclpy\nfrom agg_ros import node\nrclpy.init(args=[])\ninner = rclpy.get_default_context()._Context__context\n"
+    signal_thread_first = ("def shut_down_by_the_signal_thread_first():\n"
+                           "    inner.shutdown()      # the signal thread\n"
+                           "    inner.shutdown()      # try_shutdown's own, after its ok()\n"
+                           "rclpy.try_shutdown = shut_down_by_the_signal_thread_first\n"
+                           "node._shutdown_unless_a_signal_did()\n"
+                           "print('quiet', flush=True)\n")
+    still_up = ("def broken():\n"
+                "    raise RuntimeError('still up')\n"
+                "rclpy.try_shutdown = broken\n"
+                "node._shutdown_unless_a_signal_did()\n")
+    for script, expected in ((signal_thread_first, "quiet"), (still_up, "RuntimeError: still up")):
+        result = subprocess.run([sys.executable, "-c", start + script], capture_output=True, text=True, timeout=60)
+        assert expected in result.stdout + result.stderr, result.stderr
+        assert result.returncode == (0 if expected == "quiet" else 1), result.stderr
 
 
 def test_restart_policy_brings_a_node_back(harness, tmp_path):

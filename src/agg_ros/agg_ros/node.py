@@ -127,5 +127,16 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        _shutdown_unless_a_signal_did()
     return code
+
+
+def _shutdown_unless_a_signal_did() -> None:
+    """rclpy.try_shutdown, where a signal may shut the context down at the same moment: rclpy's
+    signal thread calls rcl_shutdown without the context's lock, between try_shutdown's ok()
+    and its shutdown(), which then raises "rcl_shutdown already called" (CI, a loaded machine)."""
+    try:
+        rclpy.try_shutdown()
+    except Exception:
+        if rclpy.ok():
+            raise
