@@ -129,21 +129,19 @@ def test_an_interrupt_while_starting_cannot_be_caught_and_turned_into_a_tracebac
 
 
 def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_quietly():
-    """The window after rclpy.init: its handler shuts the context down on SIGINT, and creating
-    the node's entities then fails (RCLError: the given context is not valid). Stopped, not
-    broken: exit 0 and no traceback, like a SIGINT while spinning."""
-    build_under_a_signal = ("import os, signal, time\n"
+    """The window after rclpy.init: on SIGINT its signal thread shuts the context down, and if
+    that lands while the node is being built, creating its entities fails (RCLError: the given
+    context is not valid) before Python's KeyboardInterrupt is raised. Played here without the
+    signal's timing: the factory shuts the context down as that thread does, then builds. Stopped,
+    not broken: exit 0 and no traceback, like a SIGINT while spinning."""
+    build_after_shutdown = ("import rclpy\n"
                             "from rclpy.node import Node\n"
                             "from agg_ros.node import run_node\n"
-                            "import rclpy\n"
                             "def build():\n"
-                            "    os.kill(os.getpid(), signal.SIGINT)\n"
-                            "    deadline = time.monotonic() + 20\n"
-                            "    while rclpy.ok() and time.monotonic() < deadline:\n"
-                            "        time.sleep(0.01)   # rclpy's signal thread shuts the context down\n"
-                            "    return Node('built_under_a_signal')\n"
+                            "    rclpy.get_default_context()._Context__context.shutdown()   # the signal thread\n"
+                            "    return Node('built_after_the_context_was_shut_down')\n"
                             "raise SystemExit(run_node(build, []))\n")
-    result = subprocess.run([sys.executable, "-c", build_under_a_signal], capture_output=True, text=True, timeout=60)
+    result = subprocess.run([sys.executable, "-c", build_after_shutdown], capture_output=True, text=True, timeout=60)
     assert (result.returncode, result.stderr) == (0, ""), result.stderr
 
 
